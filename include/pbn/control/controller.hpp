@@ -1,0 +1,103 @@
+#pragma once
+// One path-following controller (Fig. 3): the high-level NLGL (Algorithm 1) once per
+// stop-and-go cycle, and the low-level loop at its period h while the tip is programmed:
+// ESO + control law (eq. 7-11), offset allocation (eq. 12-13), then tip programming (Algorithm 2)
+// and the advance by m.
+//
+// Two-phase: configure() validates and allocates; guide(), llc_tick() and program() never
+// allocate, throw, lock or print (test/test_controller.cpp counts allocations).
+
+#include <Eigen/Core>
+
+#include "pbn/control/adrc.hpp"
+#include "pbn/control/nlgl.hpp"
+#include "pbn/control/offset_qp.hpp"
+#include "pbn/control/tip_programming.hpp"
+#include "pbn/needle/pbn_model.hpp"
+
+namespace pbn {
+
+class ReferencePath;
+
+/// What the QP's target curvature is built from (eq. 13 and docs/paper-notes.md).
+enum class QpTargetBase {
+  kFeedback,   ///< the measured curvature c (the paper: "u are added with feedback curvature values c")
+  kCommanded,  ///< eta Pi o of the current offsets (an incremental form that ignores the disturbance in c)
+};
+enum class QpIncrement {
+  kHTimesU,  ///< target = base + h u: the ESO's model of one step (eq. 9); the reading that works
+  kU,        ///< target = base + u: eq. (13) taken literally (unstable with Table IV gains)
+};
+
+struct ControllerConfig {
+  NlglConfig guidance;
+  AdrcConfig adrc;
+  PbnConfig needle;
+  QpConfig qp;
+  ProgrammingConfig programming;
+  QpTargetBase qp_base = QpTargetBase::kFeedback;
+  QpIncrement qp_increment = QpIncrement::kHTimesU;
+};
+
+/// One low-level iteration (eq. 7-13) for telemetry.
+struct LlcResult {
+  AdrcOutput adrc;                                     ///< u0, u, e_kappa
+  ptf::Curvature target = ptf::Curvature::Zero();      ///< the QP's target curvature [1/m]
+  ptf::Curvature u_achieved = ptf::Curvature::Zero();  ///< the u the offsets realise (fed to the ESO)
+  QpResult qp;                                         ///< o^d, achieved curvature, saturation
+  ptf::Curvature zeta1 = ptf::Curvature::Zero();       ///< after the ESO update
+  ptf::Curvature zeta2 = ptf::Curvature::Zero();
+  bool valid = false;  ///< false: non-finite input; o^d then repeats the current offsets
+};
+
+class Controller {
+ public:
+  Controller() = default;
+  Controller(const Controller&) = delete;  // members point at each other
+  Controller& operator=(const Controller&) = delete;
+
+  /// Validates everything (throws std::invalid_argument naming the key and range) and
+  /// allocates. path == nullptr configures target mode (Section VI.C).
+  void configure(const ControllerConfig& config, const ReferencePath* path);
+  /// Restarts the observer at the curvature pair c0 and forgets the curvature history.
+  void reset(const ptf::Curvature& c0) noexcept;
+
+  /// Algorithm 1 from the tip pose; keeps c^d for the following llc_tick() calls.
+  const GuidanceResult& guide(const Eigen::Matrix4d& tip_pose) noexcept;
+  /// Algorithm 1 lines 13-19 toward a (moving) target.
+  const GuidanceResult& guide_to_target(const Eigen::Matrix4d& tip_pose, const Eigen::Vector3d& target) noexcept;
+
+  /// One low-level iteration at period h: eq. (7)-(8) from the current estimates, the QP
+  /// (eq. 12-13) for the target curvature, then the ESO (eq. 9 or 10) with the measured c and
+  /// the u the offsets achieve (anti-windup).
+  const LlcResult& llc_tick(const ptf::Curvature& c_measured, const Offsets& o_current) noexcept;
+
+  /// Algorithm 2 from the distal positions to o^d, then the advance by m.
+  TipProgram program(const Offsets& distal_m, const Offsets& o_desired) const noexcept;
+
+  const ControllerConfig& config() const { return config_; }
+  const PbnModel& model() const { return model_; }
+  const Nlgl& nlgl() const { return nlgl_; }
+  const Adrc& adrc() const { return adrc_; }
+  OffsetQp& qp() { return qp_; }
+  const TipProgrammer& programmer() const { return programmer_; }
+  OffsetDiscrepancy& discrepancy() { return discrepancy_; }
+  const OffsetDiscrepancy& discrepancy() const { return discrepancy_; }
+  const GuidanceResult& last_guidance() const { return guidance_; }
+  const LlcResult& last_llc() const { return llc_; }
+  bool target_mode() const { return target_mode_; }
+
+ private:
+  ControllerConfig config_;
+  PbnModel model_;
+  Nlgl nlgl_;
+  Adrc adrc_;
+  OffsetQp qp_;
+  TipProgrammer programmer_;
+  OffsetDiscrepancy discrepancy_;
+  GuidanceResult guidance_;
+  LlcResult llc_;
+  bool target_mode_ = false;
+};
+
+}  // namespace pbn

@@ -1,0 +1,65 @@
+#pragma once
+// The high-level controller: the nonlinear guidance law (NLGL) of Section III.A, Algorithm 1.
+// A virtual sphere of radius r around the tip meets the reference path; the pseudo-target p_s
+// is chosen by the case of Algorithm 1; the desired frame points T at p_s (lines 13-15); the
+// desired curvature pair is read from the SE(3) log twist A = log(X^-1 X^d) / m (lines 18-19).
+
+#include <Eigen/Core>
+#include <limits>
+
+#include "pbn/geometry/ptf.hpp"
+
+namespace pbn {
+
+class ReferencePath;
+
+struct NlglConfig {
+  double sphere_radius_m = 5e-3;  ///< r, the virtual sphere's radius [m] (Table IV: 5 mm)
+  double step_m = 5e-3;           ///< m, the navigation length per cycle [m] (Table IV: 5 mm)
+};
+
+/// Which branch of Algorithm 1 chose the pseudo-target.
+enum class GuidanceCase {
+  kForwardIntersection,  ///< n >= 2, line 3: the further forward intersection
+  kSingleIntersection,   ///< n = 1 near the path start, line 6
+  kPathEnd,              ///< n = 1 near the path end, line 8: gamma(L_r)
+  kClosestToSphere,      ///< n = 0, line 11
+  kTarget,               ///< target mode (Section VI.C): p_s is a given point
+};
+
+struct GuidanceResult {
+  bool valid = false;                ///< false: the pseudo-target coincides with the tip (no direction)
+  GuidanceCase which = GuidanceCase::kClosestToSphere;
+  int n = 0;                         ///< number of sphere-path intersections (line 1)
+  bool degenerate_frame = false;     ///< N2 was parallel to T^d at line 14; N1 was used instead
+  ptf::Curvature cd = ptf::Curvature::Zero();  ///< c^d, the desired curvature pair [1/m] (line 19)
+  Eigen::Vector3d pseudo_target = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
+  double pseudo_target_s_m = std::numeric_limits<double>::quiet_NaN();  ///< arc length of p_s (path mode)
+  Eigen::Matrix4d desired_pose = Eigen::Matrix4d::Identity();            ///< X^d (line 17)
+};
+
+class Nlgl {
+ public:
+  /// Validates the configuration against the path: r > 0, m > 0 and r < 1 / kappa_max
+  /// (Section III.A) so that n <= 2. Throws std::invalid_argument naming the key and range.
+  void configure(const NlglConfig& config, const ReferencePath* path);
+  /// Target mode: no path; p_s is the target given to step_to_target().
+  void configure_target_mode(const NlglConfig& config);
+
+  /// Algorithm 1 on the reference path from the tip pose X = [T N1 N2 p_T].
+  GuidanceResult step(const Eigen::Matrix4d& tip_pose) const noexcept;
+  /// Algorithm 1 lines 13-19 with p_s = target (Section VI.C).
+  GuidanceResult step_to_target(const Eigen::Matrix4d& tip_pose, const Eigen::Vector3d& target) const noexcept;
+
+  /// Lines 13-19 alone: desired frame toward p_s and the curvature pair of log(X^-1 X^d) / m.
+  static void desired_curvature(const Eigen::Matrix4d& tip_pose, const Eigen::Vector3d& pseudo_target, double step_m,
+                                GuidanceResult& out) noexcept;
+
+  const NlglConfig& config() const { return config_; }
+
+ private:
+  NlglConfig config_;
+  const ReferencePath* path_ = nullptr;
+};
+
+}  // namespace pbn

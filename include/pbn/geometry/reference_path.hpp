@@ -1,0 +1,97 @@
+#pragma once
+// Reference paths gamma_gt(s) for the guidance law (Section III.A, Table II): a polyline sampled
+// by arc length, built from constant-curvature sections with the parallel transport frame or
+// loaded from a CSV of points. Queries (closest point, sphere intersections) are exact on the
+// polyline and never allocate; a two-level hierarchy of bounding balls over chunks of samples
+// skips the chunks that cannot contain an answer.
+
+#include <Eigen/Core>
+#include <cstddef>
+#include <limits>
+#include <string>
+#include <vector>
+
+namespace pbn {
+
+/// One constant-curvature section of a path (Table II): length [m], curvature [1/m] and the
+/// orientation of its bending plane [rad], measured from the parallel-transported N1 at the
+/// start of the section (so 15 deg then 105 deg is a 90 deg discontinuity).
+struct PathSection {
+  double length_m = 0.0;
+  double curvature_per_m = 0.0;
+  double plane_rad = 0.0;
+};
+
+/// The point of a path closest to a query, with its arc length.
+struct PathPoint {
+  Eigen::Vector3d point = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
+  double s_m = std::numeric_limits<double>::quiet_NaN();        ///< arc length along the path
+  double distance_m = std::numeric_limits<double>::quiet_NaN();  ///< |point - query|
+};
+
+/// Intersections of a sphere with the path (Algorithm 1, line 1): their number n and the ones
+/// furthest forward and furthest back along the path.
+struct SphereIntersections {
+  int n = 0;
+  PathPoint forward;   ///< the intersection with the largest arc length (valid if n >= 1)
+  PathPoint backward;  ///< the intersection with the smallest arc length (valid if n >= 1)
+};
+
+class ReferencePath {
+ public:
+  static constexpr double kDefaultSampleM = 50e-6;  ///< 50 um, Section VI.B
+
+  /// Builds the path from sections with the parallel transport frame (eq. 1-2) from start_pose
+  /// (columns T, N1, N2, p). Throws std::invalid_argument naming the section and field.
+  static ReferencePath from_sections(const std::vector<PathSection>& sections, const Eigen::Matrix4d& start_pose,
+                                     double sample_m = kDefaultSampleM);
+  /// Resamples a polyline by arc length. Throws std::invalid_argument naming the point.
+  static ReferencePath from_points(const std::vector<Eigen::Vector3d>& points_m, double sample_m = kDefaultSampleM);
+  /// Loads a CSV with the header x_mm,y_mm,z_mm (millimetres) and resamples it. Throws
+  /// std::runtime_error naming the file, the line and the column.
+  static ReferencePath from_csv(const std::string& file, double sample_m = kDefaultSampleM);
+
+  double length_m() const { return s_.back(); }
+  double sample_m() const { return sample_m_; }
+  /// Largest curvature along the path [1/m]: exact for sections, the turning angle per sample
+  /// for point data. The guidance law needs r < 1 / kappa_max (Section III.A).
+  double kappa_max_per_m() const { return kappa_max_per_m_; }
+  std::size_t size() const { return pts_.size(); }
+  const Eigen::Vector3d& point(std::size_t i) const { return pts_[i]; }
+  double arc_length(std::size_t i) const { return s_[i]; }
+  const Eigen::Vector3d& start() const { return pts_.front(); }
+  const Eigen::Vector3d& end() const { return pts_.back(); }
+  /// The initial frame: the start pose for sections; for point data T along the first chord and
+  /// N1 the world x axis made orthogonal to it (world y if x is parallel to T).
+  const Eigen::Matrix4d& start_pose() const { return start_pose_; }
+  /// The point at arc length s (clamped to [0, L]), linear between samples.
+  Eigen::Vector3d at(double s_m) const;
+
+  /// The path point nearest to q.
+  PathPoint closest_point(const Eigen::Vector3d& q) const;
+  /// All crossings of the sphere |x - c| = r with the polyline; each vertex counts once and a
+  /// tangent touch counts once.
+  SphereIntersections intersect_sphere(const Eigen::Vector3d& c, double r_m) const;
+  /// The path point that minimises | |gamma - c| - r |: "the reference path point closest to the
+  /// sphere" of Algorithm 1, line 11.
+  PathPoint closest_to_sphere(const Eigen::Vector3d& c, double r_m) const;
+
+ private:
+  struct Chunk {
+    Eigen::Vector3d center;
+    double radius_m;
+    std::size_t first, last;  // sample indices; segments first..last-1
+  };
+  ReferencePath(std::vector<Eigen::Vector3d> pts, std::vector<double> s, double sample_m, double kappa_max,
+                const Eigen::Matrix4d& start_pose);
+  void build_chunks();
+
+  std::vector<Eigen::Vector3d> pts_;
+  std::vector<double> s_;
+  std::vector<Chunk> chunks_;
+  double sample_m_ = kDefaultSampleM;
+  double kappa_max_per_m_ = 0.0;
+  Eigen::Matrix4d start_pose_ = Eigen::Matrix4d::Identity();
+};
+
+}  // namespace pbn

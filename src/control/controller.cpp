@@ -1,0 +1,70 @@
+#include "pbn/control/controller.hpp"
+
+#include "pbn/geometry/reference_path.hpp"
+
+namespace pbn {
+
+void Controller::configure(const ControllerConfig& config, const ReferencePath* path) {
+  model_.configure(config.needle);
+  if (path != nullptr)
+    nlgl_.configure(config.guidance, path);
+  else
+    nlgl_.configure_target_mode(config.guidance);
+  adrc_.configure(config.adrc);
+  qp_.configure(model_, config.qp);
+  programmer_.configure(model_, config.programming);
+  discrepancy_.configure(model_);
+  config_ = config;
+  target_mode_ = path == nullptr;
+  reset(ptf::Curvature::Zero());
+}
+
+void Controller::reset(const ptf::Curvature& c0) noexcept {
+  adrc_.reset(c0);
+  discrepancy_.reset();
+  guidance_ = GuidanceResult{};
+  llc_ = LlcResult{};
+}
+
+const GuidanceResult& Controller::guide(const Eigen::Matrix4d& tip_pose) noexcept {
+  guidance_ = nlgl_.step(tip_pose);
+  return guidance_;
+}
+
+const GuidanceResult& Controller::guide_to_target(const Eigen::Matrix4d& tip_pose, const Eigen::Vector3d& target) noexcept {
+  guidance_ = nlgl_.step_to_target(tip_pose, target);
+  return guidance_;
+}
+
+const LlcResult& Controller::llc_tick(const ptf::Curvature& c, const Offsets& o_current) noexcept {
+  LlcResult& r = llc_;
+  if (!c.allFinite() || !o_current.allFinite()) {
+    // Nothing moves on invalid data: hold the current offsets, leave the observer untouched.
+    r = LlcResult{};
+    r.qp.o = o_current.allFinite() ? o_current : Offsets::Zero();
+    return r;
+  }
+  const ptf::Curvature cd = guidance_.valid ? guidance_.cd : adrc_.zeta1();
+  r.adrc = adrc_.control(cd);  // eq. (7)-(8)
+  const double step = config_.qp_increment == QpIncrement::kHTimesU ? config_.adrc.h_s : 1.0;
+  const ptf::Curvature base = config_.qp_base == QpTargetBase::kFeedback ? c : ptf::Curvature(model_.eta_pi() * o_current);
+  r.target = base + step * r.adrc.u;  // eq. (13): eta I Pi o = c + (h) u
+  r.qp = qp_.solve(r.target);         // eq. (12)-(13)
+  if (!r.qp.ok()) {
+    r.valid = false;
+    r.qp.o = o_current;
+    return r;
+  }
+  r.u_achieved = (r.qp.achieved - base) / step;  // anti-windup: what the offsets realise
+  adrc_.observe(c, r.u_achieved);                 // eq. (9) / (10)
+  r.zeta1 = adrc_.zeta1();
+  r.zeta2 = adrc_.zeta2();
+  r.valid = true;
+  return r;
+}
+
+TipProgram Controller::program(const Offsets& distal_m, const Offsets& o_desired) const noexcept {
+  return programmer_.plan(distal_m, o_desired, config_.guidance.step_m);
+}
+
+}  // namespace pbn

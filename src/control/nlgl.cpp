@@ -1,0 +1,113 @@
+#include "pbn/control/nlgl.hpp"
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include "pbn/geometry/reference_path.hpp"
+#include "pbn/geometry/se3.hpp"
+#include "pbn/units.hpp"
+
+namespace pbn {
+namespace {
+
+void check_common(const NlglConfig& c) {
+  if (!(c.sphere_radius_m > 0.0) || !std::isfinite(c.sphere_radius_m))
+    throw std::invalid_argument("controller.sphere_radius_mm must be > 0 (got " +
+                                std::to_string(units::m_to_mm(c.sphere_radius_m)) + ")");
+  if (!(c.step_m > 0.0) || !std::isfinite(c.step_m))
+    throw std::invalid_argument("controller.step_mm must be > 0 (got " + std::to_string(units::m_to_mm(c.step_m)) + ")");
+}
+
+}  // namespace
+
+void Nlgl::configure(const NlglConfig& config, const ReferencePath* path) {
+  check_common(config);
+  if (path == nullptr) throw std::invalid_argument("Nlgl::configure: no reference path");
+  const double kmax = path->kappa_max_per_m();
+  if (kmax > 0.0 && !(config.sphere_radius_m < 1.0 / kmax))
+    throw std::invalid_argument("controller.sphere_radius_mm = " + std::to_string(units::m_to_mm(config.sphere_radius_m)) +
+                                " must be < 1/kappa_max = " + std::to_string(units::m_to_mm(1.0 / kmax)) +
+                                " mm of the reference path (Section III.A)");
+  config_ = config;
+  path_ = path;
+}
+
+void Nlgl::configure_target_mode(const NlglConfig& config) {
+  check_common(config);
+  config_ = config;
+  path_ = nullptr;
+}
+
+void Nlgl::desired_curvature(const Eigen::Matrix4d& X, const Eigen::Vector3d& ps, double step_m,
+                             GuidanceResult& out) noexcept {
+  const Eigen::Vector3d pT = X.block<3, 1>(0, 3);
+  const Eigen::Vector3d N1 = X.block<3, 1>(0, 1), N2 = X.block<3, 1>(0, 2);
+  const Eigen::Vector3d d = ps - pT;
+  const double dist = d.norm();
+  out.pseudo_target = ps;
+  if (!(dist > 1e-12) || !std::isfinite(dist)) {  // p_s at the tip: no direction to steer to
+    out.valid = false;
+    out.cd.setZero();
+    return;
+  }
+  const Eigen::Vector3d Td = d / dist;                             // line 13
+  Eigen::Vector3d n1 = N2.cross(Td);                               // line 14
+  double n1_norm = n1.norm();
+  out.degenerate_frame = n1_norm < 1e-9;
+  if (out.degenerate_frame) {
+    // N2 parallel to T^d: line 14 is undefined. N1 is then orthogonal to T^d; keep it.
+    n1 = N1 - N1.dot(Td) * Td;
+    n1_norm = n1.norm();
+  }
+  const Eigen::Vector3d N1d = n1 / n1_norm;
+  const Eigen::Vector3d N2d = Td.cross(N1d).normalized();          // line 15
+  Eigen::Matrix4d Xd = Eigen::Matrix4d::Identity();                // line 17
+  Xd.block<3, 1>(0, 0) = Td;
+  Xd.block<3, 1>(0, 1) = N1d;
+  Xd.block<3, 1>(0, 2) = N2d;
+  Xd.block<3, 1>(0, 3) = ps;
+  out.desired_pose = Xd;
+  const se3::Vector6d A = se3::log(se3::inverse(X) * Xd) / step_m;  // line 18
+  out.cd = ptf::curvature_of_twist(A);  // line 19: entries (1,0) and (2,0) of the twist matrix
+  out.valid = out.cd.allFinite();
+  if (!out.valid) out.cd.setZero();
+}
+
+GuidanceResult Nlgl::step(const Eigen::Matrix4d& X) const noexcept {
+  GuidanceResult out;
+  if (path_ == nullptr) return out;
+  const Eigen::Vector3d pT = X.block<3, 1>(0, 3);
+  const double r = config_.sphere_radius_m;
+  const SphereIntersections hits = path_->intersect_sphere(pT, r);  // line 1
+  out.n = hits.n;
+  PathPoint ps;
+  if (hits.n >= 2) {  // line 2-3
+    out.which = GuidanceCase::kForwardIntersection;
+    ps = hits.forward;
+  } else if (hits.n == 1) {  // lines 4-9
+    if ((pT - path_->start()).norm() < (pT - path_->end()).norm()) {
+      out.which = GuidanceCase::kSingleIntersection;
+      ps = hits.forward;
+    } else {
+      out.which = GuidanceCase::kPathEnd;
+      ps = {path_->end(), path_->length_m(), (path_->end() - pT).norm()};
+    }
+  } else {  // lines 10-11
+    out.which = GuidanceCase::kClosestToSphere;
+    ps = path_->closest_to_sphere(pT, r);
+  }
+  out.pseudo_target_s_m = ps.s_m;
+  desired_curvature(X, ps.point, config_.step_m, out);  // lines 13-19
+  return out;
+}
+
+GuidanceResult Nlgl::step_to_target(const Eigen::Matrix4d& X, const Eigen::Vector3d& target) const noexcept {
+  GuidanceResult out;
+  out.which = GuidanceCase::kTarget;
+  desired_curvature(X, target, config_.step_m, out);
+  return out;
+}
+
+}  // namespace pbn

@@ -1,0 +1,299 @@
+#include "pbn/geometry/reference_path.hpp"
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+#include "pbn/geometry/ptf.hpp"
+#include "pbn/units.hpp"
+
+namespace pbn {
+namespace {
+
+constexpr std::size_t kChunkSamples = 32;
+
+std::string mm(double v_m) {
+  std::ostringstream os;
+  os << units::m_to_mm(v_m) << " mm";
+  return os.str();
+}
+
+void check_sample(double sample_m) {
+  if (!(sample_m > 0.0) || !std::isfinite(sample_m))
+    throw std::invalid_argument("path.sample_mm must be > 0 (got " + mm(sample_m) + ")");
+}
+
+// Linear resampling of a polyline by arc length at `step`, keeping the end point.
+void resample(const std::vector<Eigen::Vector3d>& in, double step, std::vector<Eigen::Vector3d>& out,
+              std::vector<double>& s_out) {
+  std::vector<double> cum(in.size(), 0.0);
+  for (std::size_t i = 1; i < in.size(); ++i) cum[i] = cum[i - 1] + (in[i] - in[i - 1]).norm();
+  const double L = cum.back();
+  const auto n = static_cast<std::size_t>(std::floor(L / step + 1e-9));
+  out.clear();
+  s_out.clear();
+  std::size_t j = 0;
+  for (std::size_t k = 0; k <= n; ++k) {
+    const double s = static_cast<double>(k) * step;
+    while (j + 2 < in.size() && cum[j + 1] < s) ++j;
+    const double seg = cum[j + 1] - cum[j];
+    const double t = seg > 0.0 ? std::clamp((s - cum[j]) / seg, 0.0, 1.0) : 0.0;
+    out.push_back(in[j] + t * (in[j + 1] - in[j]));
+    s_out.push_back(s);
+  }
+  if (L - s_out.back() > 1e-12) {
+    out.push_back(in.back());
+    s_out.push_back(L);
+  }
+}
+
+}  // namespace
+
+ReferencePath::ReferencePath(std::vector<Eigen::Vector3d> pts, std::vector<double> s, double sample_m,
+                             double kappa_max, const Eigen::Matrix4d& start_pose)
+    : pts_(std::move(pts)), s_(std::move(s)), sample_m_(sample_m), kappa_max_per_m_(kappa_max),
+      start_pose_(start_pose) {
+  build_chunks();
+}
+
+void ReferencePath::build_chunks() {
+  chunks_.clear();
+  for (std::size_t first = 0; first + 1 < pts_.size(); first += kChunkSamples) {
+    const std::size_t last = std::min(first + kChunkSamples, pts_.size() - 1);
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    for (std::size_t i = first; i <= last; ++i) c += pts_[i];
+    c /= static_cast<double>(last - first + 1);
+    double r = 0.0;
+    for (std::size_t i = first; i <= last; ++i) r = std::max(r, (pts_[i] - c).norm());
+    chunks_.push_back({c, r * (1.0 + 1e-12) + 1e-15, first, last});
+  }
+}
+
+ReferencePath ReferencePath::from_sections(const std::vector<PathSection>& sections, const Eigen::Matrix4d& start_pose,
+                                           double sample_m) {
+  check_sample(sample_m);
+  if (sections.empty()) throw std::invalid_argument("path.sections must hold at least one section");
+  double total = 0.0, kmax = 0.0;
+  for (std::size_t i = 0; i < sections.size(); ++i) {
+    const PathSection& sec = sections[i];
+    const std::string where = "path.sections[" + std::to_string(i) + "]";
+    if (!(sec.length_m > 0.0) || !std::isfinite(sec.length_m))
+      throw std::invalid_argument(where + ".length_mm must be > 0 (got " + mm(sec.length_m) + ")");
+    if (!(sec.curvature_per_m >= 0.0) || !std::isfinite(sec.curvature_per_m))
+      throw std::invalid_argument(where + ".curvature_per_m must be >= 0 and finite (got " +
+                                  std::to_string(sec.curvature_per_m) + ")");
+    if (!std::isfinite(sec.plane_rad)) throw std::invalid_argument(where + ".plane_deg must be finite");
+    total += sec.length_m;
+    kmax = std::max(kmax, sec.curvature_per_m);
+  }
+  if (sample_m > total) throw std::invalid_argument("path.sample_mm must not exceed the path length " + mm(total));
+
+  // Section ends as exact PTF poses; samples at s = k * sample within the section containing s.
+  std::vector<Eigen::Matrix4d> sec_start;
+  std::vector<double> sec_s0;
+  Eigen::Matrix4d X = start_pose;
+  double s0 = 0.0;
+  for (const PathSection& sec : sections) {
+    sec_start.push_back(X);
+    sec_s0.push_back(s0);
+    X = ptf::advance(X, ptf::curvature_pair(sec.curvature_per_m, sec.plane_rad), sec.length_m);
+    s0 += sec.length_m;
+  }
+  const Eigen::Vector3d end = X.block<3, 1>(0, 3);
+  std::vector<Eigen::Vector3d> pts;
+  std::vector<double> s;
+  const auto n = static_cast<std::size_t>(std::floor(total / sample_m + 1e-9));
+  std::size_t k_sec = 0;
+  for (std::size_t k = 0; k <= n; ++k) {
+    const double sk = static_cast<double>(k) * sample_m;
+    while (k_sec + 1 < sections.size() && sk >= sec_s0[k_sec + 1]) ++k_sec;
+    const PathSection& sec = sections[k_sec];
+    const Eigen::Matrix4d Xk =
+        ptf::advance(sec_start[k_sec], ptf::curvature_pair(sec.curvature_per_m, sec.plane_rad), sk - sec_s0[k_sec]);
+    pts.push_back(Xk.block<3, 1>(0, 3));
+    s.push_back(sk);
+  }
+  if (total - s.back() > 1e-12) {
+    pts.push_back(end);
+    s.push_back(total);
+  }
+  return ReferencePath(std::move(pts), std::move(s), sample_m, kmax, start_pose);
+}
+
+ReferencePath ReferencePath::from_points(const std::vector<Eigen::Vector3d>& points_m, double sample_m) {
+  check_sample(sample_m);
+  std::vector<Eigen::Vector3d> in;
+  for (std::size_t i = 0; i < points_m.size(); ++i) {
+    if (!points_m[i].allFinite())
+      throw std::invalid_argument("path point " + std::to_string(i) + " is not finite");
+    if (in.empty() || (points_m[i] - in.back()).norm() > 1e-12) in.push_back(points_m[i]);
+  }
+  if (in.size() < 2) throw std::invalid_argument("a path needs at least two distinct points");
+  std::vector<Eigen::Vector3d> pts;
+  std::vector<double> s;
+  resample(in, sample_m, pts, s);
+  if (pts.size() < 2) throw std::invalid_argument("path.sample_mm is longer than the path");
+  // Discrete curvature: turning angle between consecutive chords over the mean chord length.
+  double kmax = 0.0;
+  for (std::size_t i = 1; i + 1 < pts.size(); ++i) {
+    const Eigen::Vector3d a = pts[i] - pts[i - 1], b = pts[i + 1] - pts[i];
+    const double ang = std::atan2(a.cross(b).norm(), a.dot(b));
+    kmax = std::max(kmax, ang / (0.5 * (a.norm() + b.norm())));
+  }
+  const Eigen::Vector3d T = (pts[1] - pts[0]).normalized();
+  Eigen::Vector3d N1 = Eigen::Vector3d::UnitX();
+  if (std::abs(N1.dot(T)) > 0.99) N1 = Eigen::Vector3d::UnitY();
+  return ReferencePath(std::move(pts), std::move(s), sample_m, kmax, ptf::make_pose(in.front(), T, N1));
+}
+
+ReferencePath ReferencePath::from_csv(const std::string& file, double sample_m) {
+  std::ifstream in(file);
+  if (!in) throw std::runtime_error(file + ": cannot open the path CSV");
+  std::string line;
+  std::size_t line_no = 0;
+  auto trim = [](std::string v) {
+    const auto b = v.find_first_not_of(" \t\r");
+    const auto e = v.find_last_not_of(" \t\r");
+    return b == std::string::npos ? std::string() : v.substr(b, e - b + 1);
+  };
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (!trim(line).empty()) break;
+  }
+  if (trim(line) != "x_mm,y_mm,z_mm" && trim(line) != "x_mm, y_mm, z_mm")
+    throw std::runtime_error(file + ":" + std::to_string(line_no) + ": the header must be x_mm,y_mm,z_mm (got '" +
+                             trim(line) + "')");
+  static const char* const kColumns[] = {"x_mm", "y_mm", "z_mm"};
+  std::vector<Eigen::Vector3d> pts;
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (trim(line).empty()) continue;
+    std::stringstream ss(line);
+    std::string cell;
+    Eigen::Vector3d p;
+    int col = 0;
+    while (std::getline(ss, cell, ',')) {
+      if (col >= 3) throw std::runtime_error(file + ":" + std::to_string(line_no) + ": more than 3 columns");
+      const std::string v = trim(cell);
+      char* endp = nullptr;
+      const double d = std::strtod(v.c_str(), &endp);
+      if (v.empty() || endp != v.c_str() + v.size() || !std::isfinite(d))
+        throw std::runtime_error(file + ":" + std::to_string(line_no) + ": column " + kColumns[col] +
+                                 " is not a finite number (got '" + v + "')");
+      p[col++] = units::mm_to_m(d);
+    }
+    if (col != 3) throw std::runtime_error(file + ":" + std::to_string(line_no) + ": expected 3 columns x_mm,y_mm,z_mm");
+    pts.push_back(p);
+  }
+  try {
+    return from_points(pts, sample_m);
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(file + ": " + e.what());
+  }
+}
+
+Eigen::Vector3d ReferencePath::at(double s_m) const {
+  const double s = std::clamp(s_m, 0.0, length_m());
+  const auto it = std::upper_bound(s_.begin(), s_.end(), s);
+  if (it == s_.end()) return pts_.back();
+  const std::size_t j = static_cast<std::size_t>(it - s_.begin()) - 1;
+  const double t = (s - s_[j]) / (s_[j + 1] - s_[j]);
+  return pts_[j] + t * (pts_[j + 1] - pts_[j]);
+}
+
+PathPoint ReferencePath::closest_point(const Eigen::Vector3d& q) const {
+  PathPoint best;
+  double best_d2 = std::numeric_limits<double>::infinity();
+  for (const Chunk& ch : chunks_) {
+    const double lb = std::max(0.0, (ch.center - q).norm() - ch.radius_m);
+    if (lb * lb >= best_d2) continue;
+    for (std::size_t i = ch.first; i < ch.last; ++i) {
+      const Eigen::Vector3d a = pts_[i], ab = pts_[i + 1] - a;
+      const double len2 = ab.squaredNorm();
+      const double t = len2 > 0.0 ? std::clamp((q - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
+      const Eigen::Vector3d p = a + t * ab;
+      const double d2 = (p - q).squaredNorm();
+      if (d2 < best_d2) {
+        best_d2 = d2;
+        best.point = p;
+        best.s_m = s_[i] + t * (s_[i + 1] - s_[i]);
+      }
+    }
+  }
+  best.distance_m = std::sqrt(best_d2);
+  return best;
+}
+
+SphereIntersections ReferencePath::intersect_sphere(const Eigen::Vector3d& c, double r) const {
+  SphereIntersections out;
+  const std::size_t last_segment = pts_.size() - 2;
+  auto record = [&](std::size_t i, double t) {
+    const PathPoint p{pts_[i] + t * (pts_[i + 1] - pts_[i]), s_[i] + t * (s_[i + 1] - s_[i]), r};
+    if (out.n == 0 || p.s_m > out.forward.s_m) out.forward = p;
+    if (out.n == 0 || p.s_m < out.backward.s_m) out.backward = p;
+    ++out.n;
+  };
+  for (const Chunk& ch : chunks_) {
+    const double d = (ch.center - c).norm();
+    if (d - ch.radius_m > r || d + ch.radius_m < r) continue;  // chunk wholly outside or inside
+    for (std::size_t i = ch.first; i < ch.last; ++i) {
+      // |a + t (b - a) - c|^2 = r^2, t in [0, 1) (the last segment includes t = 1).
+      const Eigen::Vector3d ab = pts_[i + 1] - pts_[i], ac = pts_[i] - c;
+      const double A = ab.squaredNorm(), B = ac.dot(ab), C = ac.squaredNorm() - r * r;
+      if (A <= 0.0) continue;
+      const double disc = B * B - A * C;
+      if (disc < 0.0) continue;
+      const double sq = std::sqrt(disc);
+      // Numerically stable roots of A t^2 + 2 B t + C = 0.
+      const double qv = -(B + std::copysign(sq, B));
+      double t1 = qv / A, t2 = qv != 0.0 ? C / qv : t1;
+      if (t1 > t2) std::swap(t1, t2);
+      const double t_hi = i == last_segment ? 1.0 : std::nextafter(1.0, 0.0);
+      const bool in1 = t1 >= 0.0 && t1 <= t_hi, in2 = t2 >= 0.0 && t2 <= t_hi;
+      if (in1) record(i, t1);
+      if (in2 && (disc > 0.0 || !in1)) record(i, t2);
+    }
+  }
+  return out;
+}
+
+PathPoint ReferencePath::closest_to_sphere(const Eigen::Vector3d& c, double r) const {
+  PathPoint best;
+  double best_gap = std::numeric_limits<double>::infinity();
+  for (const Chunk& ch : chunks_) {
+    const double d = (ch.center - c).norm();
+    const double lo = std::max(0.0, d - ch.radius_m), hi = d + ch.radius_m;
+    const double lb = r < lo ? lo - r : (r > hi ? r - hi : 0.0);
+    if (lb >= best_gap) continue;
+    for (std::size_t i = ch.first; i < ch.last; ++i) {
+      // |x - c| is convex along the segment: below r, the farthest end is closest to the
+      // sphere; above r, the nearest point; in between the segment crosses the sphere.
+      const Eigen::Vector3d a = pts_[i], ab = pts_[i + 1] - a;
+      const double len2 = ab.squaredNorm();
+      const double t_near = len2 > 0.0 ? std::clamp((c - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
+      const double q_near = (a + t_near * ab - c).norm();
+      const double qa = (a - c).norm(), qb = (pts_[i + 1] - c).norm();
+      double t = t_near, gap = 0.0;
+      if (q_near > r) {
+        gap = q_near - r;
+      } else if (std::max(qa, qb) < r) {
+        t = qa > qb ? 0.0 : 1.0;
+        gap = r - std::max(qa, qb);
+      } else {
+        t = t_near;  // crossing: the sphere meets this segment (gap 0)
+      }
+      if (gap < best_gap) {
+        best_gap = gap;
+        best.point = a + t * ab;
+        best.s_m = s_[i] + t * (s_[i + 1] - s_[i]);
+        best.distance_m = (best.point - c).norm();
+      }
+    }
+  }
+  return best;
+}
+
+}  // namespace pbn
