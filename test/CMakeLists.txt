@@ -1,1 +1,22 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
 
+# pbn_add_test(NAME LIBS...): one executable per module test file, its tests discovered by ctest.
+function(pbn_add_test name)
+  add_executable(test_${name} test_${name}.cpp ${PBN_TEST_EXTRA_SOURCES})
+  target_link_libraries(test_${name} PRIVATE ${ARGN} GTest::gtest_main pbn_warnings)
+  gtest_discover_tests(test_${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
+endfunction()
+
+pbn_add_test(se3 pbn::core)
+pbn_add_test(ptf pbn::core)
+pbn_add_test(reference_path pbn::core)
+pbn_add_test(nlgl pbn::core)
+pbn_add_test(pbn_model pbn::core)
+pbn_add_test(adrc pbn::core)
+pbn_add_test(offset_qp pbn::core)
+pbn_add_test(tip_programming pbn::core)
+pbn_add_test(kinematic_loop pbn::sim)
+set(PBN_TEST_EXTRA_SOURCES alloc_counter.cpp)
+pbn_add_test(controller pbn::core)
+unset(PBN_TEST_EXTRA_SOURCES)

@@ -4,6 +4,8 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/LU>
+#include <Eigen/QR>
+#include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -62,6 +64,88 @@ void stage2_equality(unsigned m, double* result, unsigned n, const double* x, do
     if (grad)
       for (unsigned j = 0; j < n; ++j) grad[i * n + j] = s->A_mm(i, j);
   }
+}
+
+// Solution polishing (as OSQP does): fix the bounds that SLSQP left active and solve the
+// reduced problem exactly. SLSQP alone resolves a saturated vertex only to about sqrt(eps) in
+// the directions the residual is orthogonal to. Returns false (and leaves o) when the polished
+// point leaves the box.
+using DynMat = Eigen::MatrixXd;
+using DynVec = Eigen::VectorXd;
+
+void split_active(const Eigen::Vector4d& o, double ub, std::array<int, 4>& free_idx, int& n_free) {
+  const double tol = 1e-7 * ub;
+  n_free = 0;
+  for (int i = 0; i < 4; ++i)
+    if (o(i) > tol && o(i) < ub - tol) free_idx[static_cast<std::size_t>(n_free++)] = i;
+}
+
+Eigen::Vector4d snapped(const Eigen::Vector4d& o, double ub, const std::array<int, 4>& free_idx, int n_free) {
+  Eigen::Vector4d b = o;
+  for (int i = 0; i < 4; ++i) {
+    bool is_free = false;
+    for (int k = 0; k < n_free; ++k) is_free |= free_idx[static_cast<std::size_t>(k)] == i;
+    if (!is_free) b(i) = o(i) < 0.5 * ub ? 0.0 : ub;
+  }
+  return b;
+}
+
+bool in_box(const Eigen::Vector4d& o, double ub) { return o.minCoeff() >= -1e-12 * ub && o.maxCoeff() <= ub * (1 + 1e-12); }
+
+// Stage 1: the nearest reachable curvature t* = A o*. With the active bounds fixed, t* is the
+// fixed part plus the projection of the rest of t onto the range of the free columns; it does
+// not depend on which least-squares o achieves it. Accepted only as a small correction.
+bool polish_stage1(const Eigen::Matrix<double, 2, 4>& A, const Eigen::Vector2d& t, double ub, const Eigen::Vector4d& o,
+                   Eigen::Vector2d& t_star) {
+  std::array<int, 4> F{};
+  int nf = 0;
+  split_active(o, ub, F, nf);
+  const Eigen::Vector4d p = snapped(o, ub, F, nf);
+  Eigen::Vector4d fixed = p;
+  for (int k = 0; k < nf; ++k) fixed(F[static_cast<std::size_t>(k)]) = 0.0;
+  Eigen::Vector2d proj = A * fixed;
+  if (nf > 0) {
+    DynMat AF(2, nf);
+    for (int k = 0; k < nf; ++k) AF.col(k) = A.col(F[static_cast<std::size_t>(k)]);
+    const DynVec x = AF.completeOrthogonalDecomposition().solve(DynVec(t - proj));
+    proj += AF * x;
+  }
+  const Eigen::Vector2d approx = A * o;
+  if ((proj - approx).norm() > 1e-6 * std::max(1.0, approx.norm()) || (proj - t).norm() > (approx - t).norm() + 1e-12)
+    return false;
+  t_star = proj;
+  return true;
+}
+
+// Stage 2: min 1/2 o^T Q o s.t. A o = t over the free variables (KKT system).
+bool polish_stage2(const Eigen::Matrix<double, 2, 4>& A, const Eigen::Matrix4d& Q, const Eigen::Vector2d& t, double ub,
+                   Eigen::Vector4d& o) {
+  std::array<int, 4> F{};
+  int nf = 0;
+  split_active(o, ub, F, nf);
+  Eigen::Vector4d p = snapped(o, ub, F, nf);
+  if (nf > 0) {
+    DynMat K = DynMat::Zero(nf + 2, nf + 2);
+    DynVec rhs = DynVec::Zero(nf + 2);
+    Eigen::Vector4d fixed = p;
+    for (int k = 0; k < nf; ++k) fixed(F[static_cast<std::size_t>(k)]) = 0.0;
+    const Eigen::Vector4d Qfixed = Q * fixed;
+    for (int a = 0; a < nf; ++a) {
+      const int ia = F[static_cast<std::size_t>(a)];
+      for (int b = 0; b < nf; ++b) K(a, b) = Q(ia, F[static_cast<std::size_t>(b)]);
+      K(a, nf) = A(0, ia);
+      K(a, nf + 1) = A(1, ia);
+      K(nf, a) = A(0, ia);
+      K(nf + 1, a) = A(1, ia);
+      rhs(a) = -Qfixed(ia);
+    }
+    rhs.tail<2>() = t - A * fixed;
+    const DynVec x = K.completeOrthogonalDecomposition().solve(rhs);
+    for (int k = 0; k < nf; ++k) p(F[static_cast<std::size_t>(k)]) = x(k);
+  }
+  if (!in_box(p, ub) || (A * p - t).norm() > 1e-9 * std::max(1.0, t.norm())) return false;
+  o = p.cwiseMax(0.0).cwiseMin(ub);
+  return true;
 }
 
 }  // namespace
@@ -180,16 +264,22 @@ QpResult OffsetQp::solve_nlopt(const ptf::Curvature& target) noexcept {
     return r;
   }
   Eigen::Map<Eigen::Vector4d> o(x);
-  const Eigen::Vector2d t_star = s.A_mm * o;
+  Eigen::Vector2d t_star = s.A_mm * o;
+  polish_stage1(s.A_mm, target, om_mm, o, t_star);
+  f = (t_star - target).squaredNorm();
   r.saturated = std::sqrt(f) > 1e-9 * std::max(1.0, target.norm());
-  // Stage 2: least effort for exactly that curvature.
+  // Stage 2: least effort for exactly that curvature. It starts again from the box centre:
+  // started from stage 1's (generally not least-effort) point, SLSQP can stall there.
   s.t = r.saturated ? t_star : target;
+  for (double& xi : x) xi = 0.5 * om_mm;
   rc = nlopt_optimize(s.stage2, x, &f);
   if (rc < 0 && rc != NLOPT_ROUNDOFF_LIMITED) {
     r.error = QpError::kSolverFailure;
     return r;
   }
   if (rc == NLOPT_MAXEVAL_REACHED) r.convergence = QpConvergence::kIterationLimit;
+  Eigen::Vector4d o2 = o;
+  if (polish_stage2(s.A_mm, s.Q, s.t, om_mm, o2)) o = o2;
   r.o = (o * 1e-3).cwiseMax(0.0).cwiseMin(model_->config().o_max_m);
   r.achieved = model_->eta_pi() * r.o;
   r.iterations = s.evaluations;

@@ -8,6 +8,7 @@
 namespace pbn {
 namespace {
 constexpr double kTol = kPermissibilityTolerance_m;
+constexpr double kMinMove_m = 1e-12;  // moves shorter than this are not commanded
 }
 
 const char* to_string(PlanStatus s) noexcept {
@@ -36,7 +37,7 @@ void TipProgrammer::add_phase(TipProgram& p, Offsets& pos, int line,
   ph.line = line;
   ph.start_m = pos;
   for (const auto& [seg, to] : moves) {
-    if (std::abs(to - pos(seg)) <= kTol) continue;
+    if (std::abs(to - pos(seg)) <= kMinMove_m) continue;
     ph.moves[static_cast<std::size_t>(ph.count++)] = {seg, pos(seg), to};
     ph.duration_s = std::max(ph.duration_s, std::abs(to - pos(seg)) / config_.nu_s_mps);
     pos(seg) = to;
@@ -159,24 +160,58 @@ void TipProgrammer::state_at(const TipProgram& p, double t, Offsets& pos, Offset
 }
 
 PermissibilityCheck TipProgrammer::verify_phase(const ProgramPhase& ph, double lead, double& t_bad) const noexcept {
-  // Positions are piecewise linear in time, with breakpoints where moves end: sample those and
-  // a uniform grid; the velocity at a sample is the one just after it.
-  const int n = config_.samples_per_phase;
-  for (int k = 0; k <= n + ph.count; ++k) {
-    double t = 0.0;
-    if (k <= n) {
-      t = ph.duration_s * static_cast<double>(k) / n;
-    } else {
-      const SegmentMove& mv = ph.moves[static_cast<std::size_t>(k - n - 1)];
-      t = std::abs(mv.to_m - mv.from_m) / config_.nu_s_mps;
-    }
+  // Exact verification. Positions are piecewise linear in time; the conditions can change only
+  // where a move ends or where two segments' positions differ by 0 or +-tolerance. Between such
+  // events the ordering and the velocities are constant, so checking every event time and the
+  // midpoint between consecutive events checks every instant. A uniform grid is added on top.
+  constexpr std::size_t kMaxEvents = 160;
+  std::array<double, kMaxEvents> ev{};
+  std::size_t n_ev = 0;
+  auto add = [&](double t) {
+    if (n_ev < kMaxEvents && t >= 0.0 && t <= ph.duration_s) ev[n_ev++] = t;
+  };
+  add(0.0);
+  add(ph.duration_s);
+  std::array<double, kSegments + 2> breaks{};
+  std::size_t n_br = 0;
+  breaks[n_br++] = 0.0;
+  for (int j = 0; j < ph.count; ++j) {
+    const SegmentMove& mv = ph.moves[static_cast<std::size_t>(j)];
+    breaks[n_br++] = std::abs(mv.to_m - mv.from_m) / config_.nu_s_mps;
+    add(breaks[n_br - 1]);
+  }
+  breaks[n_br++] = ph.duration_s;
+  std::sort(breaks.begin(), breaks.begin() + static_cast<std::ptrdiff_t>(n_br));
+  for (std::size_t b = 0; b + 1 < n_br; ++b) {
+    const double t0 = breaks[b], t1 = breaks[b + 1];
+    if (t1 <= t0) continue;
+    Offsets p0, v;
+    phase_state(ph, t0, p0, v);
+    for (int a = 0; a < kSegments; ++a)
+      for (int c = a + 1; c < kSegments; ++c) {
+        const double dv = v(a) - v(c);
+        if (dv == 0.0) continue;
+        for (const double gap : {0.0, kTol, -kTol}) add(t0 + (gap - (p0(a) - p0(c))) / dv);
+      }
+  }
+  const int n_grid = config_.samples_per_phase;
+  for (int k = 1; k < n_grid; ++k) add(ph.duration_s * static_cast<double>(k) / n_grid);
+  std::sort(ev.begin(), ev.begin() + static_cast<std::ptrdiff_t>(n_ev));
+
+  auto check_at = [&](double t) {
     Offsets pos, vel;
     phase_state(ph, t, pos, vel);
     PermissibilityCheck c = check_permissibility(*model_, pos, vel);
     if (c.ok() && std::abs(pos.maxCoeff() - lead) > kTol) c = {Permissibility::kTipMoved, -1};  // P3
-    if (!c.ok()) {
-      t_bad = t;
-      return c;
+    return c;
+  };
+  for (std::size_t k = 0; k < n_ev; ++k) {
+    for (const double t : {ev[k], k + 1 < n_ev ? 0.5 * (ev[k] + ev[k + 1]) : ev[k]}) {
+      const PermissibilityCheck c = check_at(t);
+      if (!c.ok()) {
+        t_bad = t;
+        return c;
+      }
     }
   }
   return {};

@@ -230,8 +230,14 @@ PathPoint ReferencePath::closest_point(const Eigen::Vector3d& q) const {
 SphereIntersections ReferencePath::intersect_sphere(const Eigen::Vector3d& c, double r) const {
   SphereIntersections out;
   const std::size_t last_segment = pts_.size() - 2;
+  // Crossings closer than this along the path are one (a tangent touch whose discriminant
+  // rounds positive, or a root at a shared vertex found from both sides).
+  constexpr double kSameCrossing_m = 1e-9;
+  double last_s = -1.0;
   auto record = [&](std::size_t i, double t) {
     const PathPoint p{pts_[i] + t * (pts_[i + 1] - pts_[i]), s_[i] + t * (s_[i + 1] - s_[i]), r};
+    if (out.n > 0 && std::abs(p.s_m - last_s) < kSameCrossing_m) return;
+    last_s = p.s_m;
     if (out.n == 0 || p.s_m > out.forward.s_m) out.forward = p;
     if (out.n == 0 || p.s_m < out.backward.s_m) out.backward = p;
     ++out.n;

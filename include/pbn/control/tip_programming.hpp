@@ -2,7 +2,8 @@
 // PBN tip programming (Section III.B.3, Algorithm 2): a schedule of segment moves at nu_s that
 // takes the segments from their current distal tip positions to the desired offsets o^d while
 // the leading tip stays fixed and the permissibility conditions (pbn/needle/permissibility.hpp)
-// hold at every instant; then the advance of all segments by m at nu_all.
+// hold at every instant; then the advance of all segments by m at nu_all. "Every instant" is
+// checked exactly: between the times where a move ends or two segments cross, nothing changes.
 //
 // The planner works on distal tip positions s_i (along the needle axis). The drives command
 // proximal insertion lengths l_i; on a curved needle the two differ (the paper's reference [12],
@@ -23,7 +24,8 @@ struct ProgrammingConfig {
   /// Merge consecutive phases into simultaneous moves where the merged motion still keeps every
   /// condition (checked by sampling). false: the paper's strictly sequential lines.
   bool overlap_phases = false;
-  int samples_per_phase = 16;  ///< verification samples per phase (besides its breakpoints)
+  /// Extra uniform samples per phase on top of the exact event-based verification.
+  int samples_per_phase = 16;
 };
 
 struct SegmentMove {

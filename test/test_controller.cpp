@@ -1,0 +1,83 @@
+// The controller cycle object: configure allocates and validates; the cycle does neither.
+#include "pbn/control/controller.hpp"
+
+#include <cmath>
+
+#include "alloc_counter.hpp"
+#include "pbn/geometry/reference_path.hpp"
+#include "pbn/paper.hpp"
+#include "test_util.hpp"
+
+namespace pbn {
+namespace {
+
+TEST(Controller, TheCycleAllocatesNothingAfterConfigure) {
+  const ReferencePath path = paper::table2_path();
+  for (const ControllerConfig& cfg : {paper::table4_ladrc(), paper::table4_nadrc()}) {
+    Controller ctl;
+    ctl.configure(cfg, &path);
+    Eigen::Matrix4d X = ptf::make_pose({1.5e-3, 1.5e-3, 0.0}, {0, 0, 1}, {1, 0, 0});
+    Offsets o = Offsets::Zero(), s = Offsets::Zero();
+    test::AllocationScope scope;
+    for (int cycle = 0; cycle < 30; ++cycle) {
+      const GuidanceResult& g = ctl.guide(X);
+      for (int k = 0; k < 40; ++k) o = ctl.llc_tick(ctl.model().curvature(o), o).qp.o;
+      const TipProgram p = ctl.program(s, o);
+      if (p.ok()) s = p.end_m + Offsets::Constant(p.advance_m);
+      ctl.discrepancy().accumulate(ctl.model().curvature(o), p.advance_m);
+      X = ptf::advance(X, ctl.model().curvature(o), cfg.guidance.step_m);
+      (void)g;
+    }
+    (void)ctl.guide_to_target(X, Eigen::Vector3d(0.01, 0.0, 0.1));
+    EXPECT_EQ(scope.count(), 0u);
+  }
+}
+
+TEST(Controller, InvalidMeasurementsHoldTheOffsetsAndLeaveTheObserverAlone) {
+  const ReferencePath path = paper::table2_path();
+  Controller ctl;
+  ctl.configure(paper::table4_ladrc(), &path);
+  ctl.guide(ptf::make_pose({1.5e-3, 1.5e-3, 0.0}, {0, 0, 1}, {1, 0, 0}));
+  const Offsets o(0.001, 0.0, 0.0, 0.002);
+  const ptf::Curvature z1 = ctl.adrc().zeta1();
+  const LlcResult& r = ctl.llc_tick({std::nan(""), 0.0}, o);
+  EXPECT_FALSE(r.valid);
+  EXPECT_EQ(r.qp.o, o);
+  EXPECT_EQ(ctl.adrc().zeta1(), z1);
+}
+
+TEST(Controller, ALowLevelTickFeedsTheObserverTheAchievedInputUnderSaturation) {
+  const ReferencePath path = paper::table2_path();
+  Controller ctl;
+  ControllerConfig cfg = paper::table4_ladrc();
+  ctl.configure(cfg, &path);
+  // A tip far off the path asks for far more curvature than 90 1/m.
+  ctl.guide(ptf::make_pose({0.01, 0.0, 0.005}, {0, 0, 1}, {1, 0, 0}));
+  Offsets o = Offsets::Zero();
+  for (int k = 0; k < 200; ++k) o = ctl.llc_tick(ctl.model().curvature(o), o).qp.o;
+  const LlcResult& r = ctl.last_llc();
+  EXPECT_TRUE(r.qp.saturated);
+  EXPECT_LE(o.maxCoeff(), cfg.needle.o_max_m + 1e-15);
+  // With anti-windup the estimate stays at the achievable curvature, not beyond it.
+  EXPECT_LT((ctl.adrc().zeta1() - ctl.model().curvature(o)).norm(), 1.0);
+  EXPECT_LT(ctl.adrc().zeta2().norm(), 5.0);
+}
+
+TEST(Controller, ConfigureRejectsAGuidanceRadiusTooLargeForThePath) {
+  // 250 1/m: 1 / kappa_max = 4 mm < r = 5 mm.
+  const ReferencePath path = ReferencePath::from_sections({{0.005, 250.0, 0.0}}, paper::start_pose());
+  Controller ctl;
+  EXPECT_THROW(ctl.configure(paper::table4_ladrc(), &path), std::invalid_argument);
+}
+
+TEST(Controller, TargetModeSteersTowardTheTarget) {
+  Controller ctl;
+  ctl.configure(paper::table4_ladrc(), nullptr);
+  EXPECT_TRUE(ctl.target_mode());
+  const GuidanceResult& g = ctl.guide_to_target(paper::start_pose(), {0.005, 0.0, 0.1});
+  EXPECT_TRUE(g.valid);
+  EXPECT_GT(g.cd.x(), 0.0);
+}
+
+}  // namespace
+}  // namespace pbn

@@ -1,0 +1,58 @@
+// The controller core in closed loop with an ideal kinematic needle (eq. 3, no disturbance).
+#include "pbn/sim/kinematic_loop.hpp"
+
+#include "pbn/paper.hpp"
+#include "test_util.hpp"
+
+namespace pbn {
+namespace {
+
+KinematicLoopResult run(const ControllerConfig& c) {
+  KinematicLoopConfig cfg;
+  cfg.controller = c;
+  cfg.start_offset_m = {1.5e-3, 1.5e-3, 0.0};
+  return run_kinematic_loop(paper::table2_path(), cfg);
+}
+
+TEST(KinematicLoop, LadrcFromThePaperStartSettlesOnTheTableIIPathAndTracksIt) {
+  const KinematicLoopResult r = run(paper::table4_ladrc());
+  EXPECT_EQ(r.permissibility_violations, 0);
+  EXPECT_LT(r.metrics.mean_m, 0.17e-3);  // Table III's LADRC mean, which includes sensor noise
+  EXPECT_LT(r.metrics.max_m, 0.42e-3);
+  EXPECT_GT(r.metrics.settle_depth_m, 0.0);
+  EXPECT_LT(r.metrics.settle_depth_m, 0.025);
+  EXPECT_LE(r.max_offset_m, 0.030);
+  EXPECT_NEAR(r.samples.back().depth_m, 0.118, 0.003);  // stopped by the goal's normal plane
+}
+
+TEST(KinematicLoop, NadrcAlsoSettlesAndTracks) {
+  const KinematicLoopResult r = run(paper::table4_nadrc());
+  EXPECT_EQ(r.permissibility_violations, 0);
+  EXPECT_LT(r.metrics.mean_m, 0.26e-3);
+  EXPECT_LT(r.metrics.max_m, 0.60e-3);
+}
+
+TEST(KinematicLoop, WithoutTheInitialOffsetTheNeedleStaysOnThePath) {
+  KinematicLoopConfig cfg;
+  cfg.controller = paper::table4_ladrc();
+  const KinematicLoopResult r = run_kinematic_loop(paper::table2_path(), cfg);
+  EXPECT_LT(r.metrics.max_m, 0.3e-3);
+}
+
+TEST(KinematicLoop, TrackingMetricsFollowTableIIIDefinitions) {
+  std::vector<KinematicSample> s(5);
+  const double e[] = {1e-3, 0.6e-3, 0.2e-3, 0.3e-3, 0.1e-3};
+  for (int i = 0; i < 5; ++i) {
+    s[static_cast<std::size_t>(i)].depth_m = 0.01 * i;
+    s[static_cast<std::size_t>(i)].e_pos_m = e[i];
+  }
+  const TrackingMetrics m = tracking_metrics(s, 0.02, 0.4e-3);
+  EXPECT_EQ(m.samples, 3);
+  EXPECT_NEAR(m.mean_m, 0.2e-3, 1e-15);
+  EXPECT_NEAR(m.max_m, 0.3e-3, 1e-15);
+  EXPECT_NEAR(m.settle_depth_m, 0.02, 1e-15);  // first sample after the last one >= 0.5 mm
+  EXPECT_DOUBLE_EQ(m.target_m, 0.4e-3);
+}
+
+}  // namespace
+}  // namespace pbn

@@ -1,0 +1,153 @@
+// The nonlinear guidance law, Algorithm 1.
+#include "pbn/control/nlgl.hpp"
+
+#include <Eigen/Geometry>
+#include <cmath>
+
+#include "pbn/geometry/reference_path.hpp"
+#include "pbn/geometry/se3.hpp"
+#include "pbn/paper.hpp"
+#include "test_util.hpp"
+
+namespace pbn {
+namespace {
+
+const NlglConfig kCfg{5e-3, 5e-3};
+
+ReferencePath straight_path() { return ReferencePath::from_points({{0, 0, 0}, {0, 0, 0.1}}, 50e-6); }
+
+TEST(Nlgl, GivenTwoIntersectionsItPicksTheFurtherForwardOne) {
+  const ReferencePath path = straight_path();
+  Nlgl g;
+  g.configure(kCfg, &path);
+  const GuidanceResult r = g.step(ptf::make_pose({0.001, 0, 0.02}, {0, 0, 1}, {1, 0, 0}));
+  EXPECT_EQ(r.which, GuidanceCase::kForwardIntersection);
+  EXPECT_EQ(r.n, 2);
+  EXPECT_NEAR(r.pseudo_target.z(), 0.02 + std::sqrt(25e-6 - 1e-6), 1e-12);
+  EXPECT_TRUE(r.valid);
+  // Off-path toward +N1 (= +x): steer back toward -N1, no N2 component.
+  EXPECT_LT(r.cd.x(), 0.0);
+  EXPECT_NEAR(r.cd.y(), 0.0, 1e-12);
+}
+
+TEST(Nlgl, OnThePathAndAlignedItAsksForNoCurvature) {
+  const ReferencePath path = straight_path();
+  Nlgl g;
+  g.configure(kCfg, &path);
+  const GuidanceResult r = g.step(ptf::make_pose({0, 0, 0.05}, {0, 0, 1}, {1, 0, 0}));
+  EXPECT_LT(r.cd.norm(), 1e-12);
+}
+
+TEST(Nlgl, CurvatureIsTheAngleToThePseudoTargetOverTheStep) {
+  // Target straight to +N1 side at 30 deg from T: rotation about N2 by 30 deg -> kappa1 = angle / m.
+  Nlgl g;
+  g.configure_target_mode(kCfg);
+  const double a = 30.0 * 3.14159265358979 / 180.0;
+  const GuidanceResult r = g.step_to_target(Eigen::Matrix4d::Identity(), {std::cos(a) * 0.01, std::sin(a) * 0.01, 0.0});
+  EXPECT_NEAR(r.cd.x(), a / 5e-3, 1e-9);  // positive kappa1 bends T toward N1
+  EXPECT_NEAR(r.cd.y(), 0.0, 1e-12);
+  const GuidanceResult q = g.step_to_target(Eigen::Matrix4d::Identity(), {std::cos(a) * 0.01, 0.0, std::sin(a) * 0.01});
+  EXPECT_NEAR(q.cd.x(), 0.0, 1e-12);
+  EXPECT_NEAR(q.cd.y(), a / 5e-3, 1e-9);  // toward N2: positive kappa2
+}
+
+TEST(Nlgl, FollowingTheDesiredCurvatureTurnsTheTangentToTheDesiredOne) {
+  // For a pseudo-target in the plane of T and N1, X^-1 X^d is a rotation about N2 alone, so
+  // advancing by m at c^d turns T exactly onto T^d. (Out of that plane, line 14's N1^d adds a
+  // rotation about T that line 19 drops: Algorithm 1 as written.)
+  Nlgl g;
+  g.configure_target_mode(kCfg);
+  const Eigen::Matrix4d X = ptf::make_pose({0.001, 0, 0}, {0.1, 0.2, 1.0}, {1, 0, 0});
+  const Eigen::Vector3d target =
+      X.block<3, 1>(0, 3) + 0.008 * X.block<3, 1>(0, 0).normalized() - 0.003 * X.block<3, 1>(0, 1);
+  const GuidanceResult r = g.step_to_target(X, target);
+  const Eigen::Matrix4d Y = ptf::advance(X, r.cd, kCfg.step_m);
+  const Eigen::Vector3d Td = (target - X.block<3, 1>(0, 3)).normalized();
+  const Eigen::Vector3d T1 = Y.block<3, 1>(0, 0);
+  EXPECT_NEAR(T1.dot(Td), 1.0, 1e-9);
+}
+
+TEST(Nlgl, SingleIntersectionNearTheStartUsesIt) {
+  const ReferencePath path = straight_path();
+  Nlgl g;
+  g.configure(kCfg, &path);
+  const GuidanceResult r = g.step(ptf::make_pose({0.001, 0, -0.001}, {0, 0, 1}, {1, 0, 0}));
+  EXPECT_EQ(r.n, 1);
+  EXPECT_EQ(r.which, GuidanceCase::kSingleIntersection);
+  EXPECT_NEAR((r.pseudo_target - Eigen::Vector3d(0.001, 0, -0.001)).norm(), 5e-3, 1e-12);
+}
+
+TEST(Nlgl, SingleIntersectionNearTheEndAimsAtTheEndPoint) {
+  const ReferencePath path = straight_path();
+  Nlgl g;
+  g.configure(kCfg, &path);
+  const GuidanceResult r = g.step(ptf::make_pose({0.001, 0, 0.098}, {0, 0, 1}, {1, 0, 0}));
+  EXPECT_EQ(r.n, 1);
+  EXPECT_EQ(r.which, GuidanceCase::kPathEnd);
+  EXPECT_LT((r.pseudo_target - path.end()).norm(), 1e-15);
+  EXPECT_DOUBLE_EQ(r.pseudo_target_s_m, path.length_m());
+}
+
+TEST(Nlgl, NoIntersectionAimsAtThePathPointClosestToTheSphere) {
+  const ReferencePath path = straight_path();
+  Nlgl g;
+  g.configure(kCfg, &path);
+  const GuidanceResult r = g.step(ptf::make_pose({0.01, 0, 0.03}, {0, 0, 1}, {1, 0, 0}));
+  EXPECT_EQ(r.n, 0);
+  EXPECT_EQ(r.which, GuidanceCase::kClosestToSphere);
+  EXPECT_NEAR(r.pseudo_target.z(), 0.03, 1e-12);
+  EXPECT_LT(r.cd.x(), 0.0);  // 90 deg to the path: steer hard toward -N1
+}
+
+TEST(Nlgl, DegenerateFrameWhenN2IsParallelToTheDesiredTangent) {
+  Nlgl g;
+  g.configure_target_mode(kCfg);
+  // Target straight along N2 (body z = world y here): line 14's cross product vanishes.
+  const Eigen::Matrix4d X = ptf::make_pose({0, 0, 0}, {0, 0, 1}, {1, 0, 0});  // N2 = T x N1 = +y
+  const GuidanceResult r = g.step_to_target(X, {0.0, 0.01, 0.0});
+  EXPECT_TRUE(r.degenerate_frame);
+  ASSERT_TRUE(r.valid);
+  EXPECT_NEAR(r.cd.x(), 0.0, 1e-9);
+  EXPECT_NEAR(r.cd.y(), (3.14159265358979 / 2) / 5e-3, 1e-6);  // a 90 deg turn toward N2
+  const Eigen::Matrix3d Rd = r.desired_pose.topLeftCorner<3, 3>();
+  EXPECT_LT(se3::orthogonality_error(Rd), 1e-12);
+}
+
+TEST(Nlgl, PseudoTargetAtTheTipIsInvalidAndAsksForNothing) {
+  Nlgl g;
+  g.configure_target_mode(kCfg);
+  const GuidanceResult r = g.step_to_target(Eigen::Matrix4d::Identity(), Eigen::Vector3d::Zero());
+  EXPECT_FALSE(r.valid);
+  EXPECT_EQ(r.cd, ptf::Curvature::Zero());
+}
+
+TEST(Nlgl, SphereRadiusMustBeBelowTheInverseOfThePathCurvature) {
+  const ReferencePath path = paper::table2_path();  // kappa_max 6.67 1/m -> 1/kappa = 150 mm
+  Nlgl g;
+  EXPECT_NO_THROW(g.configure({0.149, 5e-3}, &path));
+  try {
+    g.configure({0.151, 5e-3}, &path);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("controller.sphere_radius_mm"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("1/kappa_max"), std::string::npos);
+  }
+  EXPECT_THROW(g.configure({0.0, 5e-3}, &path), std::invalid_argument);
+  EXPECT_THROW(g.configure({5e-3, -1.0}, &path), std::invalid_argument);
+}
+
+TEST(Nlgl, TableIIPathFromThePaperStartSteersBackTowardThePath) {
+  const ReferencePath path = paper::table2_path();
+  Nlgl g;
+  g.configure(kCfg, &path);
+  const Eigen::Matrix4d X = ptf::make_pose({1.5e-3, 1.5e-3, 0}, {0, 0, 1}, {1, 0, 0});
+  const GuidanceResult r = g.step(X);
+  EXPECT_EQ(r.n, 1);  // the sphere around the off-path start crosses the path once, forward
+  EXPECT_LT(r.cd.x(), 0.0);
+  EXPECT_LT(r.cd.y(), 0.0);
+  // docs/paper-notes.md: about 90 1/m in the first cycle.
+  EXPECT_NEAR(r.cd.norm(), 90.0, 15.0);
+}
+
+}  // namespace
+}  // namespace pbn

@@ -1,0 +1,174 @@
+// Reference paths: Table II construction, CSV loading, closest point and sphere intersections.
+#include "pbn/geometry/reference_path.hpp"
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+
+#include "pbn/paper.hpp"
+#include "test_util.hpp"
+
+namespace pbn {
+namespace {
+
+// Independent composition of planar arcs: each arc rotates the whole frame about its binormal
+// T x b by kappa L (parallel transport along a circle), and moves the point by the chord.
+Eigen::Vector3d compose_arcs(const std::vector<PathSection>& secs) {
+  Eigen::Vector3d p = Eigen::Vector3d::Zero(), T = Eigen::Vector3d::UnitZ(), N1 = Eigen::Vector3d::UnitX(),
+                  N2 = Eigen::Vector3d::UnitY();
+  for (const PathSection& s : secs) {
+    const double k = s.curvature_per_m, L = s.length_m;
+    if (k == 0.0) {
+      p += L * T;
+      continue;
+    }
+    const Eigen::Vector3d b = std::cos(s.plane_rad) * N1 + std::sin(s.plane_rad) * N2;
+    p += T * std::sin(k * L) / k + b * (1.0 - std::cos(k * L)) / k;
+    const Eigen::AngleAxisd rot(k * L, T.cross(b).normalized());
+    T = rot * T;
+    N1 = rot * N1;
+    N2 = rot * N2;
+  }
+  return p;
+}
+
+TEST(ReferencePath, TableIIEndPointMatchesAnIndependentCompositionOfItsThreeArcs) {
+  const ReferencePath path = paper::table2_path();
+  const Eigen::Vector3d expected = compose_arcs(paper::table2_sections());
+  EXPECT_LT(test::max_abs_diff(path.end(), expected), 1e-12);
+  // docs/paper-notes.md: "ends near (26.5, 14.9, 114.5) mm".
+  EXPECT_NEAR(path.end().x(), 26.5e-3, 0.05e-3);
+  EXPECT_NEAR(path.end().y(), 14.9e-3, 0.05e-3);
+  EXPECT_NEAR(path.end().z(), 114.5e-3, 0.05e-3);
+  EXPECT_NEAR(path.length_m(), 0.120, 1e-15);
+  EXPECT_EQ(path.size(), 2401u);  // 120 mm at 50 um, both ends
+  EXPECT_DOUBLE_EQ(path.kappa_max_per_m(), 6.67);
+}
+
+TEST(ReferencePath, SectionsWithBadValuesAreRejectedNamingTheField) {
+  auto secs = paper::table2_sections();
+  secs[1].length_m = -1e-3;
+  try {
+    ReferencePath::from_sections(secs, paper::start_pose());
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("path.sections[1].length_mm must be > 0"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(ReferencePath::from_sections({}, paper::start_pose()), std::invalid_argument);
+  EXPECT_THROW(ReferencePath::from_sections(paper::table2_sections(), paper::start_pose(), 0.0), std::invalid_argument);
+}
+
+// Brute force on a much finer sampling of the same polyline.
+PathPoint brute_closest(const ReferencePath& p, const Eigen::Vector3d& q) {
+  PathPoint best;
+  best.distance_m = 1e9;
+  for (std::size_t i = 0; i + 1 < p.size(); ++i)
+    for (int k = 0; k <= 50; ++k) {
+      const double t = k / 50.0;
+      const Eigen::Vector3d x = p.point(i) + t * (p.point(i + 1) - p.point(i));
+      if ((x - q).norm() < best.distance_m) best = {x, p.arc_length(i) + t * (p.arc_length(i + 1) - p.arc_length(i)), (x - q).norm()};
+    }
+  return best;
+}
+
+TEST(ReferencePath, ClosestPointAgreesWithBruteForce) {
+  const ReferencePath path = paper::table2_path(0.5e-3);  // coarser so brute force stays fast
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> u(-0.03, 0.03), z(-0.01, 0.13);
+  for (int k = 0; k < 200; ++k) {
+    const Eigen::Vector3d q(u(rng) + 0.01, u(rng), z(rng));
+    const PathPoint a = path.closest_point(q), b = brute_closest(path, q);
+    ASSERT_LE(a.distance_m, b.distance_m + 1e-12);
+    ASSERT_NEAR(a.distance_m, b.distance_m, 1e-6);
+    ASSERT_NEAR((path.at(a.s_m) - a.point).norm(), 0.0, 1e-12);
+  }
+}
+
+TEST(ReferencePath, SphereIntersectionsAreExactAndCountEachCrossingOnce) {
+  const ReferencePath path = paper::table2_path();
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> s(0.0, 0.12), off(-2e-3, 2e-3);
+  for (int k = 0; k < 300; ++k) {
+    const Eigen::Vector3d c = path.at(s(rng)) + Eigen::Vector3d(off(rng), off(rng), off(rng));
+    const double r = 5e-3;
+    const SphereIntersections hits = path.intersect_sphere(c, r);
+    // Independent count: sign changes of |x - c| - r over the vertices (no tangencies here).
+    int changes = 0;
+    for (std::size_t i = 0; i + 1 < path.size(); ++i)
+      if (((path.point(i) - c).norm() - r) * ((path.point(i + 1) - c).norm() - r) < 0.0) ++changes;
+    ASSERT_EQ(hits.n, changes) << "k = " << k;
+    if (hits.n > 0) {
+      EXPECT_NEAR((hits.forward.point - c).norm(), r, 1e-15);
+      EXPECT_NEAR((hits.backward.point - c).norm(), r, 1e-15);
+      EXPECT_GE(hits.forward.s_m, hits.backward.s_m);
+      EXPECT_NEAR((path.at(hits.forward.s_m) - hits.forward.point).norm(), 0.0, 1e-12);
+    }
+  }
+}
+
+TEST(ReferencePath, TipOnTheStraightSectionSeesTwoIntersectionsSymmetricAboutIt) {
+  const ReferencePath path = paper::table2_path();
+  const SphereIntersections hits = path.intersect_sphere({0.0, 0.0, 0.006}, 0.003);
+  ASSERT_EQ(hits.n, 2);
+  EXPECT_NEAR(hits.forward.s_m, 0.009, 1e-12);
+  EXPECT_NEAR(hits.backward.s_m, 0.003, 1e-12);
+}
+
+TEST(ReferencePath, ATangentSphereTouchesOnce) {
+  const ReferencePath path = ReferencePath::from_points({{0, 0, 0}, {0, 0, 0.01}}, 1e-3);
+  const SphereIntersections hits = path.intersect_sphere({0.002, 0.0, 0.0055}, 0.002);
+  EXPECT_EQ(hits.n, 1);
+  EXPECT_NEAR(hits.forward.s_m, 0.0055, 1e-9);
+}
+
+TEST(ReferencePath, ASphereFarFromThePathHasNoIntersectionAndTheClosestPointToItIsTheNearestPoint) {
+  const ReferencePath path = ReferencePath::from_points({{0, 0, 0}, {0, 0, 0.02}}, 1e-3);
+  EXPECT_EQ(path.intersect_sphere({0.01, 0.0, 0.01}, 0.003).n, 0);
+  const PathPoint p = path.closest_to_sphere({0.01, 0.0, 0.01}, 0.003);
+  EXPECT_NEAR(p.s_m, 0.01, 1e-12);
+  // A sphere that contains the whole path: the farthest point is closest to its surface.
+  const PathPoint q = path.closest_to_sphere({0.0, 0.0, 0.001}, 0.05);
+  EXPECT_NEAR(q.s_m, 0.02, 1e-12);
+}
+
+TEST(ReferencePath, PathCsvIsResampledByArcLength) {
+  const std::string file = ::testing::TempDir() + "/pbn_path.csv";
+  {
+    std::ofstream out(file);
+    out << "x_mm,y_mm,z_mm\n0,0,0\n0,0,10\n0,10,10\n";
+  }
+  const ReferencePath p = ReferencePath::from_csv(file, 0.05e-3);
+  EXPECT_NEAR(p.length_m(), 0.020, 1e-12);
+  EXPECT_EQ(p.size(), 401u);
+  EXPECT_LT(test::max_abs_diff(p.at(0.015), Eigen::Vector3d(0, 0.005, 0.010)), 1e-12);
+  EXPECT_GT(p.kappa_max_per_m(), 1000.0);  // a corner: huge discrete curvature
+}
+
+TEST(ReferencePath, BadCsvNamesTheFileLineAndColumn) {
+  const std::string file = ::testing::TempDir() + "/pbn_bad.csv";
+  {
+    std::ofstream out(file);
+    out << "x_mm,y_mm,z_mm\n0,0,0\n0,abc,10\n";
+  }
+  try {
+    ReferencePath::from_csv(file);
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(file + ":3: column y_mm"), std::string::npos) << e.what();
+  }
+  {
+    std::ofstream out(file);
+    out << "x,y,z\n0,0,0\n";
+  }
+  EXPECT_THROW(ReferencePath::from_csv(file), std::runtime_error);
+  EXPECT_THROW(ReferencePath::from_csv(file + ".missing"), std::runtime_error);
+  {
+    std::ofstream out(file);
+    out << "x_mm,y_mm,z_mm\n1,1,1\n1,1,1\n";
+  }
+  EXPECT_THROW(ReferencePath::from_csv(file), std::runtime_error);  // fewer than two distinct points
+}
+
+}  // namespace
+}  // namespace pbn
