@@ -1,2 +1,6 @@
 add_executable(pbn-demo pbn_demo.cpp)
 target_link_libraries(pbn-demo PRIVATE pbn::sim pbn_warnings)
+
+find_package(benchmark REQUIRED)
+add_executable(pbn-bench pbn_bench.cpp)
+target_link_libraries(pbn-bench PRIVATE pbn::sim benchmark::benchmark pbn_warnings)

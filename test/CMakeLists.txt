@@ -20,3 +20,9 @@ pbn_add_test(kinematic_loop pbn::sim)
 set(PBN_TEST_EXTRA_SOURCES alloc_counter.cpp)
 pbn_add_test(controller pbn::core)
 unset(PBN_TEST_EXTRA_SOURCES)
+
+# find_package(pbn) from a separate project against an installed copy.
+add_test(NAME ConsumerFindsInstalledPbn
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run.sh ${PROJECT_BINARY_DIR}
+                 ${CMAKE_CURRENT_SOURCE_DIR}/consumer ${CMAKE_CURRENT_BINARY_DIR}/consumer-work)
+set_tests_properties(ConsumerFindsInstalledPbn PROPERTIES LABELS install TIMEOUT 300)

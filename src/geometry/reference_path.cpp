@@ -207,9 +207,7 @@ Eigen::Vector3d ReferencePath::at(double s_m) const {
 PathPoint ReferencePath::closest_point(const Eigen::Vector3d& q) const {
   PathPoint best;
   double best_d2 = std::numeric_limits<double>::infinity();
-  for (const Chunk& ch : chunks_) {
-    const double lb = std::max(0.0, (ch.center - q).norm() - ch.radius_m);
-    if (lb * lb >= best_d2) continue;
+  auto scan = [&](const Chunk& ch) {
     for (std::size_t i = ch.first; i < ch.last; ++i) {
       const Eigen::Vector3d a = pts_[i], ab = pts_[i + 1] - a;
       const double len2 = ab.squaredNorm();
@@ -222,6 +220,19 @@ PathPoint ReferencePath::closest_point(const Eigen::Vector3d& q) const {
         best.s_m = s_[i] + t * (s_[i + 1] - s_[i]);
       }
     }
+  };
+  // The chunk whose ball is nearest first: its answer prunes almost every other chunk.
+  std::size_t first = 0;
+  double first_lb = std::numeric_limits<double>::infinity();
+  for (std::size_t k = 0; k < chunks_.size(); ++k) {
+    const double lb = (chunks_[k].center - q).norm() - chunks_[k].radius_m;
+    if (lb < first_lb) first_lb = lb, first = k;
+  }
+  scan(chunks_[first]);
+  for (std::size_t k = 0; k < chunks_.size(); ++k) {
+    if (k == first) continue;
+    const double lb = std::max(0.0, (chunks_[k].center - q).norm() - chunks_[k].radius_m);
+    if (lb * lb < best_d2) scan(chunks_[k]);
   }
   best.distance_m = std::sqrt(best_d2);
   return best;

@@ -1,0 +1,149 @@
+// pbn-bench: speed of the control-cycle pieces (Google Benchmark). Run with
+//   scripts/pbn bench        (5 repetitions, medians reported in the README)
+#include <benchmark/benchmark.h>
+
+#include <random>
+
+#include "pbn/control/controller.hpp"
+#include "pbn/geometry/reference_path.hpp"
+#include "pbn/geometry/se3.hpp"
+#include "pbn/paper.hpp"
+#include "pbn/sim/kinematic_loop.hpp"
+
+namespace {
+
+using namespace pbn;
+
+std::vector<Eigen::Matrix4d> random_poses(int n) {
+  std::mt19937_64 rng(1);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::vector<Eigen::Matrix4d> out;
+  for (int i = 0; i < n; ++i) {
+    se3::Vector6d xi;
+    xi << u(rng), u(rng), u(rng), 3.0 * u(rng), 3.0 * u(rng), 3.0 * u(rng);
+    if (xi.tail<3>().norm() > 3.1) xi.tail<3>() *= 3.1 / xi.tail<3>().norm();
+    out.push_back(se3::exp(xi));
+  }
+  return out;
+}
+
+void BM_Se3Log(benchmark::State& state) {
+  const auto poses = random_poses(1024);
+  std::size_t i = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(se3::log(poses[i++ & 1023]));
+  }
+}
+BENCHMARK(BM_Se3Log);
+
+void BM_Se3Exp(benchmark::State& state) {
+  const auto poses = random_poses(1024);
+  std::vector<se3::Vector6d> twists;
+  for (const auto& X : poses) twists.push_back(se3::log(X));
+  std::size_t i = 0;
+  for (auto _ : state) benchmark::DoNotOptimize(se3::exp(twists[i++ & 1023]));
+}
+BENCHMARK(BM_Se3Exp);
+
+// Tips near the Table II path (within 2 mm), sphere of 5 mm, path sampled at 50 um.
+std::vector<Eigen::Vector3d> tips_near_path(const ReferencePath& path) {
+  std::mt19937_64 rng(2);
+  std::uniform_real_distribution<double> s(0.0, path.length_m()), off(-2e-3, 2e-3);
+  std::vector<Eigen::Vector3d> out;
+  for (int i = 0; i < 1024; ++i) out.push_back(path.at(s(rng)) + Eigen::Vector3d(off(rng), off(rng), off(rng)));
+  return out;
+}
+
+void BM_SphereIntersection(benchmark::State& state) {
+  const ReferencePath path = paper::table2_path();
+  const auto tips = tips_near_path(path);
+  std::size_t i = 0;
+  for (auto _ : state) benchmark::DoNotOptimize(path.intersect_sphere(tips[i++ & 1023], 5e-3));
+  state.counters["samples"] = static_cast<double>(path.size());
+}
+BENCHMARK(BM_SphereIntersection);
+
+void BM_ClosestPoint(benchmark::State& state) {
+  const ReferencePath path = paper::table2_path();
+  const auto tips = tips_near_path(path);
+  std::size_t i = 0;
+  for (auto _ : state) benchmark::DoNotOptimize(path.closest_point(tips[i++ & 1023]));
+}
+BENCHMARK(BM_ClosestPoint);
+
+std::vector<ptf::Curvature> random_demands() {
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(-150.0, 150.0);
+  std::vector<ptf::Curvature> out;
+  for (int i = 0; i < 1024; ++i) out.emplace_back(u(rng), u(rng));
+  return out;
+}
+
+void qp_bench(benchmark::State& state, QpMethod method) {
+  PbnModel model;
+  model.configure(PbnConfig{});
+  OffsetQp qp;
+  QpConfig cfg;
+  cfg.method = method;
+  qp.configure(model, cfg);
+  const auto demands = random_demands();
+  std::size_t i = 0;
+  for (auto _ : state) benchmark::DoNotOptimize(qp.solve(demands[i++ & 1023]));
+}
+void BM_OffsetQpExact(benchmark::State& state) { qp_bench(state, QpMethod::kExact); }
+void BM_OffsetQpNlopt(benchmark::State& state) { qp_bench(state, QpMethod::kNlopt); }
+BENCHMARK(BM_OffsetQpExact);
+BENCHMARK(BM_OffsetQpNlopt);
+
+// One guidance update (Algorithm 1 on the Table II path from a tip near it) plus one observer,
+// control-law and allocation iteration (eq. 7-13).
+void BM_ControllerStep(benchmark::State& state) {
+  const ReferencePath path = paper::table2_path();
+  Controller ctl;
+  ctl.configure(paper::table4_ladrc(), &path);
+  const auto tips = tips_near_path(path);
+  std::vector<Eigen::Matrix4d> poses;
+  for (std::size_t k = 0; k < tips.size(); ++k) {
+    const double s = path.closest_point(tips[k]).s_m;
+    const Eigen::Vector3d T = (path.at(s + 1e-3) - path.at(s)).normalized();
+    poses.push_back(ptf::make_pose(tips[k], T, Eigen::Vector3d::UnitX()));
+  }
+  Offsets o = Offsets::Zero();
+  std::size_t i = 0;
+  for (auto _ : state) {
+    ctl.guide(poses[i++ & 1023]);
+    o = ctl.llc_tick(ctl.model().curvature(o), o).qp.o;
+    benchmark::DoNotOptimize(o);
+  }
+}
+BENCHMARK(BM_ControllerStep);
+
+void BM_TipProgramming(benchmark::State& state) {
+  const ReferencePath path = paper::table2_path();
+  Controller ctl;
+  ctl.configure(paper::table4_ladrc(), &path);
+  const auto demands = random_demands();
+  Offsets s = Offsets::Zero();
+  std::size_t i = 0;
+  for (auto _ : state) {
+    const TipProgram p = ctl.program(s, ctl.qp().solve(demands[i++ & 1023]).o);
+    s = p.end_m;
+    benchmark::DoNotOptimize(p);
+  }
+}
+BENCHMARK(BM_TipProgramming);
+
+// The whole ideal closed loop of pbn-demo (120 mm, LADRC), per run.
+void BM_KinematicLoop(benchmark::State& state) {
+  const ReferencePath path = paper::table2_path();
+  KinematicLoopConfig cfg;
+  cfg.controller = paper::table4_ladrc();
+  cfg.start_offset_m = {1.5e-3, 1.5e-3, 0.0};
+  for (auto _ : state) benchmark::DoNotOptimize(run_kinematic_loop(path, cfg));
+  state.SetLabel("120 mm insertion");
+}
+BENCHMARK(BM_KinematicLoop)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();
