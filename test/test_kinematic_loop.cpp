@@ -22,7 +22,11 @@ TEST(KinematicLoop, LadrcFromThePaperStartSettlesOnTheTableIIPathAndTracksIt) {
   EXPECT_GT(r.metrics.settle_depth_m, 0.0);
   EXPECT_LT(r.metrics.settle_depth_m, 0.025);
   EXPECT_LE(r.max_offset_m, 0.030);
-  EXPECT_NEAR(r.samples.back().depth_m, 0.118, 0.003);  // stopped by the goal's normal plane
+  // Stopped by the paper's rule (the path end on the tip's normal plane), close to the end.
+  const Eigen::Vector3d T_end = r.samples.back().tip_m;
+  EXPECT_LT(r.metrics.target_m, 0.16e-3);
+  EXPECT_GT(r.samples.back().depth_m, 0.119);
+  EXPECT_LT((T_end - paper::table2_path().end()).norm(), 0.16e-3);
 }
 
 TEST(KinematicLoop, NadrcAlsoSettlesAndTracks) {

@@ -49,6 +49,7 @@ KinematicLoopResult run_kinematic_loop(const ReferencePath& path, const Kinemati
   Offsets o = Offsets::Zero();
   double depth = 0.0, t = 0.0;
   const Eigen::Vector3d goal = path.end();
+  const double max_depth = cfg.insertion_m > 0.0 ? cfg.insertion_m : 1.1 * path.length_m();
   ctl.reset(model.curvature(o));
 
   auto record = [&](const ptf::Curvature& cd, const ptf::Curvature& c) {
@@ -64,7 +65,7 @@ KinematicLoopResult run_kinematic_loop(const ReferencePath& path, const Kinemati
   };
   record(ptf::Curvature::Zero(), model.curvature(o));
 
-  while (depth < cfg.insertion_m - 1e-12) {
+  while (depth < max_depth - 1e-12) {
     const Eigen::Vector3d p = X.block<3, 1>(0, 3), T = X.block<3, 1>(0, 0);
     const double to_plane = T.dot(goal - p);  // stop rule: the goal on the tip's normal plane
     if (to_plane <= 1e-9) break;
@@ -92,7 +93,7 @@ KinematicLoopResult run_kinematic_loop(const ReferencePath& path, const Kinemati
     res.max_offset_m = std::max(res.max_offset_m, o.maxCoeff());
     t += std::max(ticks * h, prog.programming_s);
     const ptf::Curvature c = model.curvature(o);
-    const double adv = std::min({m_step, cfg.insertion_m - depth, to_plane});
+    const double adv = std::min({m_step, max_depth - depth, to_plane});
     double done = 0.0;
     while (done < adv - 1e-15) {
       const double ds = std::min(cfg.sample_m, adv - done);

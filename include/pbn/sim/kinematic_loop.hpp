@@ -16,7 +16,9 @@ class ReferencePath;
 struct KinematicLoopConfig {
   ControllerConfig controller;
   Eigen::Vector3d start_offset_m = Eigen::Vector3d::Zero();  ///< initial tip position - path start (world)
-  double insertion_m = 0.120;    ///< stop depth [m]
+  /// Safety stop depth [m]; 0 means 1.1 x the path length. The run normally ends by the
+  /// paper's rule: the goal (path end) lies on the plane through the tip orthogonal to T.
+  double insertion_m = 0.0;
   double settle_m = 0.020;       ///< metrics from this depth on (Table III: 20 mm)
   double sample_m = 0.5e-3;      ///< error samples along each advance [m]
   /// The low-level loop runs at h until |c^d - c| (c^d made reachable) falls below this [1/m]...
