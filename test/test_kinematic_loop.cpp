@@ -29,6 +29,17 @@ TEST(KinematicLoop, LadrcFromThePaperStartSettlesOnTheTableIIPathAndTracksIt) {
   EXPECT_LT((T_end - paper::table2_path().end()).norm(), 0.16e-3);
 }
 
+TEST(KinematicLoop, InsertionLengthsDifferFromDistalPositionsByTheBendOfThePath) {
+  const KinematicLoopResult r = run(paper::table4_ladrc());
+  const KinematicSample& last = r.samples.back();
+  // The distal positions differ from the drives' lengths by rho u_i . I: at most rho times the
+  // total turning of the path (about 0.37 + 0.28 rad for Table II).
+  const Offsets distal = last.o + Offsets::Constant(last.depth_m - last.o.maxCoeff());
+  const double max_corr = (distal - last.insertion_m).cwiseAbs().maxCoeff();
+  EXPECT_GT(max_corr, 0.05e-3);
+  EXPECT_LT(max_corr, 0.75e-3 * 0.7);
+}
+
 TEST(KinematicLoop, NadrcAlsoSettlesAndTracks) {
   const KinematicLoopResult r = run(paper::table4_nadrc());
   EXPECT_EQ(r.permissibility_violations, 0);

@@ -61,6 +61,7 @@ KinematicLoopResult run_kinematic_loop(const ReferencePath& path, const Kinemati
     k.cd = cd;
     k.c = c;
     k.o = o;
+    k.insertion_m = ctl.discrepancy().insertion_from_distal(s);
     res.samples.push_back(k);
   };
   record(ptf::Curvature::Zero(), model.curvature(o));

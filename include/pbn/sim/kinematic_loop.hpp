@@ -35,6 +35,8 @@ struct KinematicSample {
   ptf::Curvature cd = ptf::Curvature::Zero();
   ptf::Curvature c = ptf::Curvature::Zero();
   Offsets o = Offsets::Zero();
+  /// Proximal insertion lengths the drives command (distal positions through OffsetDiscrepancy).
+  Offsets insertion_m = Offsets::Zero();
 };
 
 struct TrackingMetrics {
