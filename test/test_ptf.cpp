@@ -42,6 +42,26 @@ TEST(Ptf, AdvanceIsTheExactSolutionOfEquation1) {
   }
 }
 
+TEST(Ptf, AdvanceEqualsTheSe3ExponentialOfTheBodyTwist) {
+  std::mt19937_64 rng(8);
+  std::uniform_real_distribution<double> u(-300.0, 300.0), len(0.0, 0.02);
+  const Eigen::Matrix4d X0 = ptf::make_pose({0.01, -0.02, 0.03}, {0.3, -0.2, 1.0}, {0.0, 1.0, 0.0});
+  for (int k = 0; k < 20000; ++k) {
+    const ptf::Curvature c(k % 3 == 0 ? 1e-3 * u(rng) : u(rng), u(rng));
+    const double ds = k % 5 == 0 ? 1e-6 * len(rng) : len(rng);
+    const Eigen::Matrix4d ref = X0 * se3::exp(ds * ptf::unit_twist(c));
+    ASSERT_LT(test::max_abs_diff(ptf::advance(X0, c, ds), ref), 1e-14) << c.transpose() << " ds " << ds;
+  }
+}
+
+TEST(Ptf, ManySmallStepsCompose) {
+  // 4800 steps of 25 um equal one step of 120 mm at constant curvature.
+  const ptf::Curvature c(4.0, -3.0);
+  Eigen::Matrix4d X = Eigen::Matrix4d::Identity();
+  for (int i = 0; i < 4800; ++i) X = ptf::advance(X, c, 25e-6);
+  EXPECT_LT(test::max_abs_diff(X, ptf::advance(Eigen::Matrix4d::Identity(), c, 0.12)), 1e-12);
+}
+
 TEST(Ptf, PositiveKappa1BendsTheTangentTowardN1) {
   const Eigen::Matrix4d X = ptf::advance(Eigen::Matrix4d::Identity(), {10.0, 0.0}, 0.01);
   EXPECT_GT(X(1, 0), 0.0);                  // T gained a component along the initial N1 (body y)

@@ -18,7 +18,31 @@ se3::Vector6d unit_twist(const Curvature& c) {
 Curvature curvature_of_twist(const se3::Vector6d& xi) { return {xi(5), -xi(4)}; }
 
 Eigen::Matrix4d advance(const Eigen::Matrix4d& X, const Curvature& c, double ds_m) {
-  return X * se3::exp(ds_m * unit_twist(c));
+  // X exp(ds xi) for the twist of eq. (1), written out: the frame turns by theta = kappa ds in
+  // the plane of T and w = k1 N1 + k2 N2. With A = sin(theta) / kappa and
+  // B = (1 - cos(theta)) / kappa^2 (no division: their series in theta^2 for small angles):
+  //   p' = p + A T + B w,   T' = (1 - kappa^2 B) T + A w,   n' = n - (n . w)(A T + B w)
+  // for n = N1, N2, where n . w is k1 and k2. Equal to X * se3::exp(ds * unit_twist(c)).
+  const double k2sq = c.squaredNorm();
+  const double t2 = k2sq * ds_m * ds_m;  // theta^2
+  double A, B;
+  if (t2 < 1e-2) {
+    A = ds_m * (1.0 - t2 / 6.0 * (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0 * (1.0 - t2 / 72.0))));
+    B = ds_m * ds_m * 0.5 * (1.0 - t2 / 12.0 * (1.0 - t2 / 30.0 * (1.0 - t2 / 56.0 * (1.0 - t2 / 90.0))));
+  } else {
+    const double k = std::sqrt(k2sq), th = k * ds_m;
+    A = std::sin(th) / k;
+    B = (1.0 - std::cos(th)) / k2sq;
+  }
+  const Eigen::Vector3d T = X.block<3, 1>(0, 0), N1 = X.block<3, 1>(0, 1), N2 = X.block<3, 1>(0, 2);
+  const Eigen::Vector3d w = c.x() * N1 + c.y() * N2;
+  const Eigen::Vector3d turn = A * T + B * w;
+  Eigen::Matrix4d Y = X;
+  Y.block<3, 1>(0, 3) += turn;
+  Y.block<3, 1>(0, 0) = (1.0 - k2sq * B) * T + A * w;
+  Y.block<3, 1>(0, 1) = N1 - c.x() * turn;
+  Y.block<3, 1>(0, 2) = N2 - c.y() * turn;
+  return Y;
 }
 
 Eigen::Matrix4d make_pose(const Eigen::Vector3d& p, const Eigen::Vector3d& T, const Eigen::Vector3d& N1) {

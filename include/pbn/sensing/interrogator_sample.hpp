@@ -1,0 +1,32 @@
+#pragma once
+// One sample of the FBG interrogator: for each channel, the peak wavelengths it found [nm].
+// Fixed capacity, so that a sample can be filled and read on the real-time path.
+
+#include <array>
+#include <cstdint>
+
+#include "pbn/sensing/sensor_config.hpp"
+
+namespace pbn {
+
+struct InterrogatorSample {
+  std::uint64_t sequence = 0;      ///< source sample number
+  std::int64_t timestamp_ns = 0;   ///< source time stamp
+  int channels = 0;
+  std::array<int, kMaxChannels> peak_count{};
+  std::array<std::array<double, kMaxPeaksPerChannel>, kMaxChannels> peaks_nm{};
+
+  void clear() noexcept {
+    channels = 0;
+    peak_count.fill(0);
+  }
+  /// Appends a peak to channel c; returns false (and drops it) when the channel is full.
+  bool add_peak(int c, double nm) noexcept {
+    int& n = peak_count[static_cast<std::size_t>(c)];
+    if (n >= kMaxPeaksPerChannel) return false;
+    peaks_nm[static_cast<std::size_t>(c)][static_cast<std::size_t>(n++)] = nm;
+    return true;
+  }
+};
+
+}  // namespace pbn

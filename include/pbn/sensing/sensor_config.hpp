@@ -1,0 +1,73 @@
+#pragma once
+// Configuration of the FBG shape sensor (Section IV, Table VII): four multi-core fibers (MCFs),
+// one per PBN segment, each with sets of FBGs inscribed in its off-centre cores, read by a
+// multi-channel interrogator where channel k carries core k of every fiber and the fibers are
+// told apart by wavelength band. Defaults are the paper's set-up.
+
+#include <array>
+#include <string>
+
+#include "pbn/needle/pbn_model.hpp"
+
+namespace pbn {
+
+constexpr int kMaxFibers = kSegments;  ///< one fiber per segment
+constexpr int kMaxCores = 6;           ///< off-centre cores of a 7-core MCF
+constexpr int kMaxGratings = 16;       ///< FBG sets per fiber
+constexpr int kMaxChannels = 8;
+constexpr int kMaxPeaksPerChannel = 128;
+
+/// Where fiber j sits in segment j, and its wavelength band.
+struct FiberConfig {
+  /// Angle of core 1 from the needle's N1 axis, in the (N1, N2) plane [rad] (the mounting angle).
+  double mount_rad = 0.0;
+  /// Distance of the fiber's centre from the needle axis [m] and its direction from N1 [rad]: a
+  /// bent needle stretches an off-axis fiber equally in all cores, which eq. (17) puts in eps0.
+  double radial_m = 0.6e-3;
+  double radial_angle_rad = 0.0;
+  /// Nominal Bragg wavelength of grating 0 [nm]; grating k is at band_start + k * step.
+  double band_start_nm = 1513.0;
+};
+
+struct SensorConfig {
+  int fibers = 4;
+  int gratings = 8;                   ///< FBG sets per fiber (Table VII: 8)
+  double grating_spacing_m = 14e-3;   ///< centre-to-centre (Table VII: 14 mm)
+  double grating_length_m = 5e-3;     ///< (Table VII: 5 mm): sensorized length 7 x 14 + 5 = 103 mm
+  double lead_out_m = 12e-3;          ///< tip FBG set to the segment tip (Section VI.A: 12 mm)
+  double wavelength_step_nm = 2.4;    ///< between consecutive gratings (Table VII)
+  /// true: grating 0 (the lowest wavelength of a band) is the set nearest the fiber tip.
+  bool grating0_at_tip = true;
+  double core_radius_m = 37e-6;       ///< d of eq. (17) (Table VII: 37 um)
+  double gauge_factor = 0.737;        ///< 1 - p_e of eq. (15)-(16) (Table VII)
+  int cores = 4;                      ///< cores in use = interrogator channels (4 of the 6 outer ones)
+  /// Angle of each core in use around the fiber axis, core 1 at 0 [rad]: theta_12, theta_13, ...
+  /// of eq. (17). Default: outer cores 1-4 of a hexagonal 7-core fiber (0, 60, 120, 180 deg).
+  std::array<double, kMaxCores> core_angles_rad{{0.0, 1.0471975511965976, 2.0943951023931953, 3.141592653589793, 0.0, 0.0}};
+  std::array<FiberConfig, kMaxFibers> fiber{{{0.0, 0.6e-3, 0.78539816339744830962, 1513.0},
+                                             {0.0, 0.6e-3, 2.35619449019234492885, 1532.2},
+                                             {0.0, 0.6e-3, 3.92699081698724154808, 1551.4},
+                                             {0.0, 0.6e-3, 5.49778714378213816731, 1570.6}}};
+  /// A peak is assigned to a grating when it lies within this distance of the grating's
+  /// predicted wavelength (its last assigned value, or the reference) [nm].
+  double assignment_window_nm = 1.1;
+  /// Standard deviation of a peak wavelength [pm]: sets the measurement variance of each fit.
+  double wavelength_noise_pm = 2.0;
+  // Follow-the-leader memory (Section IV.2)
+  double memory_cell_m = 0.25e-3;     ///< arc-length resolution of the curvature memory
+  double memory_length_m = 0.30;      ///< the deepest insertion it can hold
+  /// Process noise of each stored curvature [(1/m)^2 per s]: lets the memory follow slow tissue
+  /// motion; 0 freezes what has been measured.
+  double memory_process_noise = 1e-4;
+
+  /// Throws std::invalid_argument naming the key (sensor.*) and the allowed range.
+  void validate() const;
+  /// Arc length from the fiber tip back to the centre of set k [m] (set 0 = tip set).
+  double set_distance_from_tip_m(int set) const { return lead_out_m + set * grating_spacing_m; }
+  /// The set (0 = tip) that grating index g of a band belongs to.
+  int set_of_grating(int g) const { return grating0_at_tip ? g : gratings - 1 - g; }
+  /// Nominal wavelength of fiber f's grating g [nm].
+  double nominal_nm(int f, int g) const { return fiber[static_cast<std::size_t>(f)].band_start_nm + g * wavelength_step_nm; }
+};
+
+}  // namespace pbn
