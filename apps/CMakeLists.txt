@@ -3,4 +3,7 @@ target_link_libraries(pbn-demo PRIVATE pbn::sim pbn_warnings)
 
 find_package(benchmark REQUIRED)
 add_executable(pbn-bench pbn_bench.cpp)
-target_link_libraries(pbn-bench PRIVATE pbn::sim benchmark::benchmark pbn_warnings)
+target_link_libraries(pbn-bench PRIVATE pbn::sim pbn::sensing benchmark::benchmark pbn_warnings)
+
+add_executable(pbn-sensing-study pbn_sensing_study.cpp)
+target_link_libraries(pbn-sensing-study PRIVATE pbn::sim Threads::Threads pbn_warnings)

@@ -8,6 +8,8 @@
 #include "pbn/geometry/reference_path.hpp"
 #include "pbn/geometry/se3.hpp"
 #include "pbn/paper.hpp"
+#include "pbn/sensing/forward_model.hpp"
+#include "pbn/sensing/pipeline.hpp"
 #include "pbn/sim/kinematic_loop.hpp"
 
 namespace {
@@ -143,6 +145,34 @@ void BM_KinematicLoop(benchmark::State& state) {
   state.SetLabel("120 mm insertion");
 }
 BENCHMARK(BM_KinematicLoop)->Unit(benchmark::kMillisecond);
+
+// One interrogator sample (4 channels x 32 peaks, 2 pm noise) into the shape estimate: peak
+// assignment, 32 eq. (17) fits, the follow-the-leader memory and the tip pose, at 120 mm depth.
+void BM_SensingUpdate(benchmark::State& state) {
+  const SensorConfig cfg;
+  const ReferenceWavelengths ref = ReferenceWavelengths::nominal(cfg);
+  FbgNoiseConfig noise;
+  noise.wavelength_noise_pm = 2.0;
+  FbgForwardModel fwd;
+  fwd.configure(cfg, ref, noise, 1);
+  SensingPipeline pipe;
+  pipe.configure(cfg, ref, paper::start_pose());
+  const auto shape = [](double s) { return ptf::curvature_pair(s < 0.01 ? 0.0 : 6.67, s < 0.065 ? 0.26 : 1.83); };
+  // Insert to 120 mm first so that the memory is full.
+  std::vector<InterrogatorSample> samples(256);
+  double t = 0.0;
+  for (double d = 0.0; d < 0.12; d += 20e-6) {
+    fwd.sample(shape, Offsets::Constant(d), samples[0]);
+    pipe.update(samples[0], Offsets::Constant(d), t += 0.02);
+  }
+  for (auto& s : samples) fwd.sample(shape, Offsets::Constant(0.12), s);
+  std::size_t i = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(pipe.update(samples[i++ & 255], Offsets::Constant(0.12), t += 0.02));
+  }
+  state.counters["peaks"] = 128;
+}
+BENCHMARK(BM_SensingUpdate);
 
 }  // namespace
 

@@ -15,8 +15,20 @@ pbn_add_library(core
   PUBLIC_DEPS Eigen3::Eigen
   PRIVATE_DEPS NLopt::nlopt)
 
+# pbn::sensing: FBG peaks to strain, curvature, shape and tip pose (Section IV).
+pbn_add_library(sensing
+  SOURCES
+    sensing/sensor_config.cpp
+    sensing/peak_assignment.cpp
+    sensing/curvature_fit.cpp
+    sensing/shape_memory.cpp
+    sensing/pipeline.cpp
+    sensing/forward_model.cpp
+  PUBLIC_DEPS pbn::core)
+
 # pbn::sim: closed-loop simulation.
 pbn_add_library(sim
   SOURCES
     sim/kinematic_loop.cpp
-  PUBLIC_DEPS pbn::core)
+    sim/synthetic_insertion.cpp
+  PUBLIC_DEPS pbn::core pbn::sensing)

@@ -26,3 +26,10 @@ add_test(NAME ConsumerFindsInstalledPbn
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run.sh ${PROJECT_BINARY_DIR}
                  ${CMAKE_CURRENT_SOURCE_DIR}/consumer ${CMAKE_CURRENT_BINARY_DIR}/consumer-work)
 set_tests_properties(ConsumerFindsInstalledPbn PROPERTIES LABELS install TIMEOUT 300)
+
+pbn_add_test(curvature_fit pbn::sensing)
+pbn_add_test(peak_assignment pbn::sensing)
+pbn_add_test(shape_memory pbn::sensing)
+set(PBN_TEST_EXTRA_SOURCES alloc_counter.cpp)
+pbn_add_test(sensing_pipeline pbn::sim)
+unset(PBN_TEST_EXTRA_SOURCES)

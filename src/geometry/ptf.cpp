@@ -17,7 +17,20 @@ se3::Vector6d unit_twist(const Curvature& c) {
 
 Curvature curvature_of_twist(const se3::Vector6d& xi) { return {xi(5), -xi(4)}; }
 
-Eigen::Matrix4d advance(const Eigen::Matrix4d& X, const Curvature& c, double ds_m) {
+Frame Frame::from_pose(const Eigen::Matrix4d& X) {
+  return {X.block<3, 1>(0, 0), X.block<3, 1>(0, 1), X.block<3, 1>(0, 2), X.block<3, 1>(0, 3)};
+}
+
+Eigen::Matrix4d Frame::pose() const {
+  Eigen::Matrix4d X = Eigen::Matrix4d::Identity();
+  X.block<3, 1>(0, 0) = T;
+  X.block<3, 1>(0, 1) = N1;
+  X.block<3, 1>(0, 2) = N2;
+  X.block<3, 1>(0, 3) = p;
+  return X;
+}
+
+void advance(Frame& F, const Curvature& c, double ds_m) noexcept {
   // X exp(ds xi) for the twist of eq. (1), written out: the frame turns by theta = kappa ds in
   // the plane of T and w = k1 N1 + k2 N2. With A = sin(theta) / kappa and
   // B = (1 - cos(theta)) / kappa^2 (no division: their series in theta^2 for small angles):
@@ -34,15 +47,18 @@ Eigen::Matrix4d advance(const Eigen::Matrix4d& X, const Curvature& c, double ds_
     A = std::sin(th) / k;
     B = (1.0 - std::cos(th)) / k2sq;
   }
-  const Eigen::Vector3d T = X.block<3, 1>(0, 0), N1 = X.block<3, 1>(0, 1), N2 = X.block<3, 1>(0, 2);
-  const Eigen::Vector3d w = c.x() * N1 + c.y() * N2;
-  const Eigen::Vector3d turn = A * T + B * w;
-  Eigen::Matrix4d Y = X;
-  Y.block<3, 1>(0, 3) += turn;
-  Y.block<3, 1>(0, 0) = (1.0 - k2sq * B) * T + A * w;
-  Y.block<3, 1>(0, 1) = N1 - c.x() * turn;
-  Y.block<3, 1>(0, 2) = N2 - c.y() * turn;
-  return Y;
+  const Eigen::Vector3d w = c.x() * F.N1 + c.y() * F.N2;
+  const Eigen::Vector3d turn = A * F.T + B * w;
+  F.p += turn;
+  F.T = (1.0 - k2sq * B) * F.T + A * w;
+  F.N1 -= c.x() * turn;
+  F.N2 -= c.y() * turn;
+}
+
+Eigen::Matrix4d advance(const Eigen::Matrix4d& X, const Curvature& c, double ds_m) {
+  Frame F = Frame::from_pose(X);
+  advance(F, c, ds_m);
+  return F.pose();
 }
 
 Eigen::Matrix4d make_pose(const Eigen::Vector3d& p, const Eigen::Vector3d& T, const Eigen::Vector3d& N1) {

@@ -45,7 +45,7 @@ void SensorConfig::validate() const {
       if (g == f) continue;
       const double lo = nominal_nm(g, 0) - wavelength_step_nm, hi = nominal_nm(g, gratings - 1) + wavelength_step_nm;
       const double a = nominal_nm(f, 0), b = nominal_nm(f, gratings - 1);
-      if (b > lo && a < hi)
+      if (b > lo + 1e-6 && a < hi - 1e-6)
         throw std::invalid_argument("sensor.fiber[" + std::to_string(f) + "].band_start_nm: its band overlaps fiber " +
                                     std::to_string(g) + "'s (bands need at least one wavelength_step_nm between them)");
     }

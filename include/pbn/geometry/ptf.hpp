@@ -27,7 +27,17 @@ se3::Vector6d unit_twist(const Curvature& c);
 /// This is the inverse of unit_twist on its range and is the read-out of Algorithm 1, line 19.
 Curvature curvature_of_twist(const se3::Vector6d& xi);
 
-/// Advances the pose X by arc length ds_m [m] at the constant curvature pair c (eq. 1, exact).
+/// The frame of eq. (1) as four vectors: the same as the pose [T N1 N2 p], for loops that step
+/// it many times.
+struct Frame {
+  Eigen::Vector3d T, N1, N2, p;
+  static Frame from_pose(const Eigen::Matrix4d& X);
+  Eigen::Matrix4d pose() const;
+};
+
+/// Advances the frame by arc length ds_m [m] at the constant curvature pair c (eq. 1, exact).
+void advance(Frame& F, const Curvature& c, double ds_m) noexcept;
+/// The same for a pose matrix.
 Eigen::Matrix4d advance(const Eigen::Matrix4d& X, const Curvature& c, double ds_m);
 
 /// The pose with position p and frame columns T, N1 (N2 = T x N1).

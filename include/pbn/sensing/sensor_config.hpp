@@ -21,9 +21,11 @@ constexpr int kMaxPeaksPerChannel = 128;
 struct FiberConfig {
   /// Angle of core 1 from the needle's N1 axis, in the (N1, N2) plane [rad] (the mounting angle).
   double mount_rad = 0.0;
-  /// Distance of the fiber's centre from the needle axis [m] and its direction from N1 [rad]: a
-  /// bent needle stretches an off-axis fiber equally in all cores, which eq. (17) puts in eps0.
-  double radial_m = 0.6e-3;
+  /// For a fiber bonded along its length: distance of its centre from the bending axis [m] and
+  /// its direction from N1 [rad]. Bending then stretches all its cores alike (eq. 17 puts it in
+  /// eps0). 0 for the paper's fibers, which are fixed only at the segment base and slide in
+  /// their lumen, so bending adds no axial strain.
+  double radial_m = 0.0;
   double radial_angle_rad = 0.0;
   /// Nominal Bragg wavelength of grating 0 [nm]; grating k is at band_start + k * step.
   double band_start_nm = 1513.0;
@@ -44,10 +46,10 @@ struct SensorConfig {
   /// Angle of each core in use around the fiber axis, core 1 at 0 [rad]: theta_12, theta_13, ...
   /// of eq. (17). Default: outer cores 1-4 of a hexagonal 7-core fiber (0, 60, 120, 180 deg).
   std::array<double, kMaxCores> core_angles_rad{{0.0, 1.0471975511965976, 2.0943951023931953, 3.141592653589793, 0.0, 0.0}};
-  std::array<FiberConfig, kMaxFibers> fiber{{{0.0, 0.6e-3, 0.78539816339744830962, 1513.0},
-                                             {0.0, 0.6e-3, 2.35619449019234492885, 1532.2},
-                                             {0.0, 0.6e-3, 3.92699081698724154808, 1551.4},
-                                             {0.0, 0.6e-3, 5.49778714378213816731, 1570.6}}};
+  std::array<FiberConfig, kMaxFibers> fiber{{{0.0, 0.0, 0.0, 1513.0},
+                                             {0.0, 0.0, 0.0, 1532.2},
+                                             {0.0, 0.0, 0.0, 1551.4},
+                                             {0.0, 0.0, 0.0, 1570.6}}};
   /// A peak is assigned to a grating when it lies within this distance of the grating's
   /// predicted wavelength (its last assigned value, or the reference) [nm].
   double assignment_window_nm = 1.1;

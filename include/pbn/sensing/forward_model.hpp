@@ -1,0 +1,53 @@
+#pragma once
+// The FBG forward model: a true needle shape -> the interrogator's peak wavelengths, with
+// wavelength noise [pm], temperature drift and dropped or spurious peaks. The tests and the
+// simulator share it. Each FBG set reads the curvature at its centre (point-wise, as the
+// paper's simulation), or its mean over the grating length when grating_average is set.
+
+#include <Eigen/Core>
+#include <functional>
+#include <random>
+
+#include "pbn/needle/pbn_model.hpp"
+#include "pbn/sensing/interrogator_sample.hpp"
+#include "pbn/sensing/peak_assignment.hpp"
+
+namespace pbn {
+
+struct FbgNoiseConfig {
+  double wavelength_noise_pm = 0.0;         ///< standard deviation of each peak
+  double temperature_offset_K = 0.0;        ///< uniform temperature change of every grating
+  double thermal_sensitivity_per_K = 6.7e-6;  ///< (alpha_lambda + alpha_n) of eq. (15), silica
+  double drop_probability = 0.0;            ///< each peak independently missing
+  double spurious_per_channel = 0.0;        ///< mean number of extra in-band peaks per channel
+  /// Cores that never report (fiber, core), e.g. a dead core; -1 = none.
+  std::array<int, kMaxFibers> dead_core{{-1, -1, -1, -1}};
+  bool grating_average = false;             ///< integrate curvature over the grating length
+};
+
+class FbgForwardModel {
+ public:
+  /// The needle's true curvature pair in the needle frame at arc length s from the entry [1/m].
+  using ShapeFunction = std::function<ptf::Curvature(double s_m)>;
+
+  /// `reference` are the true unstrained wavelengths (the pipeline learns them by tare).
+  void configure(const SensorConfig& cfg, const ReferenceWavelengths& reference, const FbgNoiseConfig& noise,
+                 std::uint64_t seed);
+  void set_noise(const FbgNoiseConfig& noise) { noise_ = noise; }
+
+  /// Fills one sample for segment tip depths [m] along the shape. A set outside the tissue
+  /// (s < 0) sees a straight fiber. Peaks are sorted ascending per channel.
+  void sample(const ShapeFunction& shape, const Offsets& segment_tip_depth_m, InterrogatorSample& out);
+
+  /// The strain that eq. (17) predicts for fiber f's core c under curvature k (needle frame).
+  double core_strain(int f, int c, const ptf::Curvature& k_needle) const noexcept;
+
+ private:
+  SensorConfig cfg_;
+  ReferenceWavelengths ref_;
+  FbgNoiseConfig noise_;
+  std::mt19937_64 rng_;
+  std::uint64_t sequence_ = 0;
+};
+
+}  // namespace pbn

@@ -1,0 +1,68 @@
+#pragma once
+// Follow-the-leader shape memory (Section IV.2): the curvature pair along the inserted arc
+// length, written by the tip FBG set as the needle advances and fused by a Kalman filter when
+// later FBG sets (of any fiber) pass the same arc-length positions. The points are fixed to
+// the tissue; the memory therefore reconstructs insertions deeper than the sensorized length
+// without extrapolation. The lead-out (tip FBG set to tip) takes the tip set's curvature.
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <utility>
+#include <vector>
+
+#include "pbn/geometry/ptf.hpp"
+
+namespace pbn {
+
+class ShapeMemory {
+ public:
+  /// Allocates cells of cell_m up to length_m. process_noise [(1/m)^2 per s] grows each cell's
+  /// variance between updates, so the memory follows slow changes (tissue motion).
+  void configure(double cell_m, double length_m, double process_noise);
+  void reset() noexcept;
+
+  /// One measurement z [1/m] with variance R [(1/m)^2] of the curvature at arc length s [m], at
+  /// time t [s]: a scalar-gain Kalman update of the cell containing s. Outside [0, length): ignored.
+  void update(double s_m, const ptf::Curvature& z, double variance, double t_s) noexcept;
+
+  /// The deepest arc length measured so far [m] (-1 before the first measurement).
+  double deepest_m() const { return deepest_m_; }
+  /// The stored curvature at s: the cell's estimate, the last observed cell before s for gaps,
+  /// zero before the first observed cell.
+  ptf::Curvature at(double s_m) const noexcept;
+  /// The fused curvature at the deepest measured position (the lead-out's curvature).
+  ptf::Curvature tip_curvature() const noexcept { return deepest_m_ < 0.0 ? ptf::Curvature::Zero() : at(deepest_m_); }
+  /// Variance of the cell holding s [(1/m)^2] (infinite when unobserved).
+  double variance_at(double s_m) const noexcept;
+
+  /// Integrates eq. (1) from the entry pose over the stored cells up to the deepest measurement,
+  /// then over the lead-out with tip_curvature() up to tip_s (the needle tip's arc length).
+  Eigen::Matrix4d integrate(const Eigen::Matrix4d& entry_pose, double tip_s_m) const noexcept;
+  /// The same, writing the pose every `every` cells into out (non-real-time: it may allocate).
+  void sample_shape(const Eigen::Matrix4d& entry_pose, double tip_s_m, double step_m,
+                    std::vector<Eigen::Vector3d>& out) const;
+
+  double cell_m() const { return cell_m_; }
+  int cells() const { return static_cast<int>(x_.size()); }
+
+ private:
+  int cell_of(double s) const noexcept { return static_cast<int>(s / cell_m_); }
+  // The rigid transform across block b (kBlock cells) in the block's entry frame. Blocks that
+  // no update touched since the last integration are reused; the result is the same as
+  // stepping every cell (the cache only avoids recomputing unchanged products).
+  static constexpr int kBlock = 16;
+  void refresh_block(int b) const noexcept;
+
+  double cell_m_ = 0.25e-3;
+  mutable std::vector<Eigen::Matrix3d> block_R_;
+  mutable std::vector<Eigen::Vector3d> block_p_;
+  mutable std::vector<std::uint8_t> block_dirty_;
+  double q_ = 0.0;
+  std::vector<ptf::Curvature> x_;
+  std::vector<double> P_;
+  std::vector<double> t_;
+  std::vector<std::uint8_t> seen_;
+  double deepest_m_ = -1.0;
+};
+
+}  // namespace pbn

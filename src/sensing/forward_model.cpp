@@ -1,0 +1,72 @@
+#include "pbn/sensing/forward_model.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace pbn {
+
+void FbgForwardModel::configure(const SensorConfig& cfg, const ReferenceWavelengths& reference,
+                                const FbgNoiseConfig& noise, std::uint64_t seed) {
+  cfg.validate();
+  cfg_ = cfg;
+  ref_ = reference;
+  noise_ = noise;
+  rng_.seed(seed);
+  sequence_ = 0;
+}
+
+double FbgForwardModel::core_strain(int f, int c, const ptf::Curvature& k) const noexcept {
+  const FiberConfig& fc = cfg_.fiber[static_cast<std::size_t>(f)];
+  // Into the fiber frame: rotate the needle-frame curvature by -mount.
+  const double cm = std::cos(fc.mount_rad), sm = std::sin(fc.mount_rad);
+  const Eigen::Vector2d kf(cm * k.x() + sm * k.y(), -sm * k.x() + cm * k.y());
+  const double th = cfg_.core_angles_rad[static_cast<std::size_t>(c)];
+  // eq. (17): -kappa d cos(theta - psi) = -d (kf . u_theta); plus the axial strain of a fiber
+  // off the needle axis, -(k . r_fiber), the same for all its cores.
+  const double bending = -cfg_.core_radius_m * (kf.x() * std::cos(th) + kf.y() * std::sin(th));
+  const double axial = -fc.radial_m * (k.x() * std::cos(fc.radial_angle_rad) + k.y() * std::sin(fc.radial_angle_rad));
+  return bending + axial;
+}
+
+void FbgForwardModel::sample(const ShapeFunction& shape, const Offsets& depth, InterrogatorSample& out) {
+  out.clear();
+  out.channels = cfg_.cores;
+  out.sequence = sequence_++;
+  std::normal_distribution<double> noise(0.0, noise_.wavelength_noise_pm * 1e-3);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const double thermal = noise_.thermal_sensitivity_per_K * noise_.temperature_offset_K;
+  for (int f = 0; f < cfg_.fibers; ++f) {
+    for (int g = 0; g < cfg_.gratings; ++g) {
+      const double s = depth(f) - cfg_.set_distance_from_tip_m(cfg_.set_of_grating(g));
+      ptf::Curvature k = ptf::Curvature::Zero();
+      if (s >= 0.0) {
+        if (noise_.grating_average) {
+          const int n = 9;
+          for (int i = 0; i < n; ++i)
+            k += shape(std::max(0.0, s + cfg_.grating_length_m * ((i + 0.5) / n - 0.5))) / n;
+        } else {
+          k = shape(s);
+        }
+      }
+      for (int c = 0; c < cfg_.cores; ++c) {
+        if (noise_.dead_core[static_cast<std::size_t>(f)] == c) continue;
+        if (noise_.drop_probability > 0.0 && u(rng_) < noise_.drop_probability) continue;
+        const double lb = ref_.nm[f][c][g];
+        // eq. (15): d_lambda = lambda_B ((1 - p_e) eps + (alpha_lambda + alpha_n) dT)
+        const double nm = lb * (1.0 + cfg_.gauge_factor * core_strain(f, c, k) + thermal) + noise(rng_);
+        out.add_peak(c, nm);
+      }
+    }
+  }
+  const double lo = cfg_.nominal_nm(0, 0), hi = cfg_.nominal_nm(cfg_.fibers - 1, cfg_.gratings - 1);
+  for (int c = 0; c < cfg_.cores; ++c) {
+    if (noise_.spurious_per_channel > 0.0) {
+      std::poisson_distribution<int> extra(noise_.spurious_per_channel);
+      for (int e = extra(rng_); e > 0; --e) out.add_peak(c, lo + (hi - lo) * u(rng_));
+    }
+    auto& p = out.peaks_nm[static_cast<std::size_t>(c)];
+    std::sort(p.begin(), p.begin() + out.peak_count[static_cast<std::size_t>(c)]);
+  }
+}
+
+}  // namespace pbn

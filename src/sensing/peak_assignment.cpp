@@ -1,0 +1,230 @@
+#include "pbn/sensing/peak_assignment.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+namespace pbn {
+
+ReferenceWavelengths ReferenceWavelengths::nominal(const SensorConfig& cfg) {
+  ReferenceWavelengths r;
+  for (int f = 0; f < cfg.fibers; ++f)
+    for (int c = 0; c < cfg.cores; ++c)
+      for (int g = 0; g < cfg.gratings; ++g) r.nm[f][c][g] = cfg.nominal_nm(f, g);
+  return r;
+}
+
+void ReferenceWavelengths::save(const std::string& file, const SensorConfig& cfg) const {
+  std::ofstream out(file);
+  if (!out) throw std::runtime_error(file + ": cannot write the reference wavelengths");
+  out << "fiber,core,grating,lambda_nm\n";
+  out.precision(12);
+  for (int f = 0; f < cfg.fibers; ++f)
+    for (int c = 0; c < cfg.cores; ++c)
+      for (int g = 0; g < cfg.gratings; ++g) out << f << ',' << c << ',' << g << ',' << nm[f][c][g] << '\n';
+  if (!out) throw std::runtime_error(file + ": write failed");
+}
+
+ReferenceWavelengths ReferenceWavelengths::load(const std::string& file, const SensorConfig& cfg) {
+  std::ifstream in(file);
+  if (!in) throw std::runtime_error(file + ": cannot open the reference wavelengths");
+  std::string line;
+  std::getline(in, line);
+  if (line.rfind("fiber,core,grating,lambda_nm", 0) != 0)
+    throw std::runtime_error(file + ":1: the header must be fiber,core,grating,lambda_nm");
+  ReferenceWavelengths r;
+  std::array<std::array<std::array<bool, kMaxGratings>, kMaxCores>, kMaxFibers> seen{};
+  int line_no = 1;
+  static const char* const kField[] = {"fiber", "core", "grating", "lambda_nm"};
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    std::stringstream ss(line);
+    std::string cell;
+    double v[4];
+    int n = 0;
+    for (; n < 4 && std::getline(ss, cell, ','); ++n) {
+      char* end = nullptr;
+      v[n] = std::strtod(cell.c_str(), &end);
+      if (end == cell.c_str() || !std::isfinite(v[n]))
+        throw std::runtime_error(file + ":" + std::to_string(line_no) + ": " + kField[n] + " is not a number");
+    }
+    if (n != 4) throw std::runtime_error(file + ":" + std::to_string(line_no) + ": expected 4 fields");
+    const int f = static_cast<int>(v[0]), c = static_cast<int>(v[1]), g = static_cast<int>(v[2]);
+    const std::string at = file + ":" + std::to_string(line_no) + ": ";
+    if (f < 0 || f >= cfg.fibers || f != v[0]) throw std::runtime_error(at + "fiber must be in [0, " + std::to_string(cfg.fibers - 1) + "]");
+    if (c < 0 || c >= cfg.cores || c != v[1]) throw std::runtime_error(at + "core must be in [0, " + std::to_string(cfg.cores - 1) + "]");
+    if (g < 0 || g >= cfg.gratings || g != v[2])
+      throw std::runtime_error(at + "grating must be in [0, " + std::to_string(cfg.gratings - 1) + "]");
+    if (std::abs(v[3] - cfg.nominal_nm(f, g)) > 2.0)
+      throw std::runtime_error(at + "lambda_nm must be within 2 nm of the nominal " + std::to_string(cfg.nominal_nm(f, g)));
+    if (seen[f][c][g]) throw std::runtime_error(at + "grating listed twice");
+    seen[f][c][g] = true;
+    r.nm[f][c][g] = v[3];
+  }
+  for (int f = 0; f < cfg.fibers; ++f)
+    for (int c = 0; c < cfg.cores; ++c)
+      for (int g = 0; g < cfg.gratings; ++g)
+        if (!seen[f][c][g])
+          throw std::runtime_error(file + ": no reference for fiber " + std::to_string(f) + " core " + std::to_string(c) +
+                                   " grating " + std::to_string(g));
+  return r;
+}
+
+void SampleQuality::accumulate(const SampleQuality& q) noexcept {
+  rejected = rejected || q.rejected;
+  peaks += q.peaks;
+  assigned += q.assigned;
+  missing += q.missing;
+  non_finite += q.non_finite;
+  non_positive += q.non_positive;
+  duplicate += q.duplicate;
+  out_of_band += q.out_of_band;
+  unassigned += q.unassigned;
+  conflicts += q.conflicts;
+}
+
+void PeakAssigner::configure(const SensorConfig& cfg) {
+  cfg.validate();
+  cfg_ = cfg;
+  band_lo_nm_ = 1e300;
+  band_hi_nm_ = -1e300;
+  for (int f = 0; f < cfg.fibers; ++f) {
+    band_lo_nm_ = std::min(band_lo_nm_, cfg.nominal_nm(f, 0));
+    band_hi_nm_ = std::max(band_hi_nm_, cfg.nominal_nm(f, cfg.gratings - 1));
+  }
+  // Strain moves a grating well beyond its reference (tracking follows it): keep a margin of
+  // three steps, 7.2 nm by default, about 6e-3 strain or 170 1/m with d = 37 um.
+  band_lo_nm_ -= 3.0 * cfg.wavelength_step_nm;
+  band_hi_nm_ += 3.0 * cfg.wavelength_step_nm;
+  n_gratings_ = cfg.fibers * cfg.gratings;
+  set_reference(ReferenceWavelengths::nominal(cfg));
+}
+
+void PeakAssigner::set_reference(const ReferenceWavelengths& ref) noexcept {
+  ref_ = ref;
+  reset_tracking();
+}
+
+void PeakAssigner::reset_tracking() noexcept {
+  for (int c = 0; c < cfg_.cores; ++c) {
+    int k = 0;
+    for (int f = 0; f < cfg_.fibers; ++f)
+      for (int g = 0; g < cfg_.gratings; ++g, ++k) {
+        ord_[c][k] = static_cast<std::uint16_t>(f << 8 | g);
+        pred_[c][k] = ref_.nm[f][c][g];
+      }
+  }
+}
+
+SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& out) noexcept {
+  SampleQuality q;
+  for (int f = 0; f < cfg_.fibers; ++f)
+    for (int c = 0; c < cfg_.cores; ++c) out.valid[f][c].fill(0);
+  if (s.channels != cfg_.cores) {
+    q.rejected = true;
+    q.missing = cfg_.fibers * cfg_.cores * cfg_.gratings;
+    return q;
+  }
+  const double win = cfg_.assignment_window_nm;
+  for (int c = 0; c < cfg_.cores; ++c) {
+    const auto ck = static_cast<std::size_t>(c);
+    // The peaks, sorted (interrogators report them ascending; a copy is sorted if not).
+    const int n = std::clamp(s.peak_count[ck], 0, kMaxPeaksPerChannel);
+    q.peaks += n;
+    const double* peaks = s.peaks_nm[ck].data();
+    std::array<double, kMaxPeaksPerChannel> sorted;
+    if (!std::is_sorted(peaks, peaks + n)) {
+      std::copy(peaks, peaks + n, sorted.begin());
+      std::sort(sorted.begin(), sorted.begin() + n, [](double a, double b) {
+        return a < b || (std::isnan(b) && !std::isnan(a));  // NaN last, a strict weak order
+      });
+      peaks = sorted.data();
+    }
+    // The gratings ordered by prediction (insertion sort: the order rarely changes).
+    auto& ord = ord_[ck];
+    auto& pr = pred_[ck];
+    for (int a = 1; a < n_gratings_; ++a)
+      for (int b = a; b > 0 && pr[b - 1] > pr[b]; --b) std::swap(ord[b - 1], ord[b]), std::swap(pr[b - 1], pr[b]);
+
+    std::array<double, kMaxFibers * kMaxGratings> best_d, best_nm;
+    std::array<std::uint8_t, kMaxFibers * kMaxGratings> claimed{};
+    double prev = -1.0;
+    int j = 0;  // merge pointer into ord
+    for (int i = 0; i < n; ++i) {
+      const double nm = peaks[i];
+      if (!std::isfinite(nm)) { ++q.non_finite; continue; }
+      if (nm <= 0.0) { ++q.non_positive; continue; }
+      if (std::abs(nm - prev) < 1e-4) { ++q.duplicate; continue; }
+      prev = nm;
+      if (nm < band_lo_nm_ || nm > band_hi_nm_) { ++q.out_of_band; continue; }
+      while (j + 1 < n_gratings_ && std::abs(pr[j + 1] - nm) <= std::abs(pr[j] - nm)) ++j;
+      const double d = std::abs(pr[j] - nm);
+      if (d >= win) { ++q.unassigned; continue; }
+      if (claimed[j]) {
+        ++q.conflicts;
+        ++q.unassigned;  // one of the two peaks is dropped: the farther
+        if (d >= best_d[j]) continue;
+      }
+      claimed[j] = 1;
+      best_d[j] = d;
+      best_nm[j] = nm;
+    }
+    for (int k = 0; k < n_gratings_; ++k) {
+      if (!claimed[k]) {
+        ++q.missing;
+        continue;
+      }
+      const int f = ord[k] >> 8, g = ord[k] & 0xFF;
+      out.nm[f][c][g] = best_nm[k];
+      out.valid[f][c][g] = 1;
+      pr[k] = best_nm[k];
+      ++q.assigned;
+    }
+  }
+  return q;
+}
+
+void PeakAssigner::begin_tare() noexcept {
+  for (auto& a : tare_sum_)
+    for (auto& b : a) b.fill(0.0);
+  for (auto& a : tare_n_)
+    for (auto& b : a) b.fill(0);
+  tare_samples_ = 0;
+  reset_tracking();
+}
+
+void PeakAssigner::add_tare_sample(const InterrogatorSample& s) noexcept {
+  AssignedSample a;
+  if (assign(s, a).rejected) return;
+  ++tare_samples_;
+  for (int f = 0; f < cfg_.fibers; ++f)
+    for (int c = 0; c < cfg_.cores; ++c)
+      for (int g = 0; g < cfg_.gratings; ++g)
+        if (a.valid[f][c][g]) tare_sum_[f][c][g] += a.nm[f][c][g], ++tare_n_[f][c][g];
+}
+
+TareResult PeakAssigner::finish_tare() const {
+  if (tare_samples_ == 0) throw std::runtime_error("tare: no usable interrogator sample");
+  TareResult r;
+  r.reference = ref_;
+  r.samples = tare_samples_;
+  for (int f = 0; f < cfg_.fibers; ++f)
+    for (int c = 0; c < cfg_.cores; ++c)
+      for (int g = 0; g < cfg_.gratings; ++g) {
+        if (2 * tare_n_[f][c][g] < tare_samples_) {
+          // Seen in fewer than half the samples: a dead core or a lost grating. It keeps its old
+          // reference; the sets it belongs to fit from their remaining cores.
+          ++r.unseen_gratings;
+          r.report += "fiber " + std::to_string(f) + " core " + std::to_string(c) + " grating " + std::to_string(g) +
+                      ": seen in " + std::to_string(tare_n_[f][c][g]) + " of " + std::to_string(tare_samples_) + " samples\n";
+          continue;
+        }
+        r.reference.nm[f][c][g] = tare_sum_[f][c][g] / tare_n_[f][c][g];
+      }
+  return r;
+}
+
+}  // namespace pbn

@@ -1,0 +1,86 @@
+#include "pbn/sensing/pipeline.hpp"
+
+#include <cmath>
+
+namespace pbn {
+
+void SensingPipeline::configure(const SensorConfig& cfg, const ReferenceWavelengths& reference,
+                                const Eigen::Matrix4d& entry_pose) {
+  cfg.validate();
+  assigner_.configure(cfg);
+  cfg_ = cfg;
+  set_reference(reference);
+  fitter_.configure(cfg);
+  memory_.configure(cfg.memory_cell_m, cfg.memory_length_m, cfg.memory_process_noise);
+  for (int f = 0; f < cfg.fibers; ++f) {
+    const double a = cfg.fiber[static_cast<std::size_t>(f)].mount_rad;
+    mount_[static_cast<std::size_t>(f)] << std::cos(a), -std::sin(a), std::sin(a), std::cos(a);
+  }
+  // One core's strain noise from the wavelength noise (eq. 16) at the middle of the bands.
+  const double mid_nm = 0.5 * (cfg.nominal_nm(0, 0) + cfg.nominal_nm(cfg.fibers - 1, cfg.gratings - 1));
+  strain_sigma_ = cfg.wavelength_noise_pm * 1e-3 / (mid_nm * cfg.gauge_factor);
+  entry_ = entry_pose;
+  reset();
+}
+
+void SensingPipeline::set_reference(const ReferenceWavelengths& reference) noexcept {
+  assigner_.set_reference(reference);
+  for (int f = 0; f < cfg_.fibers; ++f)
+    for (int c = 0; c < cfg_.cores; ++c)
+      for (int g = 0; g < cfg_.gratings; ++g) strain_per_nm_[f][c][g] = 1.0 / (reference.nm[f][c][g] * cfg_.gauge_factor);
+}
+
+void SensingPipeline::reset() noexcept {
+  memory_.reset();
+  assigner_.reset_tracking();
+  estimate_ = ShapeEstimate{};
+  estimate_.tip_pose = entry_;
+  counters_ = SensingCounters{};
+}
+
+const ShapeEstimate& SensingPipeline::update(const InterrogatorSample& sample, const Offsets& depth, double t) noexcept {
+  ShapeEstimate& est = estimate_;
+  est.valid_sets = 0;
+  est.sets_in_tissue = 0;
+  est.quality = assigner_.assign(sample, assigned_);
+  ++counters_.samples;
+  counters_.peaks.accumulate(est.quality);
+  if (est.quality.rejected || !depth.allFinite()) {
+    ++counters_.rejected_samples;
+    return est;  // nothing of this sample is used; the last estimate stands
+  }
+  const ReferenceWavelengths& ref = assigner_.reference();
+  for (int f = 0; f < cfg_.fibers; ++f) {
+    const auto fk = static_cast<std::size_t>(f);
+    for (int g = 0; g < cfg_.gratings; ++g) {
+      std::array<double, kMaxCores> eps{};
+      std::array<std::uint8_t, kMaxCores> ok{};
+      for (int c = 0; c < cfg_.cores; ++c) {
+        ok[static_cast<std::size_t>(c)] = assigned_.valid[f][c][g];
+        if (ok[static_cast<std::size_t>(c)])  // eq. (16), fbg_strain() with the reciprocal precomputed
+          eps[static_cast<std::size_t>(c)] = (assigned_.nm[f][c][g] - ref.nm[f][c][g]) * strain_per_nm_[f][c][g];
+      }
+      const int set = cfg_.set_of_grating(g);
+      CurvatureFit& fit = fits_[fk][static_cast<std::size_t>(set)];
+      fit = fitter_.fit(eps, ok, strain_sigma_);  // eq. (17)
+      if (!fit.valid) {
+        ++counters_.invalid_sets;
+        continue;
+      }
+      ++est.valid_sets;
+      const double s = depth(f) - cfg_.set_distance_from_tip_m(set);
+      if (s < 0.0) continue;  // not yet in the tissue
+      const ptf::Curvature k_needle = mount_[fk] * fit.kappa_fiber;  // fiber frame -> (N1, N2)
+      memory_.update(s, k_needle, fit.variance, t);
+      ++est.sets_in_tissue;
+    }
+  }
+  est.tip_depth_m = std::max(0.0, depth.maxCoeff());
+  est.deepest_measured_m = memory_.deepest_m();
+  est.valid = est.deepest_measured_m >= 0.0;
+  est.tip_curvature = memory_.tip_curvature();
+  est.tip_pose = memory_.integrate(entry_, est.tip_depth_m);
+  return est;
+}
+
+}  // namespace pbn

@@ -1,0 +1,194 @@
+// Peak assignment by wavelength band, and the reference (tare) file.
+#include "pbn/sensing/peak_assignment.hpp"
+
+#include <cmath>
+#include <fstream>
+
+#include "pbn/sensing/forward_model.hpp"
+#include "test_util.hpp"
+
+namespace pbn {
+namespace {
+
+struct Fixture {
+  SensorConfig cfg;
+  PeakAssigner a;
+  FbgForwardModel fwd;
+  InterrogatorSample s;
+  AssignedSample out;
+  Fixture() {
+    a.configure(cfg);
+    fwd.configure(cfg, ReferenceWavelengths::nominal(cfg), {}, 1);
+    fwd.sample([](double) { return ptf::Curvature(5.0, -2.0); }, Offsets::Constant(0.12), s);
+  }
+};
+
+TEST(PeakAssignment, EveryPeakOfACleanSampleFindsItsGrating) {
+  Fixture f;
+  const SampleQuality q = f.a.assign(f.s, f.out);
+  EXPECT_FALSE(q.rejected);
+  EXPECT_EQ(q.peaks, 128);
+  EXPECT_EQ(q.assigned, 128);
+  EXPECT_EQ(q.missing + q.unassigned + q.out_of_band + q.duplicate, 0);
+  // Channel k carries core k of all four fibers; fiber 2's grating 3 is near 1551.4 + 3 x 2.4.
+  EXPECT_NEAR(f.out.nm[2][1][3], 1558.6, 0.5);
+}
+
+TEST(PeakAssignment, MissingPeaksLeaveTheirGratingsInvalidAndTheRestAssigned) {
+  Fixture f;
+  f.s.peak_count[0] -= 3;  // the three highest of channel 0 are lost (fiber 4's top gratings)
+  const SampleQuality q = f.a.assign(f.s, f.out);
+  EXPECT_EQ(q.assigned, 125);
+  EXPECT_EQ(q.missing, 3);
+  EXPECT_FALSE(f.out.valid[3][0][7]);
+  EXPECT_TRUE(f.out.valid[3][1][7]);
+}
+
+TEST(PeakAssignment, BadWavelengthsAreDroppedWithACountedReason) {
+  Fixture f;
+  f.s.add_peak(1, std::nan(""));
+  f.s.add_peak(1, -1550.0);
+  f.s.add_peak(1, 0.0);
+  f.s.add_peak(2, 1300.0);  // far out of every band
+  f.s.add_peak(3, std::numeric_limits<double>::infinity());
+  f.s.add_peak(0, f.s.peaks_nm[0][5]);  // duplicate (unsorted on purpose: it goes at the end)
+  const SampleQuality q = f.a.assign(f.s, f.out);
+  EXPECT_EQ(q.non_finite, 2);
+  EXPECT_EQ(q.non_positive, 2);
+  EXPECT_EQ(q.out_of_band, 1);
+  EXPECT_EQ(q.duplicate, 1);
+  EXPECT_EQ(q.assigned, 128);  // the good peaks still count
+}
+
+TEST(PeakAssignment, AnExtraPeakBetweenGratingsIsUnassignedAndTheNearerOfTwoWins) {
+  Fixture f;
+  f.a.assign(f.s, f.out);  // tracking: every grating's prediction is now its current peak
+  const double g = f.s.peaks_nm[0][4];
+  f.s.add_peak(0, g + 1.2);   // halfway to the next grating: beyond the window of both
+  f.s.add_peak(0, g + 0.05);  // a second candidate for grating 4, farther than the true one
+  const SampleQuality q = f.a.assign(f.s, f.out);
+  EXPECT_EQ(q.assigned, 128);
+  EXPECT_GE(q.unassigned, 2);
+  EXPECT_EQ(q.conflicts, 1);
+  EXPECT_DOUBLE_EQ(f.out.nm[0][0][4], g);
+}
+
+TEST(PeakAssignment, WrongChannelCountRejectsTheWholeSample) {
+  Fixture f;
+  f.s.channels = 3;
+  const SampleQuality q = f.a.assign(f.s, f.out);
+  EXPECT_TRUE(q.rejected);
+  EXPECT_EQ(q.assigned, 0);
+}
+
+TEST(PeakAssignment, TrackingFollowsAStrainLargerThanHalfTheGratingSpacing) {
+  // 60 1/m bends a core by kappa d = 2.2e-3 strain: about 2.5 nm, more than the 1.2 nm to the
+  // next grating. Ramping the curvature up keeps each grating matched to its own peak.
+  SensorConfig cfg;
+  PeakAssigner a;
+  a.configure(cfg);
+  FbgForwardModel fwd;
+  fwd.configure(cfg, ReferenceWavelengths::nominal(cfg), {}, 1);
+  InterrogatorSample s;
+  AssignedSample out;
+  SampleQuality q;
+  for (int k = 0; k <= 60; ++k) {
+    fwd.sample([k](double) { return ptf::Curvature(1.0 * k, 0.0); }, Offsets::Constant(0.12), s);
+    q = a.assign(s, out);
+  }
+  EXPECT_EQ(q.assigned, 128);
+  EXPECT_EQ(q.conflicts, 0);
+}
+
+TEST(ReferenceWavelengths, TareAveragesAStraightNeedleAndRoundTripsThroughAFile) {
+  SensorConfig cfg;
+  ReferenceWavelengths truth = ReferenceWavelengths::nominal(cfg);
+  truth.nm[1][2][5] += 0.3;
+  FbgNoiseConfig noise;
+  noise.wavelength_noise_pm = 2.0;
+  FbgForwardModel fwd;
+  fwd.configure(cfg, truth, noise, 3);
+  PeakAssigner a;
+  a.configure(cfg);
+  a.begin_tare();
+  InterrogatorSample s;
+  for (int k = 0; k < 200; ++k) {
+    fwd.sample([](double) { return ptf::Curvature::Zero(); }, Offsets::Constant(-1.0), s);
+    a.add_tare_sample(s);
+  }
+  const TareResult tare = a.finish_tare();
+  EXPECT_EQ(tare.unseen_gratings, 0);
+  const ReferenceWavelengths& ref = tare.reference;
+  EXPECT_NEAR(ref.nm[1][2][5], truth.nm[1][2][5], 0.5e-3);  // 2 pm / sqrt(200)
+  const std::string file = ::testing::TempDir() + "/pbn_ref.csv";
+  ref.save(file, cfg);
+  const ReferenceWavelengths back = ReferenceWavelengths::load(file, cfg);
+  EXPECT_NEAR(back.nm[1][2][5], ref.nm[1][2][5], 1e-9);
+}
+
+TEST(ReferenceWavelengths, ATareWithADeadCoreReportsItAndKeepsItsOldReference) {
+  SensorConfig cfg;
+  FbgNoiseConfig noise;
+  noise.dead_core = {-1, 2, -1, -1};
+  FbgForwardModel fwd;
+  fwd.configure(cfg, ReferenceWavelengths::nominal(cfg), noise, 3);
+  PeakAssigner a;
+  a.configure(cfg);
+  a.begin_tare();
+  InterrogatorSample s;
+  for (int k = 0; k < 20; ++k) {
+    fwd.sample([](double) { return ptf::Curvature::Zero(); }, Offsets::Constant(-1.0), s);
+    a.add_tare_sample(s);
+  }
+  const TareResult r = a.finish_tare();
+  EXPECT_EQ(r.unseen_gratings, 8);
+  EXPECT_NE(r.report.find("fiber 1 core 2 grating 0: seen in 0 of 20"), std::string::npos) << r.report;
+  EXPECT_DOUBLE_EQ(r.reference.nm[1][2][0], cfg.nominal_nm(1, 0));
+  PeakAssigner empty;
+  empty.configure(cfg);
+  empty.begin_tare();
+  EXPECT_THROW(empty.finish_tare(), std::runtime_error);
+}
+
+TEST(ReferenceWavelengths, ABadFileNamesTheLineAndTheField) {
+  SensorConfig cfg;
+  const std::string file = ::testing::TempDir() + "/pbn_ref_bad.csv";
+  ReferenceWavelengths::nominal(cfg).save(file, cfg);
+  {
+    std::ofstream out(file, std::ios::app);
+    out << "0,9,0,1513.0\n";
+  }
+  try {
+    ReferenceWavelengths::load(file, cfg);
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(":130: core must be in [0, 3]"), std::string::npos) << e.what();
+  }
+  {
+    std::ofstream out(file);
+    out << "fiber,core,grating,lambda_nm\n0,0,0,1513.0\n";
+  }
+  EXPECT_THROW(ReferenceWavelengths::load(file, cfg), std::runtime_error);  // incomplete
+  EXPECT_THROW(ReferenceWavelengths::load(file + ".none", cfg), std::runtime_error);
+}
+
+TEST(SensorConfig, OverlappingBandsAndBadValuesAreRefused) {
+  SensorConfig cfg;
+  cfg.fiber[1].band_start_nm = 1525.0;
+  try {
+    cfg.validate();
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("sensor.fiber[0].band_start_nm"), std::string::npos) << e.what();
+  }
+  cfg = SensorConfig{};
+  cfg.cores = 2;
+  EXPECT_THROW(cfg.validate(), std::invalid_argument);
+  cfg = SensorConfig{};
+  cfg.core_radius_m = -1.0;
+  EXPECT_THROW(cfg.validate(), std::invalid_argument);
+  EXPECT_NO_THROW(SensorConfig{}.validate());
+}
+
+}  // namespace
+}  // namespace pbn

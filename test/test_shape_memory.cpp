@@ -1,0 +1,73 @@
+// The follow-the-leader curvature memory and its Kalman fusion.
+#include "pbn/sensing/shape_memory.hpp"
+
+#include "test_util.hpp"
+
+namespace pbn {
+namespace {
+
+TEST(ShapeMemory, RepeatedMeasurementsOfAPointAverageByInverseVariance) {
+  ShapeMemory m;
+  m.configure(0.25e-3, 0.2, 0.0);
+  m.update(0.010, {1.0, 0.0}, 1.0, 0.0);  // fiber A
+  m.update(0.010, {4.0, 0.0}, 0.5, 0.0);  // fiber B, twice as good
+  EXPECT_NEAR(m.at(0.010).x(), (1.0 / 1.0 + 4.0 / 0.5) / (1.0 / 1.0 + 1.0 / 0.5), 1e-12);
+  EXPECT_NEAR(m.variance_at(0.010), 1.0 / (1.0 + 2.0), 1e-12);
+}
+
+TEST(ShapeMemory, ProcessNoiseLetsANewerMeasurementCountMore) {
+  ShapeMemory still, moving;
+  still.configure(0.25e-3, 0.2, 0.0);
+  moving.configure(0.25e-3, 0.2, 1.0);
+  for (ShapeMemory* m : {&still, &moving}) {
+    m->update(0.02, {0.0, 0.0}, 0.1, 0.0);
+    m->update(0.02, {1.0, 0.0}, 0.1, 10.0);  // ten seconds later the tissue has moved
+  }
+  EXPECT_NEAR(still.at(0.02).x(), 0.5, 1e-12);
+  EXPECT_GT(moving.at(0.02).x(), 0.95);
+}
+
+TEST(ShapeMemory, GapsHoldTheLastMeasuredCurvatureAndTheLeadOutTakesTheTipValue) {
+  ShapeMemory m;
+  m.configure(1e-3, 0.2, 0.0);
+  m.update(0.0105, {5.0, 0.0}, 0.1, 0.0);
+  m.update(0.0305, {0.0, 5.0}, 0.1, 0.0);
+  EXPECT_EQ(m.at(0.020), ptf::Curvature(5.0, 0.0));  // gap: hold
+  EXPECT_EQ(m.at(0.005), ptf::Curvature::Zero());    // before anything was measured
+  EXPECT_EQ(m.tip_curvature(), ptf::Curvature(0.0, 5.0));
+  EXPECT_DOUBLE_EQ(m.deepest_m(), 0.0305);
+}
+
+TEST(ShapeMemory, IntegrationEqualsSteppingEveryCellWithTheCacheWarmOrCold) {
+  ShapeMemory m;
+  m.configure(0.25e-3, 0.2, 0.0);
+  std::mt19937_64 rng(1);
+  std::uniform_real_distribution<double> u(-8.0, 8.0);
+  for (int i = 0; i < 480; ++i) m.update((i + 0.5) * 0.25e-3, {u(rng), u(rng)}, 0.1, 0.0);
+  // Reference: every cell stepped with ptf::advance.
+  auto reference = [&](double tip) {
+    Eigen::Matrix4d X = Eigen::Matrix4d::Identity();
+    const int n = static_cast<int>(m.deepest_m() / 0.25e-3);
+    for (int i = 0; i < n; ++i) X = ptf::advance(X, m.at((i + 0.5) * 0.25e-3), 0.25e-3);
+    X = ptf::advance(X, m.at(m.deepest_m()), m.deepest_m() - n * 0.25e-3);
+    return ptf::advance(X, m.tip_curvature(), tip - m.deepest_m());
+  };
+  const double tip = 0.131;
+  EXPECT_LT(test::max_abs_diff(m.integrate(Eigen::Matrix4d::Identity(), tip), reference(tip)), 1e-12);
+  m.update(0.050, {3.0, 3.0}, 0.01, 1.0);  // one block changes; the others come from the cache
+  EXPECT_LT(test::max_abs_diff(m.integrate(Eigen::Matrix4d::Identity(), tip), reference(tip)), 1e-12);
+  EXPECT_LT(test::max_abs_diff(m.integrate(Eigen::Matrix4d::Identity(), tip), reference(tip)), 1e-12);
+}
+
+TEST(ShapeMemory, OutOfRangeOrInvalidMeasurementsAreIgnored) {
+  ShapeMemory m;
+  m.configure(0.25e-3, 0.1, 0.0);
+  m.update(-0.001, {1.0, 0.0}, 0.1, 0.0);
+  m.update(0.5, {1.0, 0.0}, 0.1, 0.0);
+  m.update(0.01, {std::nan(""), 0.0}, 0.1, 0.0);
+  m.update(0.01, {1.0, 0.0}, -1.0, 0.0);
+  EXPECT_LT(m.deepest_m(), 0.0);
+}
+
+}  // namespace
+}  // namespace pbn
