@@ -16,6 +16,7 @@ include(CMakePackageConfigHelpers)
 find_package(Eigen3 3.4 REQUIRED CONFIG)
 find_package(NLopt 2.7 REQUIRED CONFIG)
 find_package(Threads REQUIRED)
+find_package(tomlplusplus 3 REQUIRED CONFIG)
 
 # Warnings for pbn's own targets only (no global flag edits).
 add_library(pbn_warnings INTERFACE)

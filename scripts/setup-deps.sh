@@ -10,6 +10,8 @@ packages=(
   libccd-dev               # libccd 2: GJK/MPR collision checks (no-go zones)
   libgtest-dev libgmock-dev googletest  # unit tests
   libbenchmark-dev         # pbn-bench
+  libtomlplusplus-dev      # toml++ 3: scenario files (with line/column for errors)
+  python3 python3-matplotlib  # plots of simulator runs (scripts/plot_run.py)
 )
 
 missing=()

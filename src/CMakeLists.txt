@@ -31,4 +31,6 @@ pbn_add_library(sim
   SOURCES
     sim/kinematic_loop.cpp
     sim/synthetic_insertion.cpp
-  PUBLIC_DEPS pbn::core pbn::sensing)
+    sim/scenario.cpp
+  PUBLIC_DEPS pbn::core pbn::sensing
+  PRIVATE_DEPS tomlplusplus::tomlplusplus)

@@ -36,7 +36,7 @@ const GuidanceResult& Controller::guide_to_target(const Eigen::Matrix4d& tip_pos
   return guidance_;
 }
 
-const LlcResult& Controller::llc_tick(const ptf::Curvature& c, const Offsets& o_current) noexcept {
+const LlcResult& Controller::llc_command(const ptf::Curvature& c, const Offsets& o_current) noexcept {
   LlcResult& r = llc_;
   if (!c.allFinite() || !o_current.allFinite()) {
     // Nothing moves on invalid data: hold the current offsets, leave the observer untouched.
@@ -50,17 +50,32 @@ const LlcResult& Controller::llc_tick(const ptf::Curvature& c, const Offsets& o_
   const ptf::Curvature base = config_.qp_base == QpTargetBase::kFeedback ? c : ptf::Curvature(model_.eta_pi() * o_current);
   r.target = base + step * r.adrc.u;  // eq. (13): eta I Pi o = c + (h) u
   r.qp = qp_.solve(r.target);         // eq. (12)-(13)
-  if (!r.qp.ok()) {
-    r.valid = false;
+  r.valid = r.qp.ok();
+  if (!r.valid) {
     r.qp.o = o_current;
     return r;
   }
-  r.u_achieved = (r.qp.achieved - base) / step;  // anti-windup: what the offsets realise
-  adrc_.observe(c, r.u_achieved);                 // eq. (9) / (10)
-  r.zeta1 = adrc_.zeta1();
-  r.zeta2 = adrc_.zeta2();
-  r.valid = true;
+  r.u_achieved = (r.qp.achieved - base) / step;  // what o^d would realise if reached at once
   return r;
+}
+
+void Controller::llc_observe(const ptf::Curvature& c, const ptf::Curvature& u_achieved) noexcept {
+  if (!c.allFinite() || !u_achieved.allFinite()) return;
+  adrc_.observe(c, u_achieved);  // eq. (9) / (10), fed the achieved input (anti-windup)
+  llc_.u_achieved = u_achieved;
+  llc_.zeta1 = adrc_.zeta1();
+  llc_.zeta2 = adrc_.zeta2();
+}
+
+ptf::Curvature Controller::achieved_input(const Offsets& o_before, const Offsets& o_after) const noexcept {
+  const double step = config_.qp_increment == QpIncrement::kHTimesU ? config_.adrc.h_s : 1.0;
+  return model_.eta_pi() * (o_after - o_before) / step;
+}
+
+const LlcResult& Controller::llc_tick(const ptf::Curvature& c, const Offsets& o_current) noexcept {
+  const LlcResult& r = llc_command(c, o_current);
+  if (r.valid) llc_observe(c, r.u_achieved);  // the offsets reach o^d within the tick
+  return llc_;
 }
 
 TipProgram Controller::program(const Offsets& distal_m, const Offsets& o_desired) const noexcept {

@@ -71,6 +71,15 @@ class Controller {
   /// (eq. 12-13) for the target curvature, then the ESO (eq. 9 or 10) with the measured c and
   /// the u the offsets achieve (anti-windup).
   const LlcResult& llc_tick(const ptf::Curvature& c_measured, const Offsets& o_current) noexcept;
+  /// The first half of llc_tick(): eq. (7)-(8) and the QP, without the observer update. For a
+  /// plant whose segments take time to reach o^d: run the tick, then llc_observe() with the u
+  /// the segments really achieved (anti-windup on the physical input).
+  const LlcResult& llc_command(const ptf::Curvature& c_measured, const Offsets& o_current) noexcept;
+  /// The second half: the ESO (eq. 9 or 10) with the measured c and the achieved u.
+  void llc_observe(const ptf::Curvature& c_measured, const ptf::Curvature& u_achieved) noexcept;
+  /// The u that moving the offsets from o_before to o_after over one period h realises:
+  /// eta Pi (o_after - o_before) / h (per unit step for QpIncrement::kU).
+  ptf::Curvature achieved_input(const Offsets& o_before, const Offsets& o_after) const noexcept;
 
   /// Algorithm 2 from the distal positions to o^d, then the advance by m.
   TipProgram program(const Offsets& distal_m, const Offsets& o_desired) const noexcept;

@@ -1,0 +1,100 @@
+#pragma once
+// Simulation scenarios in TOML (the keys of ../shared/scenarios/README.md, plus pbn's own, each
+// with a documented default; docs/scenarios.md lists them all). Loading is strict: an unknown
+// key, a wrong type or a value out of range is an error naming the file, the line, the key and
+// the allowed range. Values are converted to SI here and nowhere else.
+
+#include <Eigen/Core>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "pbn/control/controller.hpp"
+#include "pbn/geometry/reference_path.hpp"
+#include "pbn/sensing/forward_model.hpp"
+#include "pbn/sensing/sensor_config.hpp"
+
+namespace pbn {
+
+class ScenarioError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// What the low-level controller reads as the curvature pair c.
+enum class CurvatureFeedback {
+  kPotential,      ///< the tip configuration's curvature (eq. 3), read through a virtual FBG set at
+                   ///< the tip with the forward model's noise: the paper's simulation (Section V)
+  kReconstructed,  ///< the sensing pipeline's tip curvature (the body at the tip FBG set): the bench
+};
+/// Where the guidance law's tip pose comes from.
+enum class PoseFeedback { kReconstructed, kTrue };
+
+/// The needle-tissue plant: eq. (3) with a true gain and a disturbance omega made of parts.
+struct PlantConfig {
+  double b = 1.0;                     ///< true control gain b of eq. (3) (the controller uses b0)
+  double bias_per_m = 0.0;            ///< slowly varying bias: RMS magnitude [1/m]
+  double bias_correlation_m = 0.03;   ///< its correlation length along the insertion [m]
+  double layer_depth_m = -1.0;        ///< tissue-layer transition depth [m] (< 0: none)
+  Eigen::Vector2d layer_step_per_m = Eigen::Vector2d::Zero();  ///< curvature step at the layer [1/m]
+  double layer_b = 1.0;               ///< plant gain factor beyond the layer
+  double tendon_per_m_per_mm = 0.0;   ///< tendon effect: curvature per mm of leading offset, toward
+                                      ///< the leading segment's fiber side [1/m per mm]
+};
+
+struct RunConfig {
+  std::uint64_t seed = 1;
+  double settle_m = 0.020;            ///< metrics from this depth on (Table III: 20 mm)
+  double insertion_m = 0.0;           ///< stop depth; 0: 1.1 x the path length (or 130 mm for targets)
+  double sample_hz = 50.0;            ///< the interrogator's rate
+  double max_programming_s = 20.0;    ///< longest low-level loop per cycle
+  double llc_tolerance_per_m = 0.05;  ///< the low-level loop ends when |c^d - c| is below this...
+  double llc_min_s = 0.0;             ///< ...and at least this long has passed
+  CurvatureFeedback curvature_feedback = CurvatureFeedback::kPotential;
+  PoseFeedback pose_feedback = PoseFeedback::kReconstructed;
+};
+
+struct TargetConfig {
+  bool enabled = false;
+  Eigen::Vector3d start_m = Eigen::Vector3d::Zero();
+  double direction_rad = 0.0;  ///< of the motion in the x-y plane, from +x
+  double ratio = 0.2;          ///< target moves ratio x the tip's z advance per step (Section VI.C)
+  bool predict = true;         ///< extrapolate the target one cycle ahead (pbn; the paper did not)
+};
+
+struct Scenario {
+  std::string file;  ///< where it was loaded from ("" when built in code)
+  // path
+  std::vector<PathSection> sections;
+  std::string csv;   ///< absolute path of path.csv, when used instead of sections
+  double sample_m = ReferencePath::kDefaultSampleM;
+  Eigen::Vector3d start_offset_m = Eigen::Vector3d::Zero();
+  bool has_heading = false;
+  Eigen::Vector2d heading_rad = Eigen::Vector2d::Zero();  ///< rotation about N1, then about N2
+  TargetConfig target;
+  ControllerConfig controller;
+  SensorConfig sensor;
+  FbgNoiseConfig noise;
+  PlantConfig plant;
+  RunConfig run;
+
+  /// The reference path (sections or CSV); target mode has none.
+  ReferencePath build_path() const;
+  /// The initial tip pose (world): the path's start frame (or the paper's start pose), rotated by
+  /// the heading, moved by the offset.
+  Eigen::Matrix4d start_pose() const;
+};
+
+/// The paper's Section V scenario with Table IV LADRC parameters (all defaults).
+Scenario default_scenario();
+/// Loads and validates a scenario file. Throws ScenarioError "FILE:LINE:COL: KEY ...".
+Scenario load_scenario(const std::string& file);
+/// The same from TOML text (`name` is used in messages).
+Scenario parse_scenario(const std::string& toml_text, const std::string& name, const std::string& base_dir = ".");
+/// Writes a scenario as TOML that load_scenario() reads back to the same values.
+std::string to_toml(const Scenario& s);
+/// Dry-run validation of every component (controller, sensor, path, stability); throws
+/// std::invalid_argument naming the key.
+void validate(const Scenario& s);
+
+}  // namespace pbn

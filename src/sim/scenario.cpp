@@ -1,0 +1,468 @@
+#include "pbn/sim/scenario.hpp"
+
+#include <toml++/toml.h>
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <map>
+#include <set>
+#include <sstream>
+
+#include "pbn/paper.hpp"
+#include "pbn/units.hpp"
+
+namespace pbn {
+namespace {
+
+using units::deg_to_rad;
+using units::mm_to_m;
+using units::rad_to_deg;
+using units::m_to_mm;
+
+// Reads one TOML document strictly. Every access names "table.key"; unknown keys are errors.
+class Reader {
+ public:
+  Reader(const toml::table& root, std::string name) : root_(root), name_(std::move(name)) {}
+
+  [[noreturn]] void fail(const toml::node* n, const std::string& msg) const {
+    std::ostringstream os;
+    os << name_;
+    if (n != nullptr && n->source().begin.line > 0) os << ':' << n->source().begin.line << ':' << n->source().begin.column;
+    os << ": " << msg;
+    throw ScenarioError(os.str());
+  }
+
+  const toml::table* table(const std::string& t, const std::set<std::string>& allowed) {
+    const toml::node* n = root_.get(t);
+    if (n == nullptr) return nullptr;
+    const toml::table* tbl = n->as_table();
+    if (tbl == nullptr) fail(n, "'" + t + "' must be a table");
+    check_keys(*tbl, t, allowed);
+    return tbl;
+  }
+
+  void check_keys(const toml::table& tbl, const std::string& prefix, const std::set<std::string>& allowed) const {
+    for (const auto& [k, v] : tbl) {
+      const std::string key(k.str());
+      if (!allowed.count(key)) {
+        std::string list;
+        for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
+        fail(&v, "unknown key '" + prefix + "." + key + "' (allowed: " + list + ")");
+      }
+    }
+  }
+
+  // A number in [lo, hi] (open bounds when the flags say so).
+  bool number(const toml::table* tbl, const std::string& prefix, const char* key, double& out, double lo, double hi,
+              bool lo_open = false, bool hi_open = false) const {
+    if (tbl == nullptr) return false;
+    const toml::node* n = tbl->get(key);
+    if (n == nullptr) return false;
+    const std::string full = prefix + "." + key;
+    if (!n->is_number()) fail(n, full + " must be a number (got " + type_name(*n) + ")");
+    const double v = n->value<double>().value();
+    const bool ok = std::isfinite(v) && (lo_open ? v > lo : v >= lo) && (hi_open ? v < hi : v <= hi);
+    if (!ok) fail(n, full + " = " + fmt(v) + " is out of range: allowed " + (lo_open ? "(" : "[") + fmt(lo) + ", " + fmt(hi) + (hi_open ? ")" : "]"));
+    out = v;
+    return true;
+  }
+
+  bool boolean(const toml::table* tbl, const std::string& prefix, const char* key, bool& out) const {
+    if (tbl == nullptr) return false;
+    const toml::node* n = tbl->get(key);
+    if (n == nullptr) return false;
+    if (!n->is_boolean()) fail(n, prefix + "." + key + " must be true or false (got " + type_name(*n) + ")");
+    out = n->value<bool>().value();
+    return true;
+  }
+
+  bool string(const toml::table* tbl, const std::string& prefix, const char* key, std::string& out,
+              const std::vector<std::string>& choices) const {
+    if (tbl == nullptr) return false;
+    const toml::node* n = tbl->get(key);
+    if (n == nullptr) return false;
+    const std::string full = prefix + "." + key;
+    if (!n->is_string()) fail(n, full + " must be a string (got " + type_name(*n) + ")");
+    out = n->value<std::string>().value();
+    if (!choices.empty() && std::find(choices.begin(), choices.end(), out) == choices.end()) {
+      std::string list;
+      for (const auto& c : choices) list += (list.empty() ? "\"" : ", \"") + c + "\"";
+      fail(n, full + " = \"" + out + "\" is not one of " + list);
+    }
+    return true;
+  }
+
+  // An array of exactly n numbers, each in [lo, hi].
+  bool numbers(const toml::table* tbl, const std::string& prefix, const char* key, double* out, int n, double lo,
+               double hi) const {
+    if (tbl == nullptr) return false;
+    const toml::node* node = tbl->get(key);
+    if (node == nullptr) return false;
+    const std::string full = prefix + "." + key;
+    const toml::array* a = node->as_array();
+    if (a == nullptr || static_cast<int>(a->size()) != n)
+      fail(node, full + " must be an array of " + std::to_string(n) + " numbers");
+    for (int i = 0; i < n; ++i) {
+      const toml::node& e = *a->get(static_cast<std::size_t>(i));
+      if (!e.is_number()) fail(&e, full + "[" + std::to_string(i) + "] must be a number (got " + type_name(e) + ")");
+      const double v = e.value<double>().value();
+      if (!std::isfinite(v) || v < lo || v > hi)
+        fail(&e, full + "[" + std::to_string(i) + "] = " + fmt(v) + " is out of range: allowed [" + fmt(lo) + ", " + fmt(hi) + "]");
+      out[i] = v;
+    }
+    return true;
+  }
+
+  // The source position of a dotted key, for errors found after parsing.
+  const toml::node* find(const std::string& dotted) const {
+    return root_.at_path(dotted).node();
+  }
+
+  static std::string fmt(double v) {
+    std::ostringstream os;
+    os << v;
+    return os.str();
+  }
+  static std::string type_name(const toml::node& n) {
+    switch (n.type()) {
+      case toml::node_type::string: return "a string";
+      case toml::node_type::integer: return "an integer";
+      case toml::node_type::floating_point: return "a number";
+      case toml::node_type::boolean: return "a boolean";
+      case toml::node_type::array: return "an array";
+      case toml::node_type::table: return "a table";
+      default: return "a date or time";
+    }
+  }
+
+ private:
+  const toml::table& root_;
+  std::string name_;
+};
+
+constexpr double kBig = 1e9;
+
+}  // namespace
+
+Scenario default_scenario() {
+  Scenario s;
+  s.sections = paper::table2_sections();
+  s.start_offset_m = Eigen::Vector3d(1.5e-3, 1.5e-3, 0.0);
+  s.controller = paper::table4_ladrc();
+  s.noise.wavelength_noise_pm = 2.0;
+  s.sensor.wavelength_noise_pm = 2.0;
+  return s;
+}
+
+ReferencePath Scenario::build_path() const {
+  if (!csv.empty()) return ReferencePath::from_csv(csv, sample_m);
+  return ReferencePath::from_sections(sections, paper::start_pose(), sample_m);
+}
+
+Eigen::Matrix4d Scenario::start_pose() const {
+  Eigen::Matrix4d X = paper::start_pose();
+  if (!target.enabled && !sections.empty() && csv.empty()) X = paper::start_pose();
+  if (!target.enabled && !csv.empty()) X = build_path().start_pose();
+  if (has_heading) {
+    const Eigen::Matrix3d R = X.topLeftCorner<3, 3>();
+    const Eigen::Matrix3d rot = (Eigen::AngleAxisd(heading_rad.x(), Eigen::Vector3d::UnitY()) *
+                                 Eigen::AngleAxisd(heading_rad.y(), Eigen::Vector3d::UnitZ()))
+                                    .toRotationMatrix();  // body axes: y = N1, z = N2
+    X.topLeftCorner<3, 3>() = R * rot;
+  }
+  X.topRightCorner<3, 1>() += start_offset_m;
+  return X;
+}
+
+void validate(const Scenario& s) {
+  s.sensor.validate();
+  if (s.target.enabled) {
+    Controller c;
+    c.configure(s.controller, nullptr);
+  } else {
+    const ReferencePath path = s.build_path();
+    Controller c;
+    c.configure(s.controller, &path);
+    if (s.run.settle_m >= path.length_m())
+      throw std::invalid_argument("run.settle_mm must be below the path length " + Reader::fmt(m_to_mm(path.length_m())) + " mm");
+  }
+  if (!(s.plant.b > 0.0)) throw std::invalid_argument("needle.b must be > 0");
+  const StabilityReport rep = analyse_stability(s.controller.adrc, s.plant.b / s.controller.adrc.b0);
+  if (!rep.discrete_stable)
+    throw std::invalid_argument("needle.b: the true gain b / b0 = " + Reader::fmt(s.plant.b / s.controller.adrc.b0) +
+                                " makes the sampled loop unstable (spectral radius " + Reader::fmt(rep.spectral_radius) +
+                                " >= 1; Appendix test at h)");
+}
+
+Scenario parse_scenario(const std::string& text, const std::string& name, const std::string& base_dir) {
+  toml::table root;
+  try {
+    root = toml::parse(text, name);
+  } catch (const toml::parse_error& e) {
+    std::ostringstream os;
+    os << name << ':' << e.source().begin.line << ':' << e.source().begin.column << ": " << e.description();
+    throw ScenarioError(os.str());
+  }
+  Reader r(root, name);
+  r.check_keys(root, "", {"path", "start", "target", "needle", "controller", "sensor", "disturbance", "run"});
+  Scenario s = default_scenario();
+  s.file = name;
+
+  // [path]
+  const toml::table* path = r.table("path", {"sections", "csv", "sample_mm"});
+  const toml::table* target = r.table("target", {"start_mm", "direction_deg", "ratio", "predict"});
+  if (path == nullptr && target == nullptr) r.fail(nullptr, "needs a [path] (sections or csv) or a [target]");
+  if (path != nullptr && target != nullptr) r.fail(root.get("target"), "[path] and [target] are exclusive: follow a path or hit a target");
+  double v = 0.0;
+  if (path != nullptr) {
+    if (r.number(path, "path", "sample_mm", v, 0.0, 5.0, true)) s.sample_m = mm_to_m(v);
+    const toml::node* secs = path->get("sections");
+    std::string csv;
+    const bool has_csv = r.string(path, "path", "csv", csv, {});
+    if ((secs != nullptr) == has_csv) r.fail(path->get(has_csv ? "csv" : "sections"), "[path] needs exactly one of sections or csv");
+    if (has_csv) {
+      s.sections.clear();
+      s.csv = csv.empty() || csv[0] == '/' ? csv : base_dir + "/" + csv;
+    } else {
+      const toml::array* arr = secs->as_array();
+      if (arr == nullptr || arr->empty()) r.fail(secs, "path.sections must be a non-empty array of tables");
+      s.sections.clear();
+      for (std::size_t i = 0; i < arr->size(); ++i) {
+        const toml::table* t = arr->get(i)->as_table();
+        const std::string p = "path.sections[" + std::to_string(i) + "]";
+        if (t == nullptr) r.fail(arr->get(i), p + " must be a table { length_mm, curvature_per_m, plane_deg }");
+        r.check_keys(*t, p, {"length_mm", "curvature_per_m", "plane_deg"});
+        PathSection sec;
+        if (!r.number(t, p, "length_mm", v, 0.0, 10000.0, true)) r.fail(arr->get(i), p + ".length_mm is required");
+        sec.length_m = mm_to_m(v);
+        if (r.number(t, p, "curvature_per_m", v, 0.0, 1000.0)) sec.curvature_per_m = v;
+        if (r.number(t, p, "plane_deg", v, -3600.0, 3600.0)) sec.plane_rad = deg_to_rad(v);
+        s.sections.push_back(sec);
+      }
+    }
+  } else {
+    s.sections.clear();
+    s.target.enabled = true;
+    double p[3];
+    if (!r.numbers(target, "target", "start_mm", p, 3, -kBig, kBig)) r.fail(root.get("target"), "target.start_mm is required");
+    s.target.start_m = Eigen::Vector3d(mm_to_m(p[0]), mm_to_m(p[1]), mm_to_m(p[2]));
+    if (r.number(target, "target", "direction_deg", v, -3600.0, 3600.0)) s.target.direction_rad = deg_to_rad(v);
+    r.number(target, "target", "ratio", s.target.ratio, 0.0, 10.0);
+    r.boolean(target, "target", "predict", s.target.predict);
+    s.start_offset_m.setZero();
+  }
+
+  // [start]
+  if (const toml::table* st = r.table("start", {"offset_mm", "heading_deg"})) {
+    double p[3];
+    if (r.numbers(st, "start", "offset_mm", p, 3, -1000.0, 1000.0)) s.start_offset_m = Eigen::Vector3d(mm_to_m(p[0]), mm_to_m(p[1]), mm_to_m(p[2]));
+    double h[2];
+    if (r.numbers(st, "start", "heading_deg", h, 2, -180.0, 180.0)) {
+      s.has_heading = true;
+      s.heading_rad = Eigen::Vector2d(deg_to_rad(h[0]), deg_to_rad(h[1]));
+    }
+  }
+
+  // [needle]
+  if (const toml::table* nd = r.table("needle", {"eta_per_m_per_mm", "o_max_mm", "b", "centroid_radius_mm", "bending_deg", "position_deg"})) {
+    PbnConfig& n = s.controller.needle;
+    if (r.number(nd, "needle", "eta_per_m_per_mm", v, 0.0, 1000.0, true)) n.eta_per_m2 = units::per_m_per_mm_to_per_m2(v);
+    if (r.number(nd, "needle", "o_max_mm", v, 0.0, 1000.0, true)) n.o_max_m = mm_to_m(v);
+    r.number(nd, "needle", "b", s.plant.b, 0.0, 100.0, true);
+    if (r.number(nd, "needle", "centroid_radius_mm", v, 0.0, 50.0)) n.centroid_radius_m = mm_to_m(v);
+    double a[4];
+    if (r.numbers(nd, "needle", "bending_deg", a, 4, -720.0, 720.0))
+      for (int i = 0; i < 4; ++i) n.bending_rad[static_cast<std::size_t>(i)] = deg_to_rad(a[i]);
+    if (r.numbers(nd, "needle", "position_deg", a, 4, -720.0, 720.0))
+      for (int i = 0; i < 4; ++i) n.position_rad[static_cast<std::size_t>(i)] = deg_to_rad(a[i]);
+  }
+
+  // [controller]
+  if (const toml::table* ct = r.table("controller", {"kind", "sphere_radius_mm", "kp", "h_s", "step_mm", "omega_o", "eso_gains",
+                                                     "alpha1", "alpha2", "delta", "beta1", "beta2", "zeta2_update", "b0",
+                                                     "qp_method", "q_diag", "qp_target", "qp_base", "nu_s_mm_s", "nu_all_mm_s",
+                                                     "overlap_phases"})) {
+    ControllerConfig& c = s.controller;
+    std::string str;
+    if (r.string(ct, "controller", "kind", str, {"ladrc", "nadrc"})) {
+      if (str == "nadrc" && c.adrc.kind != EsoKind::kNonlinear) {
+        const PbnConfig needle = c.needle;
+        c = paper::table4_nadrc();  // the paper's NADRC defaults
+        c.needle = needle;
+      }
+      c.adrc.kind = str == "nadrc" ? EsoKind::kNonlinear : EsoKind::kLinear;
+    }
+    if (r.number(ct, "controller", "sphere_radius_mm", v, 0.0, 1000.0, true)) c.guidance.sphere_radius_m = mm_to_m(v);
+    if (r.number(ct, "controller", "step_mm", v, 0.0, 100.0, true)) c.guidance.step_m = mm_to_m(v);
+    r.number(ct, "controller", "kp", c.adrc.kp, 0.0, 1000.0, true);
+    r.number(ct, "controller", "h_s", c.adrc.h_s, 0.0, 10.0, true);
+    r.number(ct, "controller", "b0", c.adrc.b0, 0.0, 100.0, true);
+    r.number(ct, "controller", "omega_o", c.adrc.omega_o, 0.0, 1000.0, true);
+    if (r.string(ct, "controller", "eso_gains", str, {"paper", "bandwidth"}))
+      c.adrc.linear_gains = str == "paper" ? LinearEsoGains::kPaper : LinearEsoGains::kBandwidth;
+    r.number(ct, "controller", "alpha1", c.adrc.alpha1, 0.0, 1.0, true, true);
+    r.number(ct, "controller", "alpha2", c.adrc.alpha2, 0.0, 1.0, true, true);
+    r.number(ct, "controller", "delta", c.adrc.delta_per_m, 0.0, 1000.0, true);
+    r.number(ct, "controller", "beta1", c.adrc.beta1_n, 0.0, 1000.0, true);
+    r.number(ct, "controller", "beta2", c.adrc.beta2_n, 0.0, 1e6);
+    if (r.string(ct, "controller", "zeta2_update", str, {"as_written", "scaled_by_h"}))
+      c.adrc.zeta2_update = str == "as_written" ? NonlinearZeta2Update::kAsWritten : NonlinearZeta2Update::kScaledByH;
+    if (r.string(ct, "controller", "qp_method", str, {"exact", "nlopt"})) c.qp.method = str == "exact" ? QpMethod::kExact : QpMethod::kNlopt;
+    double q[4];
+    if (r.numbers(ct, "controller", "q_diag", q, 4, 1e-9, 1e9)) c.qp.Q = Eigen::Vector4d(q[0], q[1], q[2], q[3]).asDiagonal();
+    if (r.string(ct, "controller", "qp_target", str, {"c_plus_h_u", "c_plus_u"}))
+      c.qp_increment = str == "c_plus_h_u" ? QpIncrement::kHTimesU : QpIncrement::kU;
+    if (r.string(ct, "controller", "qp_base", str, {"feedback", "commanded"}))
+      c.qp_base = str == "feedback" ? QpTargetBase::kFeedback : QpTargetBase::kCommanded;
+    if (r.number(ct, "controller", "nu_s_mm_s", v, 0.0, 1000.0, true)) c.programming.nu_s_mps = mm_to_m(v);
+    if (r.number(ct, "controller", "nu_all_mm_s", v, 0.0, 1000.0, true)) c.programming.nu_all_mps = mm_to_m(v);
+    r.boolean(ct, "controller", "overlap_phases", c.programming.overlap_phases);
+  }
+
+  // [sensor]
+  if (const toml::table* se = r.table("sensor", {"wavelength_noise_pm", "temperature_offset_K", "drop_probability",
+                                                 "spurious_per_channel", "dead_core", "grating_average", "lead_out_mm",
+                                                 "memory_cell_mm", "memory_process_noise", "curvature_feedback", "pose_feedback"})) {
+    if (r.number(se, "sensor", "wavelength_noise_pm", v, 0.0, 1000.0)) {
+      s.noise.wavelength_noise_pm = v;
+      s.sensor.wavelength_noise_pm = std::max(v, 0.1);
+    }
+    r.number(se, "sensor", "temperature_offset_K", s.noise.temperature_offset_K, -100.0, 100.0);
+    r.number(se, "sensor", "drop_probability", s.noise.drop_probability, 0.0, 1.0, false, true);
+    r.number(se, "sensor", "spurious_per_channel", s.noise.spurious_per_channel, 0.0, 100.0);
+    double d[4];
+    if (r.numbers(se, "sensor", "dead_core", d, 4, -1.0, kMaxCores - 1))
+      for (int i = 0; i < 4; ++i) s.noise.dead_core[static_cast<std::size_t>(i)] = static_cast<int>(d[i]);
+    r.boolean(se, "sensor", "grating_average", s.noise.grating_average);
+    if (r.number(se, "sensor", "lead_out_mm", v, 0.0, 100.0)) s.sensor.lead_out_m = mm_to_m(v);
+    if (r.number(se, "sensor", "memory_cell_mm", v, 0.0, 5.0, true)) s.sensor.memory_cell_m = mm_to_m(v);
+    r.number(se, "sensor", "memory_process_noise", s.sensor.memory_process_noise, 0.0, 1e6);
+    std::string str;
+    if (r.string(se, "sensor", "curvature_feedback", str, {"potential", "reconstructed"}))
+      s.run.curvature_feedback = str == "potential" ? CurvatureFeedback::kPotential : CurvatureFeedback::kReconstructed;
+    if (r.string(se, "sensor", "pose_feedback", str, {"reconstructed", "true"}))
+      s.run.pose_feedback = str == "true" ? PoseFeedback::kTrue : PoseFeedback::kReconstructed;
+  }
+
+  // [disturbance]
+  if (const toml::table* di = r.table("disturbance", {"bias_per_m", "bias_correlation_mm", "layer_depth_mm", "layer_step_per_m",
+                                                     "layer_b", "tendon_per_m_per_mm"})) {
+    r.number(di, "disturbance", "bias_per_m", s.plant.bias_per_m, 0.0, 1000.0);
+    if (r.number(di, "disturbance", "bias_correlation_mm", v, 0.0, 1e6, true)) s.plant.bias_correlation_m = mm_to_m(v);
+    if (r.number(di, "disturbance", "layer_depth_mm", v, 0.0, 1e5)) s.plant.layer_depth_m = mm_to_m(v);
+    double st[2];
+    if (r.numbers(di, "disturbance", "layer_step_per_m", st, 2, -1000.0, 1000.0)) s.plant.layer_step_per_m = Eigen::Vector2d(st[0], st[1]);
+    r.number(di, "disturbance", "layer_b", s.plant.layer_b, 0.0, 100.0, true);
+    r.number(di, "disturbance", "tendon_per_m_per_mm", s.plant.tendon_per_m_per_mm, -100.0, 100.0);
+  }
+
+  // [run]
+  if (const toml::table* ru = r.table("run", {"seed", "settle_mm", "insertion_mm", "sample_hz", "max_programming_s",
+                                              "llc_tolerance_per_m", "llc_min_s"})) {
+    if (const toml::node* n = ru->get("seed")) {
+      if (!n->is_integer() || n->value<std::int64_t>().value() < 0) r.fail(n, "run.seed must be a non-negative integer");
+      s.run.seed = static_cast<std::uint64_t>(n->value<std::int64_t>().value());
+    }
+    if (r.number(ru, "run", "settle_mm", v, 0.0, 1e5)) s.run.settle_m = mm_to_m(v);
+    if (r.number(ru, "run", "insertion_mm", v, 0.0, 1e5, true)) s.run.insertion_m = mm_to_m(v);
+    r.number(ru, "run", "sample_hz", s.run.sample_hz, 0.0, 100000.0, true);
+    r.number(ru, "run", "max_programming_s", s.run.max_programming_s, 0.0, 1e4, true);
+    r.number(ru, "run", "llc_tolerance_per_m", s.run.llc_tolerance_per_m, 0.0, 1000.0, true);
+    r.number(ru, "run", "llc_min_s", s.run.llc_min_s, 0.0, 1e4);
+  }
+
+  // Every component's own range checks, located at their key.
+  try {
+    validate(s);
+  } catch (const std::exception& e) {
+    const std::string msg = e.what();
+    const toml::node* at = nullptr;
+    const auto dot = msg.find('.');
+    if (dot != std::string::npos) {
+      const auto end = msg.find_first_of(" :=[", dot);
+      std::string key = msg.substr(0, end);
+      if (key.size() > 3 && key.compare(key.size() - 3, 3, "_mm") == 0) at = r.find(key);
+      if (at == nullptr) at = r.find(key);
+    }
+    r.fail(at, msg);
+  }
+  return s;
+}
+
+Scenario load_scenario(const std::string& file) {
+  std::ifstream in(file);
+  if (!in) throw ScenarioError(file + ": cannot open the scenario file");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const auto slash = file.find_last_of('/');
+  return parse_scenario(ss.str(), file, slash == std::string::npos ? "." : file.substr(0, slash));
+}
+
+std::string to_toml(const Scenario& s) {
+  std::ostringstream o;
+  o.precision(10);
+  auto vec3 = [&](const Eigen::Vector3d& v) {
+    std::ostringstream t;
+    t.precision(10);
+    t << "[" << m_to_mm(v.x()) << ", " << m_to_mm(v.y()) << ", " << m_to_mm(v.z()) << "]";
+    return t.str();
+  };
+  if (s.target.enabled) {
+    o << "[target]\nstart_mm = " << vec3(s.target.start_m) << "\ndirection_deg = " << rad_to_deg(s.target.direction_rad)
+      << "\nratio = " << s.target.ratio << "\npredict = " << (s.target.predict ? "true" : "false") << "\n\n";
+  } else {
+    o << "[path]\nsample_mm = " << m_to_mm(s.sample_m) << "\n";
+    if (!s.csv.empty()) {
+      o << "csv = \"" << s.csv << "\"\n\n";
+    } else {
+      o << "sections = [\n";
+      for (const PathSection& sec : s.sections)
+        o << "  { length_mm = " << m_to_mm(sec.length_m) << ", curvature_per_m = " << sec.curvature_per_m
+          << ", plane_deg = " << rad_to_deg(sec.plane_rad) << " },\n";
+      o << "]\n\n";
+    }
+  }
+  o << "[start]\noffset_mm = " << vec3(s.start_offset_m) << "\n";
+  if (s.has_heading) o << "heading_deg = [" << rad_to_deg(s.heading_rad.x()) << ", " << rad_to_deg(s.heading_rad.y()) << "]\n";
+  const ControllerConfig& c = s.controller;
+  o << "\n[needle]\neta_per_m_per_mm = " << units::per_m2_to_per_m_per_mm(c.needle.eta_per_m2)
+    << "\no_max_mm = " << m_to_mm(c.needle.o_max_m) << "\nb = " << s.plant.b
+    << "\ncentroid_radius_mm = " << m_to_mm(c.needle.centroid_radius_m) << "\nbending_deg = [";
+  for (int i = 0; i < 4; ++i) o << (i ? ", " : "") << rad_to_deg(c.needle.bending_rad[static_cast<std::size_t>(i)]);
+  o << "]\nposition_deg = [";
+  for (int i = 0; i < 4; ++i) o << (i ? ", " : "") << rad_to_deg(c.needle.position_rad[static_cast<std::size_t>(i)]);
+  o << "]\n\n[controller]\nkind = \"" << (c.adrc.kind == EsoKind::kLinear ? "ladrc" : "nadrc") << "\"\nsphere_radius_mm = "
+    << m_to_mm(c.guidance.sphere_radius_m) << "\nstep_mm = " << m_to_mm(c.guidance.step_m) << "\nkp = " << c.adrc.kp
+    << "\nh_s = " << c.adrc.h_s << "\nb0 = " << c.adrc.b0 << "\nomega_o = " << c.adrc.omega_o << "\neso_gains = \""
+    << (c.adrc.linear_gains == LinearEsoGains::kPaper ? "paper" : "bandwidth") << "\"\nalpha1 = " << c.adrc.alpha1
+    << "\nalpha2 = " << c.adrc.alpha2 << "\ndelta = " << c.adrc.delta_per_m << "\nbeta1 = " << c.adrc.beta1_n
+    << "\nbeta2 = " << c.adrc.beta2_n << "\nzeta2_update = \""
+    << (c.adrc.zeta2_update == NonlinearZeta2Update::kAsWritten ? "as_written" : "scaled_by_h") << "\"\nqp_method = \""
+    << (c.qp.method == QpMethod::kExact ? "exact" : "nlopt") << "\"\nq_diag = [" << c.qp.Q(0, 0) << ", " << c.qp.Q(1, 1) << ", "
+    << c.qp.Q(2, 2) << ", " << c.qp.Q(3, 3) << "]\nqp_target = \"" << (c.qp_increment == QpIncrement::kHTimesU ? "c_plus_h_u" : "c_plus_u")
+    << "\"\nqp_base = \"" << (c.qp_base == QpTargetBase::kFeedback ? "feedback" : "commanded") << "\"\nnu_s_mm_s = "
+    << m_to_mm(c.programming.nu_s_mps) << "\nnu_all_mm_s = " << m_to_mm(c.programming.nu_all_mps)
+    << "\noverlap_phases = " << (c.programming.overlap_phases ? "true" : "false") << "\n";
+  o << "\n[sensor]\nwavelength_noise_pm = " << s.noise.wavelength_noise_pm << "\ntemperature_offset_K = " << s.noise.temperature_offset_K
+    << "\ndrop_probability = " << s.noise.drop_probability << "\nspurious_per_channel = " << s.noise.spurious_per_channel
+    << "\ndead_core = [" << s.noise.dead_core[0] << ", " << s.noise.dead_core[1] << ", " << s.noise.dead_core[2] << ", "
+    << s.noise.dead_core[3] << "]\ngrating_average = " << (s.noise.grating_average ? "true" : "false")
+    << "\nlead_out_mm = " << m_to_mm(s.sensor.lead_out_m) << "\nmemory_cell_mm = " << m_to_mm(s.sensor.memory_cell_m)
+    << "\nmemory_process_noise = " << s.sensor.memory_process_noise << "\ncurvature_feedback = \""
+    << (s.run.curvature_feedback == CurvatureFeedback::kPotential ? "potential" : "reconstructed") << "\"\npose_feedback = \""
+    << (s.run.pose_feedback == PoseFeedback::kTrue ? "true" : "reconstructed") << "\"\n";
+  o << "\n[disturbance]\nbias_per_m = " << s.plant.bias_per_m << "\nbias_correlation_mm = " << m_to_mm(s.plant.bias_correlation_m)
+    << "\n";
+  if (s.plant.layer_depth_m >= 0.0) o << "layer_depth_mm = " << m_to_mm(s.plant.layer_depth_m) << "\n";
+  o << "layer_step_per_m = [" << s.plant.layer_step_per_m.x() << ", " << s.plant.layer_step_per_m.y() << "]\nlayer_b = "
+    << s.plant.layer_b << "\ntendon_per_m_per_mm = " << s.plant.tendon_per_m_per_mm << "\n";
+  o << "\n[run]\nseed = " << s.run.seed << "\nsettle_mm = " << m_to_mm(s.run.settle_m) << "\n";
+  if (s.run.insertion_m > 0.0) o << "insertion_mm = " << m_to_mm(s.run.insertion_m) << "\n";
+  o << "sample_hz = " << s.run.sample_hz << "\nmax_programming_s = " << s.run.max_programming_s
+    << "\nllc_tolerance_per_m = " << s.run.llc_tolerance_per_m << "\nllc_min_s = " << s.run.llc_min_s << "\n";
+  return o.str();
+}
+
+}  // namespace pbn
