@@ -7,3 +7,6 @@ target_link_libraries(pbn-bench PRIVATE pbn::sim pbn::sensing benchmark::benchma
 
 add_executable(pbn-sensing-study pbn_sensing_study.cpp)
 target_link_libraries(pbn-sensing-study PRIVATE pbn::sim Threads::Threads pbn_warnings)
+
+add_executable(pbn-sim pbn_sim.cpp)
+target_link_libraries(pbn-sim PRIVATE pbn::sim Threads::Threads pbn_warnings)

@@ -29,8 +29,10 @@ pbn_add_library(sensing
 # pbn::sim: closed-loop simulation.
 pbn_add_library(sim
   SOURCES
+    sim/metrics.cpp
     sim/kinematic_loop.cpp
     sim/synthetic_insertion.cpp
     sim/scenario.cpp
+    sim/simulator.cpp
   PUBLIC_DEPS pbn::core pbn::sensing
   PRIVATE_DEPS tomlplusplus::tomlplusplus)

@@ -39,11 +39,13 @@ void FbgForwardModel::sample(const ShapeFunction& shape, const Offsets& depth, I
     for (int g = 0; g < cfg_.gratings; ++g) {
       const double s = depth(f) - cfg_.set_distance_from_tip_m(cfg_.set_of_grating(g));
       ptf::Curvature k = ptf::Curvature::Zero();
-      if (s >= 0.0) {
-        if (noise_.grating_average) {
+      if (s >= 0.0 || (cfg_.grating_reads_mean && s > -cfg_.grating_length_m)) {
+        if (cfg_.grating_reads_mean) {
           const int n = 9;
-          for (int i = 0; i < n; ++i)
-            k += shape(std::max(0.0, s + cfg_.grating_length_m * ((i + 0.5) / n - 0.5))) / n;
+          for (int i = 0; i < n; ++i) {
+            const double si = s + cfg_.grating_length_m * ((i + 0.5) / n - 0.5);
+            if (si >= 0.0) k += shape(si) / n;  // the part outside the tissue is straight
+          }
         } else {
           k = shape(s);
         }

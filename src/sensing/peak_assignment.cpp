@@ -119,7 +119,7 @@ void PeakAssigner::reset_tracking() noexcept {
   }
 }
 
-SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& out) noexcept {
+SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& out, const WavelengthTable* predicted) noexcept {
   SampleQuality q;
   for (int f = 0; f < cfg_.fibers; ++f)
     for (int c = 0; c < cfg_.cores; ++c) out.valid[f][c].fill(0);
@@ -146,6 +146,11 @@ SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& 
     // The gratings ordered by prediction (insertion sort: the order rarely changes).
     auto& ord = ord_[ck];
     auto& pr = pred_[ck];
+    if (predicted != nullptr)
+      for (int k = 0; k < n_gratings_; ++k) {
+        const double p = (*predicted)[ord[k] >> 8][c][ord[k] & 0xFF];
+        if (std::isfinite(p)) pr[k] = p;
+      }
     for (int a = 1; a < n_gratings_; ++a)
       for (int b = a; b > 0 && pr[b - 1] > pr[b]; --b) std::swap(ord[b - 1], ord[b]), std::swap(pr[b - 1], pr[b]);
 
@@ -163,14 +168,29 @@ SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& 
       while (j + 1 < n_gratings_ && std::abs(pr[j + 1] - nm) <= std::abs(pr[j] - nm)) ++j;
       const double d = std::abs(pr[j] - nm);
       if (d >= win) { ++q.unassigned; continue; }
-      if (claimed[j]) {
-        ++q.conflicts;
-        ++q.unassigned;  // one of the two peaks is dropped: the farther
-        if (d >= best_d[j]) continue;
+      if (!claimed[j]) {
+        claimed[j] = 1, best_d[j] = d, best_nm[j] = nm;
+        continue;
       }
-      claimed[j] = 1;
-      best_d[j] = d;
-      best_nm[j] = nm;
+      // Two peaks nearest one grating. Both lists are sorted, so keep the order: either the
+      // earlier (lower) peak moves down to grating j-1, or this one moves up to j+1; take the
+      // arrangement with the smaller total distance. Without a free neighbour, the nearer wins.
+      ++q.conflicts;
+      const double prev_nm = best_nm[j];
+      const double down = j > 0 && !claimed[j - 1] ? std::abs(pr[j - 1] - prev_nm) : 1e300;
+      const double up = j + 1 < n_gratings_ ? std::abs(pr[j + 1] - nm) : 1e300;
+      const double cost_down = down < win ? down + d : 1e300;           // prev -> j-1, this -> j
+      const double cost_up = up < win ? best_d[j] + up : 1e300;         // prev -> j, this -> j+1
+      if (cost_down < cost_up && cost_down < 1e300) {
+        claimed[j - 1] = 1, best_d[j - 1] = down, best_nm[j - 1] = prev_nm;
+        best_d[j] = d, best_nm[j] = nm;
+      } else if (cost_up < 1e300) {
+        ++j;
+        claimed[j] = 1, best_d[j] = up, best_nm[j] = nm;
+      } else {
+        ++q.unassigned;  // one of the two peaks is dropped: the farther
+        if (d < best_d[j]) best_d[j] = d, best_nm[j] = nm;
+      }
     }
     for (int k = 0; k < n_gratings_; ++k) {
       if (!claimed[k]) {

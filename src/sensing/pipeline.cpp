@@ -19,6 +19,10 @@ void SensingPipeline::configure(const SensorConfig& cfg, const ReferenceWaveleng
   // One core's strain noise from the wavelength noise (eq. 16) at the middle of the bands.
   const double mid_nm = 0.5 * (cfg.nominal_nm(0, 0) + cfg.nominal_nm(cfg.fibers - 1, cfg.gratings - 1));
   strain_sigma_ = cfg.wavelength_noise_pm * 1e-3 / (mid_nm * cfg.gauge_factor);
+  for (int c = 0; c < cfg.cores; ++c) {
+    core_cos_[static_cast<std::size_t>(c)] = std::cos(cfg.core_angles_rad[static_cast<std::size_t>(c)]);
+    core_sin_[static_cast<std::size_t>(c)] = std::sin(cfg.core_angles_rad[static_cast<std::size_t>(c)]);
+  }
   entry_ = entry_pose;
   reset();
 }
@@ -32,6 +36,7 @@ void SensingPipeline::set_reference(const ReferenceWavelengths& reference) noexc
 
 void SensingPipeline::reset() noexcept {
   memory_.reset();
+  steered_.clear();
   assigner_.reset_tracking();
   estimate_ = ShapeEstimate{};
   estimate_.tip_pose = entry_;
@@ -42,7 +47,36 @@ const ShapeEstimate& SensingPipeline::update(const InterrogatorSample& sample, c
   ShapeEstimate& est = estimate_;
   est.valid_sets = 0;
   est.sets_in_tissue = 0;
-  est.quality = assigner_.assign(sample, assigned_);
+  // Predict every grating's wavelength from what is known of the shape at its set's arc
+  // position: the memory where that cell was measured, else the steered curvature (new
+  // tissue), else the curvature held from behind; straight outside the tissue (eq. 15-17).
+  const bool have_depth = depth.allFinite();
+  if (have_depth) {
+    const ReferenceWavelengths& rf = assigner_.reference();
+    for (int f = 0; f < cfg_.fibers; ++f) {
+      const Eigen::Matrix2d& R = mount_[static_cast<std::size_t>(f)];
+      for (int g = 0; g < cfg_.gratings; ++g) {
+        const double s = depth(f) - cfg_.set_distance_from_tip_m(cfg_.set_of_grating(g));
+        // The model read as the grating reads: at its centre, or averaged over its length.
+        ptf::Curvature k = ptf::Curvature::Zero();
+        const int kPoints = cfg_.grating_reads_mean ? 5 : 1;
+        for (int i = 0; i < kPoints; ++i) {
+          const double si = s + (kPoints > 1 ? cfg_.grating_length_m * ((i + 0.5) / kPoints - 0.5) : 0.0);
+          if (si < 0.0) continue;  // outside the tissue: straight
+          ptf::Curvature ki = ptf::Curvature::Zero();
+          const bool measured = std::isfinite(memory_.variance_at(si));
+          if (measured || !(cfg_.lead_out_from_steering && steered_.at(si, ki))) ki = memory_.at(si);
+          k += ki / kPoints;
+        }
+        const Eigen::Vector2d kf = R.transpose() * k;  // needle frame -> fiber frame
+        for (int c = 0; c < cfg_.cores; ++c) {
+          const double eps = -cfg_.core_radius_m * (kf.x() * core_cos_[static_cast<std::size_t>(c)] + kf.y() * core_sin_[static_cast<std::size_t>(c)]);
+          predicted_nm_[f][c][g] = rf.nm[f][c][g] * (1.0 + cfg_.gauge_factor * eps);
+        }
+      }
+    }
+  }
+  est.quality = assigner_.assign(sample, assigned_, have_depth ? &predicted_nm_ : nullptr);
   ++counters_.samples;
   counters_.peaks.accumulate(est.quality);
   if (est.quality.rejected || !depth.allFinite()) {
@@ -79,7 +113,7 @@ const ShapeEstimate& SensingPipeline::update(const InterrogatorSample& sample, c
   est.deepest_measured_m = memory_.deepest_m();
   est.valid = est.deepest_measured_m >= 0.0;
   est.tip_curvature = memory_.tip_curvature();
-  est.tip_pose = memory_.integrate(entry_, est.tip_depth_m);
+  est.tip_pose = memory_.integrate(entry_, est.tip_depth_m, cfg_.lead_out_from_steering ? &steered_ : nullptr);
   return est;
 }
 

@@ -76,7 +76,18 @@ void ShapeMemory::refresh_block(int b) const noexcept {
   block_dirty_[k] = 0;
 }
 
-Eigen::Matrix4d ShapeMemory::integrate(const Eigen::Matrix4d& entry, double tip_s) const noexcept {
+bool LeadOutHistory::at(double s, ptf::Curvature& c) const noexcept {
+  for (int k = 0; k < count; ++k) {  // newest first: a later pass over the same arc wins
+    const Span& sp = spans[static_cast<std::size_t>((head - 1 - k + kCapacity) % kCapacity)];
+    if (s >= sp.from_m && s < sp.to_m) {
+      c = sp.c;
+      return true;
+    }
+  }
+  return false;
+}
+
+Eigen::Matrix4d ShapeMemory::integrate(const Eigen::Matrix4d& entry, double tip_s, const LeadOutHistory* steered) const noexcept {
   if (!(tip_s > 0.0)) return entry;
   const double stored_end = std::min(std::max(deepest_m_, 0.0), tip_s);
   const int n_full = std::min(cell_of(stored_end), cells());
@@ -111,7 +122,20 @@ Eigen::Matrix4d ShapeMemory::integrate(const Eigen::Matrix4d& entry, double tip_
     if (seen_[static_cast<std::size_t>(n_full)]) c = x_[static_cast<std::size_t>(n_full)];
     ptf::advance(F, c, rest);
   }
-  if (tip_s > stored_end) ptf::advance(F, tip_curvature(), tip_s - stored_end);  // the lead-out
+  if (tip_s > stored_end) {  // the lead-out
+    if (steered == nullptr) {
+      ptf::advance(F, tip_curvature(), tip_s - stored_end);  // the paper: the tip set's curvature
+    } else {
+      // Steps of at most one cell, each with the curvature steered there (or the tip set's).
+      for (double a = stored_end; a < tip_s - 1e-12;) {
+        const double b = std::min(tip_s, a + cell_m_);
+        ptf::Curvature cs = tip_curvature();
+        steered->at(0.5 * (a + b), cs);
+        ptf::advance(F, cs, b - a);
+        a = b;
+      }
+    }
+  }
   return F.pose();
 }
 

@@ -4,34 +4,22 @@
 #include <cmath>
 
 #include "pbn/geometry/reference_path.hpp"
+#include "pbn/sim/metrics.hpp"
 
 namespace pbn {
 
 TrackingMetrics tracking_metrics(const std::vector<KinematicSample>& samples, double settle_m, double target_m) {
   TrackingMetrics m;
   m.target_m = target_m;
-  double sum = 0.0, sum2 = 0.0;
-  for (const KinematicSample& s : samples) {
-    if (s.depth_m < settle_m) continue;
-    sum += s.e_pos_m;
-    sum2 += s.e_pos_m * s.e_pos_m;
-    m.max_m = std::max(m.max_m, s.e_pos_m);
-    ++m.samples;
-  }
-  if (m.samples > 0) {
-    m.mean_m = sum / m.samples;
-    m.std_m = std::sqrt(std::max(0.0, sum2 / m.samples - m.mean_m * m.mean_m));
-  }
-  // Settling: the depth of the first sample after the last one at or above 0.5 mm.
-  std::size_t last_bad = samples.size();
-  for (std::size_t i = 0; i < samples.size(); ++i)
-    if (samples[i].e_pos_m >= 0.5e-3) last_bad = i;
-  if (samples.empty())
-    m.settle_depth_m = -1.0;
-  else if (last_bad == samples.size())
-    m.settle_depth_m = samples.front().depth_m;
-  else
-    m.settle_depth_m = last_bad + 1 < samples.size() ? samples[last_bad + 1].depth_m : -1.0;
+  if (samples.empty()) return m;
+  std::vector<double> depth, err;
+  for (const KinematicSample& s : samples) depth.push_back(s.depth_m), err.push_back(s.e_pos_m);
+  const ErrorStats e = error_stats(depth, err, settle_m);
+  m.mean_m = e.mean_m;
+  m.std_m = e.std_m;
+  m.max_m = e.max_m;
+  m.samples = e.samples;
+  m.settle_depth_m = e.settle_depth_m;
   return m;
 }
 

@@ -153,6 +153,8 @@ Scenario default_scenario() {
   s.controller = paper::table4_ladrc();
   s.noise.wavelength_noise_pm = 2.0;
   s.sensor.wavelength_noise_pm = 2.0;
+  // The lead-out drawn with the curvature the controller steered with (the tip set cannot see it).
+  s.sensor.lead_out_from_steering = true;
   return s;
 }
 
@@ -324,7 +326,8 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
   // [sensor]
   if (const toml::table* se = r.table("sensor", {"wavelength_noise_pm", "temperature_offset_K", "drop_probability",
                                                  "spurious_per_channel", "dead_core", "grating_average", "lead_out_mm",
-                                                 "memory_cell_mm", "memory_process_noise", "curvature_feedback", "pose_feedback"})) {
+                                                 "memory_cell_mm", "memory_process_noise", "curvature_feedback", "pose_feedback",
+                                                 "lead_out_from_steering"})) {
     if (r.number(se, "sensor", "wavelength_noise_pm", v, 0.0, 1000.0)) {
       s.noise.wavelength_noise_pm = v;
       s.sensor.wavelength_noise_pm = std::max(v, 0.1);
@@ -335,7 +338,8 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
     double d[4];
     if (r.numbers(se, "sensor", "dead_core", d, 4, -1.0, kMaxCores - 1))
       for (int i = 0; i < 4; ++i) s.noise.dead_core[static_cast<std::size_t>(i)] = static_cast<int>(d[i]);
-    r.boolean(se, "sensor", "grating_average", s.noise.grating_average);
+    r.boolean(se, "sensor", "grating_average", s.sensor.grating_reads_mean);
+    r.boolean(se, "sensor", "lead_out_from_steering", s.sensor.lead_out_from_steering);
     if (r.number(se, "sensor", "lead_out_mm", v, 0.0, 100.0)) s.sensor.lead_out_m = mm_to_m(v);
     if (r.number(se, "sensor", "memory_cell_mm", v, 0.0, 5.0, true)) s.sensor.memory_cell_m = mm_to_m(v);
     r.number(se, "sensor", "memory_process_noise", s.sensor.memory_process_noise, 0.0, 1e6);
@@ -448,7 +452,8 @@ std::string to_toml(const Scenario& s) {
   o << "\n[sensor]\nwavelength_noise_pm = " << s.noise.wavelength_noise_pm << "\ntemperature_offset_K = " << s.noise.temperature_offset_K
     << "\ndrop_probability = " << s.noise.drop_probability << "\nspurious_per_channel = " << s.noise.spurious_per_channel
     << "\ndead_core = [" << s.noise.dead_core[0] << ", " << s.noise.dead_core[1] << ", " << s.noise.dead_core[2] << ", "
-    << s.noise.dead_core[3] << "]\ngrating_average = " << (s.noise.grating_average ? "true" : "false")
+    << s.noise.dead_core[3] << "]\ngrating_average = " << (s.sensor.grating_reads_mean ? "true" : "false")
+    << "\nlead_out_from_steering = " << (s.sensor.lead_out_from_steering ? "true" : "false")
     << "\nlead_out_mm = " << m_to_mm(s.sensor.lead_out_m) << "\nmemory_cell_mm = " << m_to_mm(s.sensor.memory_cell_m)
     << "\nmemory_process_noise = " << s.sensor.memory_process_noise << "\ncurvature_feedback = \""
     << (s.run.curvature_feedback == CurvatureFeedback::kPotential ? "potential" : "reconstructed") << "\"\npose_feedback = \""

@@ -2,7 +2,7 @@
 // The FBG forward model: a true needle shape -> the interrogator's peak wavelengths, with
 // wavelength noise [pm], temperature drift and dropped or spurious peaks. The tests and the
 // simulator share it. Each FBG set reads the curvature at its centre (point-wise, as the
-// paper's simulation), or its mean over the grating length when grating_average is set.
+// paper's simulation), or its mean over the grating length (SensorConfig::grating_reads_mean).
 
 #include <Eigen/Core>
 #include <functional>
@@ -22,7 +22,6 @@ struct FbgNoiseConfig {
   double spurious_per_channel = 0.0;        ///< mean number of extra in-band peaks per channel
   /// Cores that never report (fiber, core), e.g. a dead core; -1 = none.
   std::array<int, kMaxFibers> dead_core{{-1, -1, -1, -1}};
-  bool grating_average = false;             ///< integrate curvature over the grating length
 };
 
 class FbgForwardModel {

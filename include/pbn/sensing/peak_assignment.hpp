@@ -68,8 +68,12 @@ class PeakAssigner {
   /// Forgets the tracked wavelengths: predictions go back to the references.
   void reset_tracking() noexcept;
 
-  /// Assigns the peaks of one sample. Real-time safe.
-  SampleQuality assign(const InterrogatorSample& sample, AssignedSample& out) noexcept;
+  /// Assigns the peaks of one sample. `predicted` (optional): a wavelength per grating from a
+  /// model of the shape [nm]; finite entries replace the tracked prediction, so a grating whose
+  /// strain jumped by more than the window since the last sample still finds its peak.
+  /// Real-time safe.
+  SampleQuality assign(const InterrogatorSample& sample, AssignedSample& out,
+                       const WavelengthTable* predicted = nullptr) noexcept;
 
   // Tare: with the needle straight and unloaded, average `n` samples into new references.
   void begin_tare() noexcept;

@@ -49,6 +49,10 @@ class SensingPipeline {
   /// segment j. t_s: the sample's time. Real-time safe.
   const ShapeEstimate& update(const InterrogatorSample& sample, const Offsets& segment_tip_depth_m, double t_s) noexcept;
 
+  /// Records that the needle advanced from arc length from_m to to_m steering with curvature c
+  /// (for sensor.lead_out_from_steering). Real-time safe.
+  void note_advance(double from_m, double to_m, const ptf::Curvature& c) noexcept { steered_.add(from_m, to_m, c); }
+
   const ShapeEstimate& estimate() const { return estimate_; }
   const SensingCounters& counters() const { return counters_; }
   const ShapeMemory& memory() const { return memory_; }
@@ -69,10 +73,13 @@ class SensingPipeline {
   std::array<Eigen::Matrix2d, kMaxFibers> mount_{};  // fiber frame -> needle frame
   double strain_sigma_ = 0.0;
   WavelengthTable strain_per_nm_{};  // eq. (16): 1 / (lambda_B (1 - p_e)) per grating
+  WavelengthTable predicted_nm_{};   // model-predicted wavelengths for the assignment
+  std::array<double, kMaxCores> core_cos_{}, core_sin_{};
   AssignedSample assigned_;
   std::array<std::array<CurvatureFit, kMaxGratings>, kMaxFibers> fits_{};
   ShapeEstimate estimate_;
   SensingCounters counters_;
+  LeadOutHistory steered_;
 };
 
 }  // namespace pbn

@@ -40,6 +40,9 @@ struct SensorConfig {
   double wavelength_step_nm = 2.4;    ///< between consecutive gratings (Table VII)
   /// true: grating 0 (the lowest wavelength of a band) is the set nearest the fiber tip.
   bool grating0_at_tip = true;
+  /// false: a set reads the curvature at its centre (point-wise, as the paper's simulation);
+  /// true: the mean over the grating length (a real 5 mm grating's mean strain).
+  bool grating_reads_mean = false;
   double core_radius_m = 37e-6;       ///< d of eq. (17) (Table VII: 37 um)
   double gauge_factor = 0.737;        ///< 1 - p_e of eq. (15)-(16) (Table VII)
   int cores = 4;                      ///< cores in use = interrogator channels (4 of the 6 outer ones)
@@ -58,6 +61,10 @@ struct SensorConfig {
   // Follow-the-leader memory (Section IV.2)
   double memory_cell_m = 0.25e-3;     ///< arc-length resolution of the curvature memory
   double memory_length_m = 0.30;      ///< the deepest insertion it can hold
+  /// The lead-out (tip set to tip, unseen by any grating): false = the tip set's curvature (the
+  /// paper); true = the curvature the controller steered with over the advances that made it
+  /// (SensingPipeline::note_advance), the tip set's curvature where none was recorded.
+  bool lead_out_from_steering = false;
   /// Process noise of each stored curvature [(1/m)^2 per s]: lets the memory follow slow tissue
   /// motion; 0 freezes what has been measured.
   double memory_process_noise = 1e-4;

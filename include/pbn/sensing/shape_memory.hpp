@@ -6,6 +6,7 @@
 // without extrapolation. The lead-out (tip FBG set to tip) takes the tip set's curvature.
 
 #include <Eigen/Core>
+#include <array>
 #include <cstdint>
 #include <utility>
 #include <vector>
@@ -13,6 +14,26 @@
 #include "pbn/geometry/ptf.hpp"
 
 namespace pbn {
+
+/// The curvature the needle was steered with over recent advances, for the lead-out (the part
+/// between the deepest FBG measurement and the tip, which no grating has seen yet).
+struct LeadOutHistory {
+  static constexpr int kCapacity = 32;
+  struct Span {
+    double from_m, to_m;
+    ptf::Curvature c;
+  };
+  std::array<Span, kCapacity> spans{};
+  int count = 0, head = 0;  // a ring: the newest kCapacity spans
+  void clear() noexcept { count = head = 0; }
+  void add(double from_m, double to_m, const ptf::Curvature& c) noexcept {
+    spans[static_cast<std::size_t>(head)] = {from_m, to_m, c};
+    head = (head + 1) % kCapacity;
+    count = count < kCapacity ? count + 1 : kCapacity;
+  }
+  /// The curvature steered at arc length s, if a span covers it.
+  bool at(double s, ptf::Curvature& c) const noexcept;
+};
 
 class ShapeMemory {
  public:
@@ -37,7 +58,10 @@ class ShapeMemory {
 
   /// Integrates eq. (1) from the entry pose over the stored cells up to the deepest measurement,
   /// then over the lead-out with tip_curvature() up to tip_s (the needle tip's arc length).
-  Eigen::Matrix4d integrate(const Eigen::Matrix4d& entry_pose, double tip_s_m) const noexcept;
+  /// With `steered`, the lead-out follows the recorded spans where they cover it (the tip set's
+  /// curvature elsewhere).
+  Eigen::Matrix4d integrate(const Eigen::Matrix4d& entry_pose, double tip_s_m,
+                            const LeadOutHistory* steered = nullptr) const noexcept;
   /// The same, writing the pose every `every` cells into out (non-real-time: it may allocate).
   void sample_shape(const Eigen::Matrix4d& entry_pose, double tip_s_m, double step_m,
                     std::vector<Eigen::Vector3d>& out) const;

@@ -1,0 +1,371 @@
+#include "pbn/sim/simulator.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <Eigen/Geometry>
+#include <optional>
+#include <random>
+#include <sstream>
+
+#include "pbn/sensing/pipeline.hpp"
+#include "pbn/sim/metrics.hpp"
+#include "pbn/units.hpp"
+
+namespace pbn {
+namespace {
+
+using units::m_to_mm;
+
+// A slowly varying bias along the insertion depth: a first-order Gauss-Markov process in depth
+// (two independent components, RMS sigma, correlation length ell), sampled every 1 mm.
+class BiasProcess {
+ public:
+  BiasProcess(double sigma, double ell, double max_depth, std::mt19937_64& rng) {
+    const double dz = 1e-3;
+    const auto n = static_cast<std::size_t>(max_depth / dz) + 3;
+    v_.resize(n, Eigen::Vector2d::Zero());
+    if (sigma <= 0.0) return;
+    std::normal_distribution<double> g(0.0, 1.0);
+    const double a = std::exp(-dz / ell), k = sigma * std::sqrt(1.0 - a * a);
+    v_[0] = sigma * Eigen::Vector2d(g(rng), g(rng));
+    for (std::size_t i = 1; i < n; ++i) v_[i] = a * v_[i - 1] + k * Eigen::Vector2d(g(rng), g(rng));
+  }
+  Eigen::Vector2d at(double depth) const {
+    const double x = std::clamp(depth / 1e-3, 0.0, static_cast<double>(v_.size() - 2));
+    const auto i = static_cast<std::size_t>(x);
+    return v_[i] + (x - i) * (v_[i + 1] - v_[i]);
+  }
+
+ private:
+  std::vector<Eigen::Vector2d> v_;
+};
+
+constexpr double kHistStep = 50e-6;  // resolution of the true shape's curvature history [m]
+
+}  // namespace
+
+SimResult simulate(const Scenario& sc, bool keep) {
+  SimResult res;
+  SimMetrics& M = res.metrics;
+  const bool target_mode = sc.target.enabled;
+  std::optional<ReferencePath> path;
+  if (!target_mode) path.emplace(sc.build_path());
+
+  Controller ctl;
+  ctl.configure(sc.controller, target_mode ? nullptr : &*path);
+  const PbnModel& model = ctl.model();
+  const double h = sc.controller.adrc.h_s, m_step = sc.controller.guidance.step_m;
+  const double nu_all = sc.controller.programming.nu_all_mps;
+  const double o_max = sc.controller.needle.o_max_m;
+  const Eigen::Matrix4d entry = sc.start_pose();
+  std::mt19937_64 rng(sc.run.seed);
+
+  // Goal and stop depth.
+  Eigen::Vector3d target = sc.target.start_m, target_read_prev = target;
+  const Eigen::Vector3d path_end = target_mode ? Eigen::Vector3d::Zero() : path->end();
+  const double max_depth = sc.run.insertion_m > 0.0 ? sc.run.insertion_m
+                           : target_mode          ? 1.3 * (target - entry.block<3, 1>(0, 3)).norm() + 0.02
+                                                  : 1.1 * path->length_m();
+
+  // Sensing: the interrogator's true references deviate from nominal; a tare recovers them.
+  ReferenceWavelengths truth = ReferenceWavelengths::nominal(sc.sensor);
+  {
+    std::uniform_real_distribution<double> dev(-0.2, 0.2);
+    for (int f = 0; f < sc.sensor.fibers; ++f)
+      for (int c = 0; c < sc.sensor.cores; ++c)
+        for (int g = 0; g < sc.sensor.gratings; ++g) truth.nm[f][c][g] += dev(rng);
+  }
+  FbgForwardModel fwd;
+  FbgNoiseConfig tare_noise = sc.noise;
+  tare_noise.temperature_offset_K = 0.0;
+  fwd.configure(sc.sensor, truth, tare_noise, sc.run.seed + 1);
+  SensingPipeline pipe;
+  pipe.configure(sc.sensor, ReferenceWavelengths::nominal(sc.sensor), entry);
+  InterrogatorSample sample;
+  {
+    PeakAssigner tare;
+    tare.configure(sc.sensor);
+    tare.begin_tare();
+    for (int k = 0; k < 50; ++k) {
+      fwd.sample([](double) { return ptf::Curvature::Zero(); }, Offsets::Constant(-1.0), sample);
+      tare.add_tare_sample(sample);
+    }
+    pipe.set_reference(tare.finish_tare().reference);
+  }
+  fwd.set_noise(sc.noise);
+
+  // The virtual FBG set at the tip for CurvatureFeedback::kPotential: the tip configuration's
+  // curvature read through the same core strains, wavelength noise and eq. (17) fit.
+  CurvatureFitter fitter;
+  fitter.configure(sc.sensor);
+  const double lambda_mid = 0.5 * (sc.sensor.nominal_nm(0, 0) + sc.sensor.nominal_nm(sc.sensor.fibers - 1, sc.sensor.gratings - 1));
+  const double strain_sigma = sc.noise.wavelength_noise_pm * 1e-3 / (lambda_mid * sc.sensor.gauge_factor);
+  std::normal_distribution<double> strain_noise(0.0, 1.0);
+  const double mount0 = sc.sensor.fiber[0].mount_rad;
+  const Eigen::Matrix2d to_needle = Eigen::Rotation2Dd(mount0).toRotationMatrix();
+  ptf::Curvature last_potential_reading = ptf::Curvature::Zero();
+  auto read_potential = [&](const ptf::Curvature& c_true) {
+    std::array<double, kMaxCores> eps{};
+    std::array<std::uint8_t, kMaxCores> ok{};
+    for (int c = 0; c < sc.sensor.cores; ++c) {
+      eps[static_cast<std::size_t>(c)] = fwd.core_strain(0, c, c_true) + strain_sigma * strain_noise(rng);
+      ok[static_cast<std::size_t>(c)] = sc.noise.dead_core[0] == c ? 0 : 1;
+    }
+    const CurvatureFit f = fitter.fit(eps, ok, std::max(strain_sigma, 1e-12));
+    if (f.valid) last_potential_reading = to_needle * f.kappa_fiber;
+    return last_potential_reading;
+  };
+
+  // Plant.
+  const BiasProcess bias(sc.plant.bias_per_m, sc.plant.bias_correlation_m, max_depth + 0.01, rng);
+  const PlantConfig& pc = sc.plant;
+  auto potential = [&](const Offsets& s_pos, double depth) {
+    const Offsets o = s_pos - Offsets::Constant(s_pos.minCoeff());
+    const bool beyond = pc.layer_depth_m >= 0.0 && depth > pc.layer_depth_m;
+    ptf::Curvature c = pc.b * (beyond ? pc.layer_b : 1.0) * model.curvature(o) / model.config().b;  // eq. (3), true gain
+    c += bias.at(depth);
+    if (beyond) c += pc.layer_step_per_m;
+    if (pc.tendon_per_m_per_mm != 0.0) {
+      Eigen::Index lead = 0;
+      o.maxCoeff(&lead);
+      c += pc.tendon_per_m_per_mm * m_to_mm(o(lead)) * model.segment_direction(static_cast<int>(lead));
+    }
+    return c;
+  };
+  std::vector<ptf::Curvature> hist;  // the true curvature along the inserted arc (tissue-fixed)
+  hist.reserve(static_cast<std::size_t>(max_depth / kHistStep) + 8);
+  const FbgForwardModel::ShapeFunction shape = [&hist](double s) -> ptf::Curvature {
+    if (hist.empty() || s < 0.0) return ptf::Curvature::Zero();
+    return hist[std::min(static_cast<std::size_t>(s / kHistStep), hist.size() - 1)];
+  };
+
+  ptf::Frame F = ptf::Frame::from_pose(entry);  // the true tip
+  Offsets s = Offsets::Zero();                 // distal tip positions (arc length from the entry)
+  double depth = 0.0, t = 0.0, next_sample_t = 0.0;
+  const double sample_dt = 1.0 / sc.run.sample_hz;
+  ptf::Curvature cd = ptf::Curvature::Zero(), c_meas = ptf::Curvature::Zero();
+  int phase = 0;
+  std::vector<double> depths, errs, errs_true;
+
+  auto note = [&](const std::string& what) {
+    if (res.violations.size() < 20) {
+      std::ostringstream os;
+      os << "t = " << t << " s, depth " << m_to_mm(depth) << " mm: " << what;
+      res.violations.push_back(os.str());
+    }
+  };
+  // Physics self-check at an instant with positions p and velocities v.
+  auto check_physics = [&](const Offsets& p, const Offsets& v, bool programming, double lead) {
+    const PermissibilityCheck chk = check_permissibility(model, p, v);
+    if (!chk.ok()) ++M.permissibility_violations, note(to_string(chk.verdict));
+    if (programming && std::abs(p.maxCoeff() - lead) > kPermissibilityTolerance_m)
+      ++M.permissibility_violations, note(to_string(Permissibility::kTipMoved));
+    const Offsets o = p - Offsets::Constant(p.minCoeff());
+    if (o.maxCoeff() > o_max + 1e-9) ++M.offset_violations, note("offset beyond o_max");
+    // The offset-driven curvature must lie in b eta Pi [0, o_max]^4.
+    const ptf::Curvature k = model.curvature(o);
+    if (ctl.qp().config().method == QpMethod::kExact && (ctl.qp().nearest_reachable(k) - k).norm() > 1e-9)
+      ++M.reachability_violations, note("curvature outside the reachable set");
+    M.max_offset_m = std::max(M.max_offset_m, o.maxCoeff());
+  };
+  // Interrogator samples due up to time t_end, with segment positions from pos_at(time).
+  auto sense_until = [&](double t_end, const auto& pos_at) {
+    while (next_sample_t < t_end - 1e-12) {
+      const Offsets p = pos_at(next_sample_t);
+      fwd.sample(shape, p, sample);
+      const ShapeEstimate& e = pipe.update(sample, p, next_sample_t);
+      SimSample row;
+      row.t_s = next_sample_t;
+      row.depth_m = p.maxCoeff();
+      row.tip_m = F.p;
+      row.recon_m = e.tip_pose.block<3, 1>(0, 3);
+      if (!target_mode) {
+        row.e_pos_m = path->closest_point(row.recon_m).distance_m;
+        row.e_pos_true_m = path->closest_point(row.tip_m).distance_m;
+        depths.push_back(row.depth_m);
+        errs.push_back(row.e_pos_m);
+        errs_true.push_back(row.e_pos_true_m);
+      }
+      row.cd = cd;
+      row.c_meas = c_meas;
+      row.c_true = potential(p, row.depth_m);
+      row.o = p - Offsets::Constant(p.minCoeff());
+      row.insertion = ctl.discrepancy().insertion_from_distal(p);
+      if (target_mode) row.target_m = target;
+      row.phase = phase;
+      if (keep) res.trajectory.push_back(row);
+      next_sample_t += sample_dt;
+    }
+  };
+
+  last_potential_reading = potential(s, 0.0);
+  ctl.reset(last_potential_reading);
+  while (depth < max_depth - 1e-12) {
+    const Eigen::Matrix4d pose_est = sc.run.pose_feedback == PoseFeedback::kTrue ? F.pose() : pipe.estimate().tip_pose;
+    const Eigen::Vector3d goal = target_mode ? target : path_end;
+    const double to_plane = pose_est.block<3, 1>(0, 0).dot(goal - pose_est.block<3, 1>(0, 3));
+    if (to_plane <= 1e-9) {  // Section VI's stop rule: the goal on the tip's normal plane
+      M.stopped_by_rule = true;
+      break;
+    }
+    // Algorithm 1 (target mode: the target read once per cycle, optionally extrapolated).
+    if (target_mode) {
+      const Eigen::Vector3d aim = sc.target.predict ? Eigen::Vector3d(2.0 * target - target_read_prev) : target;
+      target_read_prev = target;
+      cd = ctl.guide_to_target(pose_est, aim).cd;
+    } else {
+      cd = ctl.guide(pose_est).cd;
+    }
+    const ptf::Curvature cd_reach = ctl.qp().nearest_reachable(cd);
+
+    // The low-level loop every h while the tip is programmed (eq. 7-13, Algorithm 2).
+    phase = 0;
+    double t_prog = 0.0, remaining = 0.0;
+    int ticks = 0;
+    const double lead = s.maxCoeff();
+    while (t_prog < sc.run.max_programming_s - 1e-12) {
+      c_meas = sc.run.curvature_feedback == CurvatureFeedback::kPotential ? read_potential(potential(s, depth))
+                                                                            : pipe.estimate().tip_curvature;
+      if (ticks > 0 && remaining <= 1e-12 && t_prog >= sc.run.llc_min_s - 1e-12 && (cd_reach - c_meas).norm() < sc.run.llc_tolerance_per_m)
+        break;
+      const Offsets o_before = s - Offsets::Constant(s.minCoeff());
+      const LlcResult& r = ctl.llc_command(c_meas, o_before);
+      if (r.qp.saturated) ++M.saturated_ticks;
+      const TipProgram prog = ctl.program(s, r.qp.o);
+      Offsets s_new = s;
+      if (!prog.ok()) {
+        ++M.permissibility_violations;
+        note(std::string("tip program refused: ") + to_string(prog.status) + ", " + to_string(prog.violation.verdict));
+        remaining = 0.0;
+        sense_until(t + h, [&](double) { return s; });
+      } else {
+        const double t0 = t;
+        sense_until(t + h, [&](double tau) {
+          Offsets p, v;
+          ctl.programmer().state_at(prog, std::min(tau - t0, prog.programming_s), p, v);
+          return p;
+        });
+        Offsets v;
+        ctl.programmer().state_at(prog, std::min(h, prog.programming_s), s_new, v);
+        check_physics(s_new, v, true, lead);
+        remaining = std::max(0.0, prog.programming_s - h);
+      }
+      const Offsets o_after = s_new - Offsets::Constant(s_new.minCoeff());
+      ctl.llc_observe(c_meas, ctl.achieved_input(o_before, o_after));
+      s = s_new;
+      t += h;
+      t_prog += h;
+      ++ticks;
+    }
+    M.llc_ticks += ticks;
+    M.programming_s += t_prog;
+
+    // The advance of all segments by m at nu_all (the last one shortened to the goal's plane).
+    phase = 1;
+    const double adv = std::min({m_step, max_depth - depth, to_plane});
+    const double ds_nominal = nu_all * sample_dt;
+    const int n_sub = std::max(1, static_cast<int>(std::ceil(adv / ds_nominal - 1e-9)));
+    const double ds = adv / n_sub;
+    const double z0 = F.p.z();
+    pipe.note_advance(depth, depth + adv, c_meas);  // what the controller is about to steer with
+    for (int k = 0; k < n_sub; ++k) {
+      const ptf::Curvature c = potential(s, depth);
+      ptf::advance(F, c, ds);  // eq. (1), the true tip
+      for (double a = depth; a < depth + ds; a += kHistStep) {
+        const auto idx = static_cast<std::size_t>(a / kHistStep);
+        if (idx >= hist.size()) hist.resize(idx + 1, c);
+        hist[idx] = c;
+      }
+      const Offsets s0 = s;
+      s += Offsets::Constant(ds);
+      depth += ds;
+      const double t0 = t;
+      t += ds / nu_all;
+      sense_until(t, [&](double tau) { return s0 + Offsets::Constant(nu_all * (tau - t0)); });
+      check_physics(s, Offsets::Constant(nu_all), false, 0.0);
+    }
+    ctl.discrepancy().accumulate(c_meas, adv);
+    M.advance_s += adv / nu_all;
+    if (target_mode) target += sc.target.ratio * (F.p.z() - z0) * Eigen::Vector3d(std::cos(sc.target.direction_rad), std::sin(sc.target.direction_rad), 0.0);
+    ++M.cycles;
+  }
+  // One last sample at the final pose.
+  sense_until(t + 1e-9 + sample_dt, [&](double) { return s; });
+
+  M.duration_s = t;
+  M.depth_m = depth;
+  M.sensing = pipe.counters();
+  const Eigen::Vector3d recon = pipe.estimate().tip_pose.block<3, 1>(0, 3);
+  const Eigen::Vector3d goal = target_mode ? target : path_end;
+  M.goal_distance_m = (recon - goal).norm();
+  M.true_goal_distance_m = (F.p - goal).norm();
+  M.target_m = target_mode ? M.goal_distance_m : path->closest_point(recon).distance_m;
+  M.true_target_m = target_mode ? M.true_goal_distance_m : path->closest_point(F.p).distance_m;
+  if (target_mode) {
+    M.mean_m = M.std_m = M.max_m = M.true_mean_m = M.true_std_m = M.true_max_m = std::numeric_limits<double>::quiet_NaN();
+  } else {
+    const ErrorStats e = error_stats(depths, errs, sc.run.settle_m), et = error_stats(depths, errs_true, sc.run.settle_m);
+    M.mean_m = e.mean_m, M.std_m = e.std_m, M.max_m = e.max_m;
+    M.true_mean_m = et.mean_m, M.true_std_m = et.std_m, M.true_max_m = et.max_m;
+    M.settle_depth_m = et.settle_depth_m;
+    M.recon_settle_depth_m = e.settle_depth_m;
+  }
+  return res;
+}
+
+namespace {
+std::string num(double v_mm) {
+  if (!std::isfinite(v_mm)) return "null";
+  std::ostringstream os;
+  os.precision(6);
+  os << v_mm;
+  return os.str();
+}
+}  // namespace
+
+std::string metrics_json(const SimMetrics& m, bool target_mode) {
+  std::ostringstream o;
+  auto mm = [](double v) { return num(m_to_mm(v)); };
+  o << "{\n"
+    << "  \"mode\": \"" << (target_mode ? "target" : "path") << "\",\n"
+    << "  \"mean_mm\": " << mm(m.mean_m) << ",\n  \"std_mm\": " << mm(m.std_m) << ",\n  \"max_mm\": " << mm(m.max_m)
+    << ",\n  \"target_mm\": " << mm(m.target_m) << ",\n  \"goal_distance_mm\": " << mm(m.goal_distance_m) << ",\n"
+    << "  \"true_mean_mm\": " << mm(m.true_mean_m) << ",\n  \"true_std_mm\": " << mm(m.true_std_m)
+    << ",\n  \"true_max_mm\": " << mm(m.true_max_m) << ",\n  \"true_target_mm\": " << mm(m.true_target_m)
+    << ",\n  \"true_goal_distance_mm\": " << mm(m.true_goal_distance_m) << ",\n"
+    << "  \"duration_s\": " << num(m.duration_s) << ",\n  \"programming_s\": " << num(m.programming_s)
+    << ",\n  \"advance_s\": " << num(m.advance_s) << ",\n"
+    << "  \"cycles\": " << m.cycles << ",\n  \"llc_ticks\": " << m.llc_ticks << ",\n  \"saturated_ticks\": " << m.saturated_ticks
+    << ",\n  \"depth_mm\": " << mm(m.depth_m) << ",\n  \"max_offset_mm\": " << mm(m.max_offset_m) << ",\n"
+    << "  \"permissibility_violations\": " << m.permissibility_violations << ",\n  \"offset_violations\": " << m.offset_violations
+    << ",\n  \"reachability_violations\": " << m.reachability_violations << ",\n"
+    << "  \"settle_depth_mm\": " << (m.settle_depth_m < 0 ? "null" : mm(m.settle_depth_m))
+    << ",\n  \"recon_settle_depth_mm\": " << (m.recon_settle_depth_m < 0 ? "null" : mm(m.recon_settle_depth_m)) << ",\n"
+    << "  \"stopped_by_rule\": " << (m.stopped_by_rule ? "true" : "false") << ",\n"
+    << "  \"sensing\": {\"samples\": " << m.sensing.samples << ", \"rejected_samples\": " << m.sensing.rejected_samples
+    << ", \"invalid_sets\": " << m.sensing.invalid_sets << ", \"missing_peaks\": " << m.sensing.peaks.missing
+    << ", \"unassigned_peaks\": " << m.sensing.peaks.unassigned << "}\n}\n";
+  return o.str();
+}
+
+std::string trajectory_csv(const std::vector<SimSample>& rows) {
+  std::ostringstream o;
+  o.precision(7);
+  o << "t_s,depth_mm,tip_x_mm,tip_y_mm,tip_z_mm,recon_x_mm,recon_y_mm,recon_z_mm,e_pos_mm,e_pos_true_mm,"
+       "cd1_per_m,cd2_per_m,c1_meas_per_m,c2_meas_per_m,c1_true_per_m,c2_true_per_m,"
+       "o1_mm,o2_mm,o3_mm,o4_mm,l1_mm,l2_mm,l3_mm,l4_mm,target_x_mm,target_y_mm,target_z_mm,phase\n";
+  for (const SimSample& r : rows) {
+    o << r.t_s << ',' << m_to_mm(r.depth_m);
+    for (int i = 0; i < 3; ++i) o << ',' << m_to_mm(r.tip_m(i));
+    for (int i = 0; i < 3; ++i) o << ',' << m_to_mm(r.recon_m(i));
+    o << ',' << m_to_mm(r.e_pos_m) << ',' << m_to_mm(r.e_pos_true_m) << ',' << r.cd.x() << ',' << r.cd.y() << ',' << r.c_meas.x()
+      << ',' << r.c_meas.y() << ',' << r.c_true.x() << ',' << r.c_true.y();
+    for (int i = 0; i < 4; ++i) o << ',' << m_to_mm(r.o(i));
+    for (int i = 0; i < 4; ++i) o << ',' << m_to_mm(r.insertion(i));
+    for (int i = 0; i < 3; ++i) o << ',' << (std::isfinite(r.target_m(i)) ? num(m_to_mm(r.target_m(i))) : "");
+    o << ',' << (r.phase == 0 ? "programming" : "advancing") << '\n';
+  }
+  return o.str();
+}
+
+}  // namespace pbn
