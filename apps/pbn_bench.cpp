@@ -11,6 +11,8 @@
 #include "pbn/sensing/forward_model.hpp"
 #include "pbn/sensing/pipeline.hpp"
 #include "pbn/sim/kinematic_loop.hpp"
+#include "pbn/sim/scenario.hpp"
+#include "pbn/sim/simulator.hpp"
 
 namespace {
 
@@ -173,6 +175,21 @@ void BM_SensingUpdate(benchmark::State& state) {
   state.counters["peaks"] = 128;
 }
 BENCHMARK(BM_SensingUpdate);
+
+// One full closed-loop simulation of the paper's LADRC scenario (Table II path, FBG forward
+// model and sensing at 50 Hz, Algorithm 2 in physical time), without writing the trajectory.
+// The counter is simulated seconds per wall second.
+void BM_SimulateInsertion(benchmark::State& state) {
+  const Scenario sc = default_scenario();
+  double simulated = 0.0;
+  for (auto _ : state) {
+    const SimResult r = simulate(sc, false);
+    simulated += r.metrics.duration_s;
+    benchmark::DoNotOptimize(r);
+  }
+  state.counters["sim_s_per_s"] = benchmark::Counter(simulated, benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_SimulateInsertion)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

@@ -20,7 +20,9 @@
 #include <thread>
 #include <vector>
 
+#include "pbn/paper.hpp"
 #include "pbn/sim/simulator.hpp"
+#include "pbn/sim/study.hpp"
 #include "pbn/units.hpp"
 
 namespace {
@@ -32,7 +34,6 @@ struct Args {
   long seed = -1;
   int seeds = 20;
   int evaluations = 60;
-  std::string paper_dir;
 };
 
 [[noreturn]] void usage(const std::string& err) {
@@ -41,7 +42,7 @@ struct Args {
   std::fprintf(f,
                "usage:\n"
                "  pbn-sim run SCENARIO --out DIR [--seed N]   one run: DIR/metrics.json, DIR/trajectory.csv\n"
-               "  pbn-sim paper [--seeds N] [--out DIR] [--scenarios DIR]\n"
+               "  pbn-sim paper [--seeds N] [--out DIR]\n"
                "                                              Section V: LADRC and NADRC beside Table III\n"
                "  pbn-sim montecarlo SCENARIO --seeds N --out DIR\n"
                "                                              seeds 1..N on all cores: DIR/summary.json\n"
@@ -79,7 +80,6 @@ Args parse(int argc, char** argv) {
     else if (k == "--seed") a.seed = parse_int("--seed", v, 0, 1L << 40);
     else if (k == "--seeds") a.seeds = static_cast<int>(parse_int("--seeds", v, 1, 100000));
     else if (k == "--evaluations") a.evaluations = static_cast<int>(parse_int("--evaluations", v, 1, 100000));
-    else if (k == "--scenarios") a.paper_dir = v;
     else usage("unknown option " + k);
   }
   if ((a.cmd == "run" || a.cmd == "montecarlo" || a.cmd == "tune") && a.out.empty()) usage(a.cmd + " needs --out");
@@ -135,13 +135,120 @@ int cmd_run(const Args& a) {
   return 0;
 }
 
+// A progress bar on a terminal; nothing when stderr is redirected.
+struct Progress {
+  std::mutex m;
+  bool tty = ::isatty(2) != 0;
+  void operator()(int done, int total) {
+    if (!tty) return;
+    const std::lock_guard<std::mutex> lock(m);
+    const int w = 40, fill = total > 0 ? done * w / total : w;
+    std::fprintf(stderr, "\r[%.*s%*s] %d/%d", fill, "########################################", w - fill, "", done, total);
+    if (done == total) std::fprintf(stderr, "\n");
+  }
+};
+
+double summary_mean(const MonteCarloResult& r, const std::string& name) {
+  for (const MetricSummary& s : r.summary)
+    if (s.name == name) return s.mean;
+  return std::nan("");
+}
+
+Scenario paper_scenario(bool nadrc) {
+  Scenario s = default_scenario();
+  if (nadrc) {
+    const PbnConfig needle = s.controller.needle;
+    s.controller = paper::table4_nadrc();
+    s.controller.needle = needle;
+  }
+  return s;
+}
+
+int cmd_paper(const Args& a) {
+  const std::string out = a.out.empty() ? "pbn-paper" : a.out;
+  struct Row {
+    const char* name;
+    double paper[4];
+  } rows[] = {{"NLGL-LADRC", {0.17, 0.11, 0.42, 0.16}}, {"NLGL-NADRC", {0.26, 0.13, 0.54, 0.32}}};
+  std::printf("Section V: Table II path, 1.5 mm / 1.5 mm start, Table IV parameters, %d seeds, 2 pm FBG noise\n", a.seeds);
+  std::printf("(pbn: reconstructed tip, as Table III; the true tip in brackets)\n\n");
+  std::printf("%-11s %-6s %16s %16s %16s %16s %10s %9s\n", "", "", "mean [mm]", "std [mm]", "max [mm]", "target [mm]",
+              "settle", "time [s]");
+  std::string json = "{\n  \"seeds\": " + std::to_string(a.seeds) + ",\n  \"controllers\": {\n";
+  make_dir(out);
+  for (int k = 0; k < 2; ++k) {
+    const Scenario sc = paper_scenario(k == 1);
+    Progress prog;
+    const MonteCarloResult mc = run_montecarlo(sc, a.seeds, 1, 0, std::ref(prog));
+    const double pm[4] = {summary_mean(mc, "mean_mm"), summary_mean(mc, "std_mm"), summary_mean(mc, "max_mm"), summary_mean(mc, "target_mm")};
+    const double tm[4] = {summary_mean(mc, "true_mean_mm"), std::nan(""), summary_mean(mc, "true_max_mm"), summary_mean(mc, "true_target_mm")};
+    std::printf("%-11s %-6s", rows[k].name, "paper");
+    for (double v : rows[k].paper) std::printf(" %16.2f", v);
+    std::printf("\n%-11s %-6s", "", "pbn");
+    for (int i = 0; i < 4; ++i) {
+      char buf[32];
+      if (std::isfinite(tm[i])) std::snprintf(buf, sizeof buf, "%.3f (%.3f)", pm[i], tm[i]);
+      else std::snprintf(buf, sizeof buf, "%.3f", pm[i]);
+      std::printf(" %16s", buf);
+    }
+    std::printf(" %7.1f mm %9.1f\n", summary_mean(mc, "settle_depth_mm"), summary_mean(mc, "duration_s"));
+    if (mc.physics_failures > 0) std::printf("            %d runs broke their physics checks\n", mc.physics_failures);
+    json += std::string("    \"") + rows[k].name + "\": {\"paper\": {\"mean_mm\": " + std::to_string(rows[k].paper[0]) +
+            ", \"std_mm\": " + std::to_string(rows[k].paper[1]) + ", \"max_mm\": " + std::to_string(rows[k].paper[2]) +
+            ", \"target_mm\": " + std::to_string(rows[k].paper[3]) + "},\n      \"pbn\": " + montecarlo_json(mc, false) + "    }" +
+            (k == 0 ? "," : "") + "\n";
+  }
+  json += "  }\n}\n";
+  write_file(out + "/paper.json", json);
+  std::printf("\nwrote %s/paper.json\n", out.c_str());
+  return 0;
+}
+
+int cmd_montecarlo(const Args& a) {
+  const Scenario sc = load_scenario(a.scenario);
+  Progress prog;
+  const MonteCarloResult mc = run_montecarlo(sc, a.seeds, 1, 0, std::ref(prog));
+  make_dir(a.out);
+  write_file(a.out + "/summary.json", montecarlo_json(mc, sc.target.enabled));
+  std::printf("%s: %d seeds\n", a.scenario.c_str(), a.seeds);
+  for (const MetricSummary& s : mc.summary)
+    if (std::isfinite(s.mean)) std::printf("  %-18s mean %8.3f  std %8.3f  min %8.3f  max %8.3f\n", s.name.c_str(), s.mean, s.std, s.min, s.max);
+  std::printf("wrote %s/summary.json\n", a.out.c_str());
+  if (mc.physics_failures > 0) {
+    std::fprintf(stderr, "pbn-sim: %d runs broke their physics checks\n", mc.physics_failures);
+    return 3;
+  }
+  return 0;
+}
+
+int cmd_tune(const Args& a) {
+  const Scenario sc = load_scenario(a.scenario);
+  const int seeds = std::min(a.seeds, 8);
+  std::printf("tuning %s over %d seeds, at most %d evaluations (cost: mean of true mean + max error [mm])\n",
+              a.scenario.c_str(), seeds, a.evaluations);
+  const bool tty = ::isatty(2) != 0;
+  const TuneResult r = tune(sc, seeds, a.evaluations, [&](int k, double c) {
+    if (tty) std::fprintf(stderr, "\r  evaluation %3d  cost %8.3f mm", k, c);
+  });
+  if (tty) std::fprintf(stderr, "\n");
+  std::printf("cost %.3f mm -> %.3f mm after %d evaluations\n", r.initial_cost_mm, r.final_cost_mm, r.evaluations);
+  for (const std::string& p : r.parameters) std::printf("  %s\n", p.c_str());
+  std::string text = "# Tuned by pbn-sim tune from " + a.scenario + " (cost " + std::to_string(r.final_cost_mm) + " mm over " +
+                     std::to_string(seeds) + " seeds)\n" + to_toml(r.tuned);
+  write_file(a.out, text);
+  std::printf("wrote %s\n", a.out.c_str());
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   const Args a = parse(argc, argv);
   try {
     if (a.cmd == "run") return cmd_run(a);
-    usage("command '" + a.cmd + "' is not built yet");
+    if (a.cmd == "paper") return cmd_paper(a);
+    if (a.cmd == "montecarlo") return cmd_montecarlo(a);
+    return cmd_tune(a);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "pbn-sim: %s\n", e.what());
     return 1;

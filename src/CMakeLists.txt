@@ -34,5 +34,6 @@ pbn_add_library(sim
     sim/synthetic_insertion.cpp
     sim/scenario.cpp
     sim/simulator.cpp
-  PUBLIC_DEPS pbn::core pbn::sensing
-  PRIVATE_DEPS tomlplusplus::tomlplusplus)
+    sim/study.cpp
+  PUBLIC_DEPS pbn::core pbn::sensing Threads::Threads
+  PRIVATE_DEPS tomlplusplus::tomlplusplus NLopt::nlopt)

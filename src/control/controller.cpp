@@ -1,15 +1,36 @@
 #include "pbn/control/controller.hpp"
 
+#include <Eigen/LU>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
 #include "pbn/geometry/reference_path.hpp"
 
 namespace pbn {
 
+double curvature_authority_per_m(const PbnModel& model) noexcept {
+  // Reachable set: sum over diagonal pairs of u_k x_k, |x_k| <= o_max (u_k = eta Pi column of
+  // the pair's first segment). Distance from 0 to the edge x_k = o_max is o_max |det U| / |u_j|.
+  Eigen::Matrix2d U;
+  int k = 0;
+  for (int i = 0; i < kSegments && k < 2; ++i)
+    if (model.diagonal(i) > i) U.col(k++) = model.eta_pi().col(i);
+  const double om = model.config().o_max_m;
+  return om * std::abs(U.determinant()) / std::max(U.col(0).norm(), U.col(1).norm());
+}
+
 void Controller::configure(const ControllerConfig& config, const ReferencePath* path) {
+  if (!(config.authority_fraction >= 0.0 && config.authority_fraction <= 1.0))
+    throw std::invalid_argument("controller.authority_fraction must be in [0, 1] (got " +
+                                std::to_string(config.authority_fraction) + ")");
   model_.configure(config.needle);
+  NlglConfig g = config.guidance;
+  if (config.authority_fraction > 0.0) g.max_curvature_per_m = config.authority_fraction * curvature_authority_per_m(model_);
   if (path != nullptr)
-    nlgl_.configure(config.guidance, path);
+    nlgl_.configure(g, path);
   else
-    nlgl_.configure_target_mode(config.guidance);
+    nlgl_.configure_target_mode(g);
   adrc_.configure(config.adrc);
   qp_.configure(model_, config.qp);
   programmer_.configure(model_, config.programming);

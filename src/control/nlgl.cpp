@@ -30,8 +30,13 @@ void Nlgl::configure(const NlglConfig& config, const ReferencePath* path) {
     throw std::invalid_argument("controller.sphere_radius_mm = " + std::to_string(units::m_to_mm(config.sphere_radius_m)) +
                                 " must be < 1/kappa_max = " + std::to_string(units::m_to_mm(1.0 / kmax)) +
                                 " mm of the reference path (Section III.A)");
+  if (!(config.max_curvature_per_m >= 0.0) || !(config.sphere_radius_max_m >= 0.0))
+    throw std::invalid_argument("controller.max_curvature_per_m and sphere_radius_max_mm must be >= 0");
   config_ = config;
   path_ = path;
+  r_max_m_ = config.sphere_radius_max_m > 0.0 ? config.sphere_radius_max_m : 0.06;
+  if (kmax > 0.0) r_max_m_ = std::min(r_max_m_, 0.9 / kmax);
+  r_max_m_ = std::max(r_max_m_, config.sphere_radius_m);
 }
 
 void Nlgl::configure_target_mode(const NlglConfig& config) {
@@ -75,11 +80,38 @@ void Nlgl::desired_curvature(const Eigen::Matrix4d& X, const Eigen::Vector3d& ps
   if (!out.valid) out.cd.setZero();
 }
 
+void Nlgl::limit(GuidanceResult& out) const noexcept {
+  const double kmax = config_.max_curvature_per_m, k = out.cd.norm();
+  if (kmax > 0.0 && k > kmax) {
+    out.cd *= kmax / k;
+    out.limited = true;
+  }
+}
+
 GuidanceResult Nlgl::step(const Eigen::Matrix4d& X) const noexcept {
+  GuidanceResult out = step_with_radius(X, config_.sphere_radius_m);
+  if (config_.max_curvature_per_m > 0.0 && out.valid && out.cd.norm() > config_.max_curvature_per_m) {
+    // The smallest sphere (between r and r_max) whose demand fits the authority, by bisection.
+    GuidanceResult hi = step_with_radius(X, r_max_m_);
+    if (hi.valid && hi.cd.norm() <= config_.max_curvature_per_m) {
+      double a = config_.sphere_radius_m, b = r_max_m_;
+      for (int i = 0; i < 20 && b - a > 1e-5; ++i) {
+        const double mid = 0.5 * (a + b);
+        const GuidanceResult g = step_with_radius(X, mid);
+        if (g.valid && g.cd.norm() <= config_.max_curvature_per_m) hi = g, b = mid; else a = mid;
+      }
+    }
+    out = hi.valid ? hi : out;
+    limit(out);
+  }
+  return out;
+}
+
+GuidanceResult Nlgl::step_with_radius(const Eigen::Matrix4d& X, double r) const noexcept {
   GuidanceResult out;
+  out.sphere_radius_m = r;
   if (path_ == nullptr) return out;
   const Eigen::Vector3d pT = X.block<3, 1>(0, 3);
-  const double r = config_.sphere_radius_m;
   const SphereIntersections hits = path_->intersect_sphere(pT, r);  // line 1
   out.n = hits.n;
   PathPoint ps;
@@ -107,6 +139,7 @@ GuidanceResult Nlgl::step_to_target(const Eigen::Matrix4d& X, const Eigen::Vecto
   GuidanceResult out;
   out.which = GuidanceCase::kTarget;
   desired_curvature(X, target, config_.step_m, out);
+  limit(out);
   return out;
 }
 

@@ -11,20 +11,30 @@ void FbgForwardModel::configure(const SensorConfig& cfg, const ReferenceWaveleng
   cfg_ = cfg;
   ref_ = reference;
   noise_ = noise;
+  for (int f = 0; f < cfg.fibers; ++f) {
+    const FiberConfig& fc = cfg.fiber[static_cast<std::size_t>(f)];
+    mount_cos_[static_cast<std::size_t>(f)] = std::cos(fc.mount_rad);
+    mount_sin_[static_cast<std::size_t>(f)] = std::sin(fc.mount_rad);
+    radial_cos_[static_cast<std::size_t>(f)] = std::cos(fc.radial_angle_rad);
+    radial_sin_[static_cast<std::size_t>(f)] = std::sin(fc.radial_angle_rad);
+  }
+  for (int c = 0; c < cfg.cores; ++c) {
+    core_cos_[static_cast<std::size_t>(c)] = std::cos(cfg.core_angles_rad[static_cast<std::size_t>(c)]);
+    core_sin_[static_cast<std::size_t>(c)] = std::sin(cfg.core_angles_rad[static_cast<std::size_t>(c)]);
+  }
   rng_.seed(seed);
   sequence_ = 0;
 }
 
 double FbgForwardModel::core_strain(int f, int c, const ptf::Curvature& k) const noexcept {
-  const FiberConfig& fc = cfg_.fiber[static_cast<std::size_t>(f)];
+  const auto fk = static_cast<std::size_t>(f), ck = static_cast<std::size_t>(c);
   // Into the fiber frame: rotate the needle-frame curvature by -mount.
-  const double cm = std::cos(fc.mount_rad), sm = std::sin(fc.mount_rad);
+  const double cm = mount_cos_[fk], sm = mount_sin_[fk];
   const Eigen::Vector2d kf(cm * k.x() + sm * k.y(), -sm * k.x() + cm * k.y());
-  const double th = cfg_.core_angles_rad[static_cast<std::size_t>(c)];
   // eq. (17): -kappa d cos(theta - psi) = -d (kf . u_theta); plus the axial strain of a fiber
-  // off the needle axis, -(k . r_fiber), the same for all its cores.
-  const double bending = -cfg_.core_radius_m * (kf.x() * std::cos(th) + kf.y() * std::sin(th));
-  const double axial = -fc.radial_m * (k.x() * std::cos(fc.radial_angle_rad) + k.y() * std::sin(fc.radial_angle_rad));
+  // bonded off the bending axis, -(k . r_fiber), the same for all its cores.
+  const double bending = -cfg_.core_radius_m * (kf.x() * core_cos_[ck] + kf.y() * core_sin_[ck]);
+  const double axial = -cfg_.fiber[fk].radial_m * (k.x() * radial_cos_[fk] + k.y() * radial_sin_[fk]);
   return bending + axial;
 }
 

@@ -285,7 +285,7 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
   if (const toml::table* ct = r.table("controller", {"kind", "sphere_radius_mm", "kp", "h_s", "step_mm", "omega_o", "eso_gains",
                                                      "alpha1", "alpha2", "delta", "beta1", "beta2", "zeta2_update", "b0",
                                                      "qp_method", "q_diag", "qp_target", "qp_base", "nu_s_mm_s", "nu_all_mm_s",
-                                                     "overlap_phases"})) {
+                                                     "overlap_phases", "guidance", "authority_fraction", "sphere_radius_max_mm"})) {
     ControllerConfig& c = s.controller;
     std::string str;
     if (r.string(ct, "controller", "kind", str, {"ladrc", "nadrc"})) {
@@ -321,6 +321,14 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
     if (r.number(ct, "controller", "nu_s_mm_s", v, 0.0, 1000.0, true)) c.programming.nu_s_mps = mm_to_m(v);
     if (r.number(ct, "controller", "nu_all_mm_s", v, 0.0, 1000.0, true)) c.programming.nu_all_mps = mm_to_m(v);
     r.boolean(ct, "controller", "overlap_phases", c.programming.overlap_phases);
+    if (r.string(ct, "controller", "guidance", str, {"saturation_aware", "paper"}) && str == "paper") c.authority_fraction = 0.0;
+    if (r.number(ct, "controller", "authority_fraction", v, 0.0, 1.0, true)) {
+      std::string g;
+      if (r.string(ct, "controller", "guidance", g, {}) && g == "paper")
+        r.fail(ct->get("authority_fraction"), "controller.authority_fraction needs guidance = \"saturation_aware\"");
+      c.authority_fraction = v;
+    }
+    if (r.number(ct, "controller", "sphere_radius_max_mm", v, 0.0, 1000.0)) c.guidance.sphere_radius_max_m = mm_to_m(v);
   }
 
   // [sensor]
@@ -448,7 +456,10 @@ std::string to_toml(const Scenario& s) {
     << c.qp.Q(2, 2) << ", " << c.qp.Q(3, 3) << "]\nqp_target = \"" << (c.qp_increment == QpIncrement::kHTimesU ? "c_plus_h_u" : "c_plus_u")
     << "\"\nqp_base = \"" << (c.qp_base == QpTargetBase::kFeedback ? "feedback" : "commanded") << "\"\nnu_s_mm_s = "
     << m_to_mm(c.programming.nu_s_mps) << "\nnu_all_mm_s = " << m_to_mm(c.programming.nu_all_mps)
-    << "\noverlap_phases = " << (c.programming.overlap_phases ? "true" : "false") << "\n";
+    << "\noverlap_phases = " << (c.programming.overlap_phases ? "true" : "false") << "\nguidance = \""
+    << (c.authority_fraction > 0.0 ? "saturation_aware" : "paper") << "\"\n";
+  if (c.authority_fraction > 0.0) o << "authority_fraction = " << c.authority_fraction << "\n";
+  if (c.guidance.sphere_radius_max_m > 0.0) o << "sphere_radius_max_mm = " << m_to_mm(c.guidance.sphere_radius_max_m) << "\n";
   o << "\n[sensor]\nwavelength_noise_pm = " << s.noise.wavelength_noise_pm << "\ntemperature_offset_K = " << s.noise.temperature_offset_K
     << "\ndrop_probability = " << s.noise.drop_probability << "\nspurious_per_channel = " << s.noise.spurious_per_channel
     << "\ndead_core = [" << s.noise.dead_core[0] << ", " << s.noise.dead_core[1] << ", " << s.noise.dead_core[2] << ", "

@@ -37,7 +37,15 @@ struct ControllerConfig {
   ProgrammingConfig programming;
   QpTargetBase qp_base = QpTargetBase::kFeedback;
   QpIncrement qp_increment = QpIncrement::kHTimesU;
+  /// Saturation-aware guidance (NlglConfig::max_curvature_per_m) at this fraction of the needle's
+  /// authority, the radius of the largest disc inside the reachable curvature set. 0: the paper's
+  /// Algorithm 1 exactly.
+  double authority_fraction = 0.8;
 };
+
+/// The radius of the largest disc centred at zero inside the reachable curvature set
+/// eta Pi [0, o_max]^4 [1/m] (eta o_max for the paper's layout).
+double curvature_authority_per_m(const PbnModel& model) noexcept;
 
 /// One low-level iteration (eq. 7-13) for telemetry.
 struct LlcResult {

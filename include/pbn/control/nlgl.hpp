@@ -16,6 +16,12 @@ class ReferencePath;
 struct NlglConfig {
   double sphere_radius_m = 5e-3;  ///< r, the virtual sphere's radius [m] (Table IV: 5 mm)
   double step_m = 5e-3;           ///< m, the navigation length per cycle [m] (Table IV: 5 mm)
+  /// Saturation-aware guidance (pbn, not in the paper): when Algorithm 1 asks for more than this
+  /// curvature [1/m], the sphere is widened (a longer look-ahead asks for a gentler turn) up to
+  /// sphere_radius_max_m, and what remains above the limit is scaled down to it. 0: off (the
+  /// paper's Algorithm 1 exactly). Controller::configure sets it from the needle's authority.
+  double max_curvature_per_m = 0.0;
+  double sphere_radius_max_m = 0.0;  ///< 0: 0.9 / kappa_max of the path, at most 60 mm
 };
 
 /// Which branch of Algorithm 1 chose the pseudo-target.
@@ -32,6 +38,8 @@ struct GuidanceResult {
   GuidanceCase which = GuidanceCase::kClosestToSphere;
   int n = 0;                         ///< number of sphere-path intersections (line 1)
   bool degenerate_frame = false;     ///< N2 was parallel to T^d at line 14; N1 was used instead
+  double sphere_radius_m = 0.0;      ///< the radius used (wider than r when saturation-aware)
+  bool limited = false;              ///< c^d was scaled down to max_curvature_per_m
   ptf::Curvature cd = ptf::Curvature::Zero();  ///< c^d, the desired curvature pair [1/m] (line 19)
   Eigen::Vector3d pseudo_target = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
   double pseudo_target_s_m = std::numeric_limits<double>::quiet_NaN();  ///< arc length of p_s (path mode)
@@ -58,8 +66,12 @@ class Nlgl {
   const NlglConfig& config() const { return config_; }
 
  private:
+  GuidanceResult step_with_radius(const Eigen::Matrix4d& tip_pose, double r_m) const noexcept;
+  void limit(GuidanceResult& out) const noexcept;
+
   NlglConfig config_;
   const ReferencePath* path_ = nullptr;
+  double r_max_m_ = 0.0;
 };
 
 }  // namespace pbn

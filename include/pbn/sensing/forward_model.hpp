@@ -45,6 +45,8 @@ class FbgForwardModel {
   SensorConfig cfg_;
   ReferenceWavelengths ref_;
   FbgNoiseConfig noise_;
+  std::array<double, kMaxFibers> mount_cos_{}, mount_sin_{}, radial_cos_{}, radial_sin_{};
+  std::array<double, kMaxCores> core_cos_{}, core_sin_{};
   std::mt19937_64 rng_;
   std::uint64_t sequence_ = 0;
 };
