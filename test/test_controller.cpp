@@ -50,6 +50,7 @@ TEST(Controller, ALowLevelTickFeedsTheObserverTheAchievedInputUnderSaturation) {
   const ReferencePath path = paper::table2_path();
   Controller ctl;
   ControllerConfig cfg = paper::table4_ladrc();
+  cfg.authority_fraction = 0.0;  // Algorithm 1 as written: no saturation-aware limit on c^d
   ctl.configure(cfg, &path);
   // A tip far off the path asks for far more curvature than 90 1/m.
   ctl.guide(ptf::make_pose({0.01, 0.0, 0.005}, {0, 0, 1}, {1, 0, 0}));
@@ -68,6 +69,17 @@ TEST(Controller, ConfigureRejectsAGuidanceRadiusTooLargeForThePath) {
   const ReferencePath path = ReferencePath::from_sections({{0.005, 250.0, 0.0}}, paper::start_pose());
   Controller ctl;
   EXPECT_THROW(ctl.configure(paper::table4_ladrc(), &path), std::invalid_argument);
+}
+
+TEST(Controller, SaturationAwareGuidanceKeepsTheDemandInsideTheAuthority) {
+  const ReferencePath path = paper::table2_path();
+  Controller ctl;
+  ctl.configure(paper::table4_ladrc(), &path);  // authority_fraction 0.8 of eta o_max = 90 1/m
+  EXPECT_NEAR(curvature_authority_per_m(ctl.model()), 90.0, 1e-9);
+  const GuidanceResult& g = ctl.guide(ptf::make_pose({0.01, 0.0, 0.005}, {0, 0, 1}, {1, 0, 0}));
+  EXPECT_LE(g.cd.norm(), 0.8 * 90.0 + 1e-9);
+  EXPECT_GT(g.sphere_radius_m, 5e-3);  // the sphere was widened
+  EXPECT_LT(g.cd.x(), 0.0);            // still toward the path
 }
 
 TEST(Controller, TargetModeSteersTowardTheTarget) {
