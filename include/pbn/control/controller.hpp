@@ -19,10 +19,14 @@ namespace pbn {
 
 class ReferencePath;
 
-/// What the QP's target curvature is built from (eq. 13 and docs/paper-notes.md).
+/// What the QP's target curvature is built from (eq. 13; docs/design.md has the measurements).
 enum class QpTargetBase {
-  kFeedback,   ///< the measured curvature c (the paper: "u are added with feedback curvature values c")
-  kCommanded,  ///< eta Pi o of the current offsets (an incremental form that ignores the disturbance in c)
+  /// The measured curvature c (the paper: "u are added with feedback curvature values c").
+  /// Fragile: with a true gain b != 1 it multiplies the offsets by b every tick.
+  kFeedback,
+  /// eta Pi o of the current offsets: the incremental form, eta Pi (o^d - o) = h u. The ESO then
+  /// sees a gain error as the disturbance it is built to estimate. The default.
+  kCommanded,
 };
 enum class QpIncrement {
   kHTimesU,  ///< target = base + h u: the ESO's model of one step (eq. 9); the reading that works
@@ -35,7 +39,7 @@ struct ControllerConfig {
   PbnConfig needle;
   QpConfig qp;
   ProgrammingConfig programming;
-  QpTargetBase qp_base = QpTargetBase::kFeedback;
+  QpTargetBase qp_base = QpTargetBase::kCommanded;
   QpIncrement qp_increment = QpIncrement::kHTimesU;
   /// Saturation-aware guidance (NlglConfig::max_curvature_per_m) at this fraction of the needle's
   /// authority, the radius of the largest disc inside the reachable curvature set. 0: the paper's

@@ -1,0 +1,127 @@
+// Scenario files: strict TOML loading, errors that name file, line, key and range.
+#include "pbn/sim/scenario.hpp"
+
+#include <fstream>
+
+#include "test_util.hpp"
+
+namespace pbn {
+namespace {
+
+const std::string kDir = std::string(PBN_SOURCE_DIR) + "/scenarios/";
+
+std::string error_of(const std::string& text) {
+  try {
+    parse_scenario(text, "s.toml");
+  } catch (const ScenarioError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+const char* const kMinimal = R"([path]
+sections = [ { length_mm = 50.0, curvature_per_m = 5.0, plane_deg = 10.0 } ]
+)";
+
+TEST(Scenario, TheFourReferenceScenariosLoad) {
+  for (const char* f : {"paper-ladrc.toml", "paper-nadrc.toml", "realistic-needle.toml", "target-hitting.toml"})
+    EXPECT_NO_THROW(load_scenario(kDir + f)) << f;
+}
+
+TEST(Scenario, PaperLadrcIsTheBuiltInSectionVSetUp) {
+  const Scenario a = load_scenario(kDir + "paper-ladrc.toml"), b = default_scenario();
+  ASSERT_EQ(a.sections.size(), b.sections.size());
+  for (std::size_t i = 0; i < a.sections.size(); ++i) {
+    EXPECT_DOUBLE_EQ(a.sections[i].length_m, b.sections[i].length_m);
+    EXPECT_DOUBLE_EQ(a.sections[i].curvature_per_m, b.sections[i].curvature_per_m);
+    EXPECT_NEAR(a.sections[i].plane_rad, b.sections[i].plane_rad, 1e-15);
+  }
+  EXPECT_EQ(a.start_offset_m, b.start_offset_m);
+  EXPECT_DOUBLE_EQ(a.controller.adrc.kp, 2.48);
+  EXPECT_DOUBLE_EQ(a.controller.adrc.h_s, 0.076);
+  EXPECT_DOUBLE_EQ(a.controller.guidance.sphere_radius_m, 5e-3);
+  EXPECT_DOUBLE_EQ(a.controller.needle.eta_per_m2, 3000.0);
+  EXPECT_DOUBLE_EQ(a.run.insertion_m, 0.12);
+  const Scenario n = load_scenario(kDir + "paper-nadrc.toml");
+  EXPECT_EQ(n.controller.adrc.kind, EsoKind::kNonlinear);
+  EXPECT_DOUBLE_EQ(n.controller.adrc.beta1_n, 1.74);
+  const Scenario t = load_scenario(kDir + "target-hitting.toml");
+  EXPECT_TRUE(t.target.enabled);
+  EXPECT_NEAR(t.target.start_m.z(), 0.110, 1e-15);
+}
+
+TEST(Scenario, AnUnknownKeyIsNamedWithItsLineAndTheAllowedKeys) {
+  const std::string e = error_of(std::string(kMinimal) + "[controller]\nkpp = 2.0\n");
+  EXPECT_NE(e.find("s.toml:4:7: unknown key 'controller.kpp'"), std::string::npos) << e;
+  EXPECT_NE(e.find("kp"), std::string::npos);
+  EXPECT_NE(error_of("[pathh]\n").find("unknown key '.pathh'"), std::string::npos);
+}
+
+TEST(Scenario, AWrongTypeIsNamed) {
+  const std::string e = error_of(std::string(kMinimal) + "[controller]\nkp = \"fast\"\n");
+  EXPECT_NE(e.find("controller.kp must be a number (got a string)"), std::string::npos) << e;
+  EXPECT_NE(error_of(std::string(kMinimal) + "[start]\noffset_mm = [1, 2]\n").find("start.offset_mm must be an array of 3 numbers"),
+            std::string::npos);
+}
+
+TEST(Scenario, AnOutOfRangeValueGivesTheRange) {
+  const std::string e = error_of("[path]\nsections = [ { length_mm = -5.0 } ]\n");
+  EXPECT_NE(e.find("path.sections[0].length_mm = -5 is out of range: allowed (0, 10000]"), std::string::npos) << e;
+  EXPECT_NE(error_of(std::string(kMinimal) + "[controller]\nkind = \"pid\"\n").find("is not one of \"ladrc\", \"nadrc\""),
+            std::string::npos);
+}
+
+TEST(Scenario, TheComponentsOwnChecksAreLocatedAtTheirKey) {
+  // r >= 1/kappa_max: 1 / 50 1/m = 20 mm.
+  std::string e = error_of("[path]\nsections = [ { length_mm = 50.0, curvature_per_m = 50.0 } ]\n[controller]\nsphere_radius_mm = 25.0\n");
+  EXPECT_NE(e.find("s.toml:4:20: controller.sphere_radius_mm = 25"), std::string::npos) << e;
+  EXPECT_NE(e.find("1/kappa_max"), std::string::npos);
+  // Observer too fast for h: the Appendix test at the sampling period.
+  e = error_of(std::string(kMinimal) + "[controller]\nomega_o = 30.0\n");
+  EXPECT_NE(e.find("unstable"), std::string::npos) << e;
+  // A true gain the observer cannot cope with.
+  e = error_of(std::string(kMinimal) + "[needle]\nb = 40.0\n");
+  EXPECT_NE(e.find("needle.b"), std::string::npos) << e;
+}
+
+TEST(Scenario, PathAndTargetAreExclusiveAndOneIsRequired) {
+  EXPECT_NE(error_of("[run]\nseed = 1\n").find("needs a [path]"), std::string::npos);
+  EXPECT_NE(error_of(std::string(kMinimal) + "[target]\nstart_mm = [0, 0, 100]\n").find("exclusive"), std::string::npos);
+  EXPECT_NE(error_of("[target]\ndirection_deg = 3\n").find("target.start_mm is required"), std::string::npos);
+}
+
+TEST(Scenario, ASyntaxErrorGivesItsPosition) {
+  const std::string e = error_of("[path\n");
+  EXPECT_EQ(e.rfind("s.toml:1:", 0), 0u) << e;
+}
+
+TEST(Scenario, WrittenTomlReadsBackToTheSameScenario) {
+  for (const char* f : {"paper-nadrc.toml", "target-hitting.toml"}) {
+    const Scenario a = load_scenario(kDir + f);
+    const Scenario b = parse_scenario(to_toml(a), "round-trip");
+    EXPECT_EQ(b.controller.adrc.kind, a.controller.adrc.kind);
+    EXPECT_NEAR(b.controller.adrc.kp, a.controller.adrc.kp, 1e-12);
+    EXPECT_NEAR(b.controller.adrc.delta_per_m, a.controller.adrc.delta_per_m, 1e-12);
+    EXPECT_NEAR(b.controller.guidance.sphere_radius_m, a.controller.guidance.sphere_radius_m, 1e-15);
+    EXPECT_NEAR(b.controller.needle.eta_per_m2, a.controller.needle.eta_per_m2, 1e-9);
+    EXPECT_EQ(b.target.enabled, a.target.enabled);
+    EXPECT_LT((b.start_offset_m - a.start_offset_m).norm(), 1e-15);
+    EXPECT_EQ(b.sections.size(), a.sections.size());
+    EXPECT_EQ(b.run.seed, a.run.seed);
+    EXPECT_DOUBLE_EQ(b.controller.authority_fraction, a.controller.authority_fraction);
+  }
+}
+
+TEST(Scenario, ACsvPathIsReadRelativeToTheScenarioFile) {
+  const std::string dir = ::testing::TempDir();
+  {
+    std::ofstream(dir + "/p.csv") << "x_mm,y_mm,z_mm\n0,0,0\n0,0,60\n";
+    std::ofstream(dir + "/csv.toml") << "[path]\ncsv = \"p.csv\"\n";
+  }
+  const Scenario s = load_scenario(dir + "/csv.toml");
+  EXPECT_NEAR(s.build_path().length_m(), 0.06, 1e-12);
+  EXPECT_THROW(load_scenario(dir + "/missing.toml"), ScenarioError);
+}
+
+}  // namespace
+}  // namespace pbn

@@ -1,0 +1,108 @@
+// The closed-loop simulator: the paper's scenarios, target hitting, determinism, outputs.
+#include "pbn/sim/simulator.hpp"
+
+#include <cmath>
+
+#include "pbn/sim/study.hpp"
+#include "test_util.hpp"
+
+namespace pbn {
+namespace {
+
+const std::string kDir = std::string(PBN_SOURCE_DIR) + "/scenarios/";
+
+TEST(Simulator, PaperLadrcSettlesAndTracksWithinTableIII) {
+  const SimResult r = simulate(load_scenario(kDir + "paper-ladrc.toml"), false);
+  const SimMetrics& m = r.metrics;
+  EXPECT_TRUE(m.physics_ok()) << (r.violations.empty() ? "" : r.violations.front());
+  EXPECT_LT(m.mean_m, 0.17e-3);
+  EXPECT_LT(m.std_m, 0.11e-3);
+  EXPECT_LT(m.max_m, 0.55e-3);
+  EXPECT_LT(m.target_m, 0.16e-3);
+  EXPECT_GT(m.settle_depth_m, 0.0);
+  EXPECT_LT(m.settle_depth_m, 0.05);
+  EXPECT_EQ(m.sensing.rejected_samples, 0);
+  EXPECT_NEAR(m.depth_m, 0.12, 1e-9);  // run.insertion_mm = 120
+}
+
+TEST(Simulator, PaperNadrcTracks) {
+  const SimResult r = simulate(load_scenario(kDir + "paper-nadrc.toml"), false);
+  EXPECT_TRUE(r.metrics.physics_ok());
+  EXPECT_LT(r.metrics.mean_m, 0.26e-3);
+  EXPECT_LT(r.metrics.target_m, 0.32e-3);
+}
+
+TEST(Simulator, AMovingTargetIsHitWithinHalfAMillimetre) {
+  const Scenario sc = load_scenario(kDir + "target-hitting.toml");
+  const SimResult r = simulate(sc, true);
+  EXPECT_TRUE(r.metrics.physics_ok());
+  EXPECT_TRUE(r.metrics.stopped_by_rule);  // the target reached the tip's normal plane
+  EXPECT_LT(r.metrics.true_target_m, 0.5e-3);
+  // The target moved by a fifth of the tip's z advance, in the x-y plane.
+  const Eigen::Vector3d moved = r.trajectory.back().target_m - sc.target.start_m;
+  EXPECT_NEAR(moved.z(), 0.0, 1e-12);
+  EXPECT_NEAR(moved.norm(), 0.2 * r.trajectory.back().tip_m.z(), 2e-3);
+}
+
+TEST(Simulator, TheSameSeedGivesTheSameRunAndAnotherSeedAnother) {
+  Scenario sc = default_scenario();
+  const SimMetrics a = simulate(sc, false).metrics, b = simulate(sc, false).metrics;
+  EXPECT_EQ(a.mean_m, b.mean_m);
+  EXPECT_EQ(a.duration_s, b.duration_s);
+  sc.run.seed = 2;
+  EXPECT_NE(simulate(sc, false).metrics.mean_m, a.mean_m);
+}
+
+TEST(Simulator, AGainErrorATissueLayerAndABiasAreRejectedByTheObserver) {
+  Scenario sc = default_scenario();
+  sc.plant.b = 1.3;
+  sc.plant.layer_depth_m = 0.05;
+  sc.plant.layer_step_per_m = Eigen::Vector2d(3.0, -2.0);
+  sc.plant.bias_per_m = 1.0;
+  const SimResult r = simulate(sc, false);
+  EXPECT_TRUE(r.metrics.physics_ok());
+  EXPECT_LT(r.metrics.true_mean_m, 0.4e-3);
+}
+
+TEST(Simulator, TheBenchsFeedbackReconstructedCurvatureAlsoRuns) {
+  Scenario sc = default_scenario();
+  sc.run.curvature_feedback = CurvatureFeedback::kReconstructed;
+  const SimResult r = simulate(sc, false);
+  EXPECT_TRUE(r.metrics.physics_ok());
+  EXPECT_GT(r.metrics.cycles, 10);
+}
+
+TEST(Simulator, OutputsCarryTheDocumentedKeysAndColumns) {
+  const SimResult r = simulate(default_scenario(), true);
+  const std::string json = metrics_json(r.metrics, false);
+  for (const char* k : {"mean_mm", "std_mm", "max_mm", "target_mm", "true_mean_mm", "true_max_mm", "true_target_mm",
+                        "duration_s", "cycles", "depth_mm", "max_offset_mm", "permissibility_violations", "settle_depth_mm"})
+    EXPECT_NE(json.find(std::string("\"") + k + "\""), std::string::npos) << k;
+  const std::string csv = trajectory_csv(r.trajectory);
+  const std::string header = csv.substr(0, csv.find('\n'));
+  for (const char* c : {"t_s", "depth_mm", "tip_x_mm", "tip_y_mm", "tip_z_mm", "recon_x_mm", "recon_y_mm", "recon_z_mm", "e_pos_mm"})
+    EXPECT_NE(header.find(c), std::string::npos) << c;
+  // One row per interrogator sample at 50 Hz.
+  EXPECT_NEAR(static_cast<double>(r.trajectory.size()), r.metrics.duration_s * 50.0, 3.0);
+}
+
+TEST(Simulator, MonteCarloOnTwoThreadsEqualsOneThread) {
+  const Scenario sc = load_scenario(kDir + "target-hitting.toml");
+  const MonteCarloResult a = run_montecarlo(sc, 4, 1, 1), b = run_montecarlo(sc, 4, 1, 2);
+  ASSERT_EQ(a.metrics.size(), 4u);
+  for (std::size_t i = 0; i < 4; ++i) EXPECT_EQ(a.metrics[i].target_m, b.metrics[i].target_m);
+  EXPECT_EQ(a.physics_failures, 0);
+  EXPECT_NE(montecarlo_json(a, true).find("\"target_mm\": {\"mean\""), std::string::npos);
+}
+
+TEST(Simulator, TuningImprovesOrKeepsTheCostAndWritesALoadableScenario) {
+  Scenario sc = load_scenario(kDir + "target-hitting.toml");
+  sc.controller.adrc.kp = 1.0;  // a poorer start than Table IV
+  const TuneResult t = tune(sc, 1, 6);
+  EXPECT_LE(t.final_cost_mm, t.initial_cost_mm);
+  EXPECT_NO_THROW(parse_scenario(to_toml(t.tuned), "tuned"));
+  EXPECT_GE(t.tuned.controller.guidance.step_m, 5e-3);  // m >= 5 mm (Section V)
+}
+
+}  // namespace
+}  // namespace pbn
