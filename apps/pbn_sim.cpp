@@ -125,6 +125,17 @@ int cmd_run(const Args& a) {
   make_dir(a.out);
   write_file(a.out + "/metrics.json", metrics_json(r.metrics, sc.target.enabled));
   write_file(a.out + "/trajectory.csv", trajectory_csv(r.trajectory));
+  if (!sc.target.enabled) {
+    const ReferencePath path = sc.build_path();
+    std::string ref = "x_mm,y_mm,z_mm\n";
+    char buf[96];
+    for (std::size_t i = 0; i < path.size(); i += 10) {
+      const Eigen::Vector3d& p = path.point(i);
+      std::snprintf(buf, sizeof buf, "%.5f,%.5f,%.5f\n", mm(p.x()), mm(p.y()), mm(p.z()));
+      ref += buf;
+    }
+    write_file(a.out + "/reference.csv", ref);
+  }
   print_run("run", r.metrics, sc.target.enabled);
   std::printf("wrote %s/metrics.json and %s/trajectory.csv (%zu rows)\n", a.out.c_str(), a.out.c_str(), r.trajectory.size());
   for (const std::string& v : r.violations) std::fprintf(stderr, "pbn-sim: PHYSICS VIOLATION: %s\n", v.c_str());

@@ -16,7 +16,7 @@ struct Fixture {
   PbnModel model;
   TipProgrammer prog;
   OffsetQp qp;
-  explicit Fixture(bool overlap = false) {
+  explicit Fixture(bool overlap = false) {  // tests of the lines themselves: the paper's sequence
     model.configure(PbnConfig{});
     ProgrammingConfig c;
     c.overlap_phases = overlap;
