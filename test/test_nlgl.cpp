@@ -67,6 +67,22 @@ TEST(Nlgl, FollowingTheDesiredCurvatureTurnsTheTangentToTheDesiredOne) {
   EXPECT_NEAR(T1.dot(Td), 1.0, 1e-9);
 }
 
+TEST(Nlgl, TheArcLawCommandsTheCircleThroughThePseudoTarget) {
+  // A pseudo-target on a circle of curvature k tangent to T at the tip: the arc law returns k.
+  NlglConfig cfg = kCfg;
+  cfg.law = GuidanceLaw::kArc;
+  Nlgl g;
+  g.configure_target_mode(cfg);
+  const double k = 20.0, phi = 0.3;  // arc angle
+  const Eigen::Vector3d on_circle(std::sin(phi) / k, (1 - std::cos(phi)) / k, 0.0);  // body x = T, y = N1
+  const GuidanceResult r = g.step_to_target(Eigen::Matrix4d::Identity(), on_circle);
+  EXPECT_NEAR(r.cd.x(), k, 1e-9);
+  EXPECT_NEAR(r.cd.y(), 0.0, 1e-12);
+  // Following it for the arc length reaches the pseudo-target exactly.
+  const Eigen::Matrix4d Y = ptf::advance(Eigen::Matrix4d::Identity(), r.cd, phi / k);
+  EXPECT_LT((Y.block<3, 1>(0, 3) - on_circle).norm(), 1e-12);
+}
+
 TEST(Nlgl, SingleIntersectionNearTheStartUsesIt) {
   const ReferencePath path = straight_path();
   Nlgl g;

@@ -44,6 +44,17 @@ TEST(Simulator, AMovingTargetIsHitWithinHalfAMillimetre) {
   EXPECT_NEAR(moved.norm(), 0.2 * r.trajectory.back().tip_m.z(), 2e-3);
 }
 
+TEST(Simulator, TheRealisticNeedleSettlesWithTheArcLawButNotWithThePapersParameters) {
+  // realistic-needle.toml: about 10 1/m of authority; the paper's parameters do not converge.
+  const SimMetrics paper = simulate(load_scenario(kDir + "realistic-needle.toml"), false).metrics;
+  EXPECT_GT(paper.true_mean_m, 1.0e-3);
+  const SimMetrics arc = simulate(load_scenario(kDir + "realistic-needle-tuned.toml"), false).metrics;
+  EXPECT_TRUE(arc.physics_ok());
+  ASSERT_GT(arc.settle_depth_m, 0.0);
+  EXPECT_LT(arc.settled_mean_m, 0.3e-3);
+  EXPECT_LT(arc.true_target_m, 0.5e-3);
+}
+
 TEST(Simulator, TheSameSeedGivesTheSameRunAndAnotherSeedAnother) {
   Scenario sc = default_scenario();
   const SimMetrics a = simulate(sc, false).metrics, b = simulate(sc, false).metrics;

@@ -80,6 +80,15 @@ void Nlgl::desired_curvature(const Eigen::Matrix4d& X, const Eigen::Vector3d& ps
   if (!out.valid) out.cd.setZero();
 }
 
+void Nlgl::arc_curvature(const Eigen::Matrix4d& X, const Eigen::Vector3d& ps, GuidanceResult& out) noexcept {
+  // The arc tangent to T through p_s has curvature 2 sin(eta) / L in the plane of T and d:
+  // in the body frame that is 2 (d . N1, d . N2) / |d|^2 (positive kappa1 toward N1, eq. 1).
+  const Eigen::Vector3d d = ps - X.block<3, 1>(0, 3);
+  const double L2 = d.squaredNorm();
+  if (!(L2 > 0.0)) return;
+  out.cd = ptf::Curvature(d.dot(X.block<3, 1>(0, 1)), d.dot(X.block<3, 1>(0, 2))) * (2.0 / L2);
+}
+
 void Nlgl::limit(GuidanceResult& out) const noexcept {
   const double kmax = config_.max_curvature_per_m, k = out.cd.norm();
   if (kmax > 0.0 && k > kmax) {
@@ -132,6 +141,7 @@ GuidanceResult Nlgl::step_with_radius(const Eigen::Matrix4d& X, double r) const 
   }
   out.pseudo_target_s_m = ps.s_m;
   desired_curvature(X, ps.point, config_.step_m, out);  // lines 13-19
+  if (config_.law == GuidanceLaw::kArc && out.valid) arc_curvature(X, ps.point, out);
   return out;
 }
 
@@ -139,6 +149,7 @@ GuidanceResult Nlgl::step_to_target(const Eigen::Matrix4d& X, const Eigen::Vecto
   GuidanceResult out;
   out.which = GuidanceCase::kTarget;
   desired_curvature(X, target, config_.step_m, out);
+  if (config_.law == GuidanceLaw::kArc && out.valid) arc_curvature(X, target, out);
   limit(out);
   return out;
 }

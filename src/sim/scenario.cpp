@@ -285,7 +285,7 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
   if (const toml::table* ct = r.table("controller", {"kind", "sphere_radius_mm", "kp", "h_s", "step_mm", "omega_o", "eso_gains",
                                                      "alpha1", "alpha2", "delta", "beta1", "beta2", "zeta2_update", "b0",
                                                      "qp_method", "q_diag", "qp_target", "qp_base", "nu_s_mm_s", "nu_all_mm_s",
-                                                     "overlap_phases", "guidance", "authority_fraction", "sphere_radius_max_mm"})) {
+                                                     "overlap_phases", "guidance", "authority_fraction", "sphere_radius_max_mm", "guidance_law"})) {
     ControllerConfig& c = s.controller;
     std::string str;
     if (r.string(ct, "controller", "kind", str, {"ladrc", "nadrc"})) {
@@ -329,6 +329,8 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
       c.authority_fraction = v;
     }
     if (r.number(ct, "controller", "sphere_radius_max_mm", v, 0.0, 1000.0)) c.guidance.sphere_radius_max_m = mm_to_m(v);
+    if (r.string(ct, "controller", "guidance_law", str, {"twist", "arc"}))
+      c.guidance.law = str == "twist" ? GuidanceLaw::kTwist : GuidanceLaw::kArc;
   }
 
   // [sensor]
@@ -457,7 +459,8 @@ std::string to_toml(const Scenario& s) {
     << "\"\nqp_base = \"" << (c.qp_base == QpTargetBase::kFeedback ? "feedback" : "commanded") << "\"\nnu_s_mm_s = "
     << m_to_mm(c.programming.nu_s_mps) << "\nnu_all_mm_s = " << m_to_mm(c.programming.nu_all_mps)
     << "\noverlap_phases = " << (c.programming.overlap_phases ? "true" : "false") << "\nguidance = \""
-    << (c.authority_fraction > 0.0 ? "saturation_aware" : "paper") << "\"\n";
+    << (c.authority_fraction > 0.0 ? "saturation_aware" : "paper") << "\"\nguidance_law = \""
+    << (c.guidance.law == GuidanceLaw::kTwist ? "twist" : "arc") << "\"\n";
   if (c.authority_fraction > 0.0) o << "authority_fraction = " << c.authority_fraction << "\n";
   if (c.guidance.sphere_radius_max_m > 0.0) o << "sphere_radius_max_mm = " << m_to_mm(c.guidance.sphere_radius_max_m) << "\n";
   o << "\n[sensor]\nwavelength_noise_pm = " << s.noise.wavelength_noise_pm << "\ntemperature_offset_K = " << s.noise.temperature_offset_K

@@ -309,6 +309,11 @@ SimResult simulate(const Scenario& sc, bool keep) {
     M.true_mean_m = et.mean_m, M.true_std_m = et.std_m, M.true_max_m = et.max_m;
     M.settle_depth_m = et.settle_depth_m;
     M.recon_settle_depth_m = e.settle_depth_m;
+    if (et.settle_depth_m >= 0.0) {
+      const ErrorStats es = error_stats(depths, errs_true, et.settle_depth_m);
+      M.settled_mean_m = es.mean_m;
+      M.settled_max_m = es.max_m;
+    }
   }
   return res;
 }
@@ -340,6 +345,7 @@ std::string metrics_json(const SimMetrics& m, bool target_mode) {
     << "  \"permissibility_violations\": " << m.permissibility_violations << ",\n  \"offset_violations\": " << m.offset_violations
     << ",\n  \"reachability_violations\": " << m.reachability_violations << ",\n"
     << "  \"settle_depth_mm\": " << (m.settle_depth_m < 0 ? "null" : mm(m.settle_depth_m))
+    << ",\n  \"settled_mean_mm\": " << mm(m.settled_mean_m) << ",\n  \"settled_max_mm\": " << mm(m.settled_max_m)
     << ",\n  \"recon_settle_depth_mm\": " << (m.recon_settle_depth_m < 0 ? "null" : mm(m.recon_settle_depth_m)) << ",\n"
     << "  \"stopped_by_rule\": " << (m.stopped_by_rule ? "true" : "false") << ",\n"
     << "  \"sensing\": {\"samples\": " << m.sensing.samples << ", \"rejected_samples\": " << m.sensing.rejected_samples

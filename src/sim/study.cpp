@@ -30,6 +30,8 @@ const Field kFields[] = {
     {"true_target_mm", [](const SimMetrics& m) { return m_to_mm(m.true_target_m); }},
     {"goal_distance_mm", [](const SimMetrics& m) { return m_to_mm(m.goal_distance_m); }},
     {"settle_depth_mm", [](const SimMetrics& m) { return m.settle_depth_m < 0 ? std::nan("") : m_to_mm(m.settle_depth_m); }},
+    {"settled_mean_mm", [](const SimMetrics& m) { return m_to_mm(m.settled_mean_m); }},
+    {"settled_max_mm", [](const SimMetrics& m) { return m_to_mm(m.settled_max_m); }},
     {"duration_s", [](const SimMetrics& m) { return m.duration_s; }},
     {"max_offset_mm", [](const SimMetrics& m) { return m_to_mm(m.max_offset_m); }},
 };

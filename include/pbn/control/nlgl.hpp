@@ -13,6 +13,13 @@ namespace pbn {
 
 class ReferencePath;
 
+/// How the desired curvature follows from the pseudo-target.
+enum class GuidanceLaw {
+  kTwist,  ///< Algorithm 1 lines 13-19: the SE(3) log twist to the desired frame over m (the paper)
+  kArc,    ///< the curvature of the circular arc tangent to T through p_s, 2 (d . N1, d . N2) / |d|^2
+           ///< with d = p_s - p_T: the nonlinear guidance law of the paper's reference [29]
+};
+
 struct NlglConfig {
   double sphere_radius_m = 5e-3;  ///< r, the virtual sphere's radius [m] (Table IV: 5 mm)
   double step_m = 5e-3;           ///< m, the navigation length per cycle [m] (Table IV: 5 mm)
@@ -22,6 +29,7 @@ struct NlglConfig {
   /// paper's Algorithm 1 exactly). Controller::configure sets it from the needle's authority.
   double max_curvature_per_m = 0.0;
   double sphere_radius_max_m = 0.0;  ///< 0: 0.9 / kappa_max of the path, at most 60 mm
+  GuidanceLaw law = GuidanceLaw::kTwist;
 };
 
 /// Which branch of Algorithm 1 chose the pseudo-target.
@@ -67,6 +75,7 @@ class Nlgl {
 
  private:
   GuidanceResult step_with_radius(const Eigen::Matrix4d& tip_pose, double r_m) const noexcept;
+  static void arc_curvature(const Eigen::Matrix4d& tip_pose, const Eigen::Vector3d& pseudo_target, GuidanceResult& out) noexcept;
   void limit(GuidanceResult& out) const noexcept;
 
   NlglConfig config_;

@@ -52,6 +52,8 @@ struct SimMetrics {
   int offset_violations = 0;          ///< offsets outside [0, o_max]
   int reachability_violations = 0;    ///< true curvature outside the reachable set
   double settle_depth_m = -1.0;       ///< depth after which the true error stays < 0.5 mm (-1: never)
+  double settled_mean_m = std::numeric_limits<double>::quiet_NaN();  ///< true error mean from the settle depth on
+  double settled_max_m = std::numeric_limits<double>::quiet_NaN();   ///< and its maximum
   double recon_settle_depth_m = -1.0;
   bool stopped_by_rule = false;       ///< the goal reached the tip's normal plane
   SensingCounters sensing;
