@@ -100,11 +100,14 @@ BENCHMARK(BM_OffsetQpExact);
 BENCHMARK(BM_OffsetQpNlopt);
 
 // One guidance update (Algorithm 1 on the Table II path from a tip near it) plus one observer,
-// control-law and allocation iteration (eq. 7-13).
+// control-law and allocation iteration (eq. 7-13). Argument 0: Algorithm 1 exactly; 1: with the
+// saturation-aware widening (the default), which may evaluate Algorithm 1 up to 10 times.
 void BM_ControllerStep(benchmark::State& state) {
   const ReferencePath path = paper::table2_path();
   Controller ctl;
-  ctl.configure(paper::table4_ladrc(), &path);
+  ControllerConfig cfg = paper::table4_ladrc();
+  if (state.range(0) == 0) cfg.authority_fraction = 0.0;
+  ctl.configure(cfg, &path);
   const auto tips = tips_near_path(path);
   std::vector<Eigen::Matrix4d> poses;
   for (std::size_t k = 0; k < tips.size(); ++k) {
@@ -120,7 +123,7 @@ void BM_ControllerStep(benchmark::State& state) {
     benchmark::DoNotOptimize(o);
   }
 }
-BENCHMARK(BM_ControllerStep);
+BENCHMARK(BM_ControllerStep)->Arg(0)->Arg(1);
 
 void BM_TipProgramming(benchmark::State& state) {
   const ReferencePath path = paper::table2_path();

@@ -104,7 +104,7 @@ GuidanceResult Nlgl::step(const Eigen::Matrix4d& X) const noexcept {
     GuidanceResult hi = step_with_radius(X, r_max_m_);
     if (hi.valid && hi.cd.norm() <= config_.max_curvature_per_m) {
       double a = config_.sphere_radius_m, b = r_max_m_;
-      for (int i = 0; i < 20 && b - a > 1e-5; ++i) {
+      for (int i = 0; i < 8 && b - a > 1e-5; ++i) {  // radius to (r_max - r) / 256
         const double mid = 0.5 * (a + b);
         const GuidanceResult g = step_with_radius(X, mid);
         if (g.valid && g.cd.norm() <= config_.max_curvature_per_m) hi = g, b = mid; else a = mid;

@@ -64,8 +64,7 @@ const ShapeEstimate& SensingPipeline::update(const InterrogatorSample& sample, c
           const double si = s + (kPoints > 1 ? cfg_.grating_length_m * ((i + 0.5) / kPoints - 0.5) : 0.0);
           if (si < 0.0) continue;  // outside the tissue: straight
           ptf::Curvature ki = ptf::Curvature::Zero();
-          const bool measured = std::isfinite(memory_.variance_at(si));
-          if (measured || !(cfg_.lead_out_from_steering && steered_.at(si, ki))) ki = memory_.at(si);
+          if (!memory_.measured(si, ki) && !(cfg_.lead_out_from_steering && steered_.at(si, ki))) ki = memory_.at(si);
           k += ki / kPoints;
         }
         const Eigen::Vector2d kf = R.transpose() * k;  // needle frame -> fiber frame

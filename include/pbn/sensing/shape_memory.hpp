@@ -53,6 +53,14 @@ class ShapeMemory {
   ptf::Curvature at(double s_m) const noexcept;
   /// The fused curvature at the deepest measured position (the lead-out's curvature).
   ptf::Curvature tip_curvature() const noexcept { return deepest_m_ < 0.0 ? ptf::Curvature::Zero() : at(deepest_m_); }
+  /// The cell's estimate at s when that cell has been measured (true), else false.
+  bool measured(double s_m, ptf::Curvature& c) const noexcept {
+    if (!(s_m >= 0.0)) return false;
+    const int i = cell_of(s_m);
+    if (i >= cells() || !seen_[static_cast<std::size_t>(i)]) return false;
+    c = x_[static_cast<std::size_t>(i)];
+    return true;
+  }
   /// Variance of the cell holding s [(1/m)^2] (infinite when unobserved).
   double variance_at(double s_m) const noexcept;
 
