@@ -80,6 +80,21 @@ TEST(CurvatureFit, RedundantCoresReduceTheVarianceAndAResidualInflatesIt) {
   EXPECT_GT(fitter.fit(bad, {{1, 1, 1, 1, 0, 0}}, 1.75e-6).variance, 10 * four.variance);
 }
 
+TEST(CurvatureFit, ACoreFarOffTheOthersMakesTheFitRefuseTheSet) {
+  // One core's peak taken from another grating: 100 microstrain off, against 1.75 of noise.
+  const SensorConfig cfg;
+  CurvatureFitter fitter;
+  fitter.configure(cfg);
+  auto e = strains(cfg, {5.0, 1.0}, 0.0);
+  ASSERT_TRUE(fitter.fit(e, {{1, 1, 1, 1, 0, 0}}, 1.75e-6).valid);
+  e[1] += 1e-4;
+  const CurvatureFit f = fitter.fit(e, {{1, 1, 1, 1, 0, 0}}, 1.75e-6);
+  EXPECT_TRUE(f.inconsistent);
+  EXPECT_FALSE(f.valid);
+  // With exactly three cores nothing can be checked, and the fit stands.
+  EXPECT_TRUE(fitter.fit(e, {{1, 1, 1, 0, 0, 0}}, 1.75e-6).valid);
+}
+
 TEST(CurvatureFit, AgreesWithTheForwardModelsStrains) {
   SensorConfig cfg;
   cfg.fiber[1].mount_rad = 30 * kDeg;

@@ -62,7 +62,10 @@ CurvatureFit CurvatureFitter::fit(const std::array<double, kMaxCores>& eps, cons
   double s2 = sigma * sigma;
   if (dof > 0) s2 = std::max(s2, ss / dof);
   r.variance = s2 * 0.5 * (inv(0, 0) + inv(1, 1)) / (d_ * d_);
-  r.valid = r.kappa_fiber.allFinite() && std::isfinite(r.variance);
+  // With redundant cores, a residual far above the noise means one core's peak belongs to another
+  // grating (or fiber): refuse the set rather than let it corrupt the shape memory.
+  r.inconsistent = dof > 0 && r.residual > kResidualGateSigmas * sigma;
+  r.valid = !r.inconsistent && r.kappa_fiber.allFinite() && std::isfinite(r.variance);
   return r;
 }
 

@@ -9,6 +9,7 @@
 
 #include "pbn/sensing/pipeline.hpp"
 #include "pbn/sim/metrics.hpp"
+#include "pbn/sim/synthetic_insertion.hpp"
 #include "pbn/units.hpp"
 
 namespace pbn {
@@ -67,32 +68,11 @@ SimResult simulate(const Scenario& sc, bool keep) {
                            : target_mode          ? 1.3 * (target - entry.block<3, 1>(0, 3)).norm() + 0.02
                                                   : 1.1 * path->length_m();
 
-  // Sensing: the interrogator's true references deviate from nominal; a tare recovers them.
-  ReferenceWavelengths truth = ReferenceWavelengths::nominal(sc.sensor);
-  {
-    std::uniform_real_distribution<double> dev(-0.2, 0.2);
-    for (int f = 0; f < sc.sensor.fibers; ++f)
-      for (int c = 0; c < sc.sensor.cores; ++c)
-        for (int g = 0; g < sc.sensor.gratings; ++g) truth.nm[f][c][g] += dev(rng);
-  }
+  // Sensing, tared as on the bench (references off nominal by up to 0.2 nm).
   FbgForwardModel fwd;
-  FbgNoiseConfig tare_noise = sc.noise;
-  tare_noise.temperature_offset_K = 0.0;
-  fwd.configure(sc.sensor, truth, tare_noise, sc.run.seed + 1);
   SensingPipeline pipe;
-  pipe.configure(sc.sensor, ReferenceWavelengths::nominal(sc.sensor), entry);
+  prepare_simulated_sensor(sc.sensor, sc.noise, entry, sc.run.seed + 1, 50, fwd, pipe);
   InterrogatorSample sample;
-  {
-    PeakAssigner tare;
-    tare.configure(sc.sensor);
-    tare.begin_tare();
-    for (int k = 0; k < 50; ++k) {
-      fwd.sample([](double) { return ptf::Curvature::Zero(); }, Offsets::Constant(-1.0), sample);
-      tare.add_tare_sample(sample);
-    }
-    pipe.set_reference(tare.finish_tare().reference);
-  }
-  fwd.set_noise(sc.noise);
 
   // The virtual FBG set at the tip for CurvatureFeedback::kPotential: the tip configuration's
   // curvature read through the same core strains, wavelength noise and eq. (17) fit.

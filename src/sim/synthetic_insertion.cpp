@@ -27,33 +27,36 @@ TrueShape helix_shape(double kappa, double tau) {
   return {"helix", [kappa, tau](double s) { return ptf::curvature_pair(kappa, tau * s); }};
 }
 
-SyntheticInsertionResult run_synthetic_insertion(const TrueShape& shape, const SyntheticInsertionConfig& cfg) {
-  const Eigen::Matrix4d entry = paper::start_pose();
-  // The interrogator's true references deviate from the nominal layout; a tare with the needle
-  // straight recovers them, as on the bench.
-  ReferenceWavelengths truth = ReferenceWavelengths::nominal(cfg.sensor);
-  std::mt19937_64 rng(cfg.seed ^ 0x9e3779b97f4a7c15ULL);
+void prepare_simulated_sensor(const SensorConfig& sensor, const FbgNoiseConfig& noise, const Eigen::Matrix4d& entry,
+                              std::uint64_t seed, int tare_samples, FbgForwardModel& fwd, SensingPipeline& pipe) {
+  ReferenceWavelengths truth = ReferenceWavelengths::nominal(sensor);
+  std::mt19937_64 rng(seed ^ 0x9e3779b97f4a7c15ULL);
   std::uniform_real_distribution<double> dev(-0.2, 0.2);
-  for (int f = 0; f < cfg.sensor.fibers; ++f)
-    for (int c = 0; c < cfg.sensor.cores; ++c)
-      for (int g = 0; g < cfg.sensor.gratings; ++g) truth.nm[f][c][g] += dev(rng);
-  FbgForwardModel fwd;
-  FbgNoiseConfig tare_noise = cfg.noise;
+  for (int f = 0; f < sensor.fibers; ++f)
+    for (int c = 0; c < sensor.cores; ++c)
+      for (int g = 0; g < sensor.gratings; ++g) truth.nm[f][c][g] += dev(rng);
+  FbgNoiseConfig tare_noise = noise;
   tare_noise.temperature_offset_K = 0.0;
-  fwd.configure(cfg.sensor, truth, tare_noise, cfg.seed);
-  SensingPipeline pipe;
-  pipe.configure(cfg.sensor, ReferenceWavelengths::nominal(cfg.sensor), entry);
+  fwd.configure(sensor, truth, tare_noise, seed);
+  pipe.configure(sensor, ReferenceWavelengths::nominal(sensor), entry);
   PeakAssigner tare;
-  tare.configure(cfg.sensor);
+  tare.configure(sensor);
   tare.begin_tare();
   InterrogatorSample sample;
-  const auto straight = [](double) { return ptf::Curvature::Zero(); };
-  for (int k = 0; k < 100; ++k) {
-    fwd.sample(straight, Offsets::Constant(-1.0), sample);
+  for (int k = 0; k < tare_samples; ++k) {
+    fwd.sample([](double) { return ptf::Curvature::Zero(); }, Offsets::Constant(-1.0), sample);
     tare.add_tare_sample(sample);
   }
   pipe.set_reference(tare.finish_tare().reference);
-  fwd.set_noise(cfg.noise);
+  fwd.set_noise(noise);
+}
+
+SyntheticInsertionResult run_synthetic_insertion(const TrueShape& shape, const SyntheticInsertionConfig& cfg) {
+  const Eigen::Matrix4d entry = paper::start_pose();
+  FbgForwardModel fwd;
+  SensingPipeline pipe;
+  prepare_simulated_sensor(cfg.sensor, cfg.noise, entry, cfg.seed, 100, fwd, pipe);
+  InterrogatorSample sample;
 
   SyntheticInsertionResult r;
   const double step = cfg.speed_mps / cfg.sample_hz;

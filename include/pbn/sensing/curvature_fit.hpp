@@ -23,7 +23,8 @@ inline double fbg_strain(double lambda_nm, double reference_nm, double gauge_fac
 }
 
 struct CurvatureFit {
-  bool valid = false;        ///< three or more cores and a well-conditioned fit
+  bool valid = false;        ///< three or more cores, a well-conditioned fit, residual consistent with noise
+  bool inconsistent = false; ///< redundant cores disagree far beyond the noise: a mis-assigned peak
   int cores_used = 0;
   double kappa_per_m = 0.0;  ///< kappa of eq. (17)
   double eps0 = 0.0;         ///< strain bias (temperature, axial load, fiber off the neutral axis)
@@ -41,6 +42,8 @@ struct CurvatureFit {
 /// cores, the inverse normal matrix, so fit() is a few multiply-adds and never allocates.
 class CurvatureFitter {
  public:
+  /// A fit whose RMS residual exceeds this many strain sigmas is refused (with redundant cores).
+  static constexpr double kResidualGateSigmas = 6.0;
   void configure(const SensorConfig& cfg);
   /// One set from the strains of its cores (valid[m] != 0 marks usable ones); strain_sigma is
   /// the standard deviation of one core's strain from the wavelength noise.

@@ -66,8 +66,11 @@ struct SensorConfig {
   /// (SensingPipeline::note_advance), the tip set's curvature where none was recorded.
   bool lead_out_from_steering = false;
   /// Process noise of each stored curvature [(1/m)^2 per s]: lets the memory follow slow tissue
-  /// motion; 0 freezes what has been measured.
-  double memory_process_noise = 1e-4;
+  /// motion. 0 (default): the points are tissue-fixed (Section IV.2) and a cell holds the mean of
+  /// everything measured in it. With q > 0 later samples weigh more, and since FBG sets always
+  /// move distally a cell across a curvature step leans to its distal side: a bias that adds up
+  /// along the shape (0.9 mm at the tip on the paper's scenario with q = 1e-4).
+  double memory_process_noise = 0.0;
 
   /// Throws std::invalid_argument naming the key (sensor.*) and the allowed range.
   void validate() const;

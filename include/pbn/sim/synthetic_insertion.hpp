@@ -24,6 +24,13 @@ TrueShape table2_shape();
 /// A helix in the PTF frame: the curvature vector turns at tau [rad/m].
 TrueShape helix_shape(double kappa_per_m, double tau_rad_per_m);
 
+/// A simulated interrogator and the pipeline that reads it, prepared as on the bench: the
+/// interrogator's true references deviate from the nominal layout by up to +-0.2 nm, and the
+/// pipeline learns them from `tare_samples` samples of a straight needle outside the tissue.
+/// The forward model is left with `noise` (the tare itself runs without the temperature offset).
+void prepare_simulated_sensor(const SensorConfig& sensor, const FbgNoiseConfig& noise, const Eigen::Matrix4d& entry_pose,
+                              std::uint64_t seed, int tare_samples, FbgForwardModel& forward, SensingPipeline& pipeline);
+
 struct SyntheticInsertionConfig {
   SensorConfig sensor;
   FbgNoiseConfig noise;
