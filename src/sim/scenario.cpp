@@ -164,9 +164,8 @@ ReferencePath Scenario::build_path() const {
 }
 
 Eigen::Matrix4d Scenario::start_pose() const {
-  Eigen::Matrix4d X = paper::start_pose();
-  if (!target.enabled && !sections.empty() && csv.empty()) X = paper::start_pose();
-  if (!target.enabled && !csv.empty()) X = build_path().start_pose();
+  // Sections and targets start at the paper's pose; a CSV path at its own first chord.
+  Eigen::Matrix4d X = !target.enabled && !csv.empty() ? build_path().start_pose() : paper::start_pose();
   if (has_heading) {
     const Eigen::Matrix3d R = X.topLeftCorner<3, 3>();
     const Eigen::Matrix3d rot = (Eigen::AngleAxisd(heading_rad.x(), Eigen::Vector3d::UnitY()) *
@@ -396,9 +395,7 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
     const auto dot = msg.find('.');
     if (dot != std::string::npos) {
       const auto end = msg.find_first_of(" :=[", dot);
-      std::string key = msg.substr(0, end);
-      if (key.size() > 3 && key.compare(key.size() - 3, 3, "_mm") == 0) at = r.find(key);
-      if (at == nullptr) at = r.find(key);
+      at = r.find(msg.substr(0, end));
     }
     r.fail(at, msg);
   }
