@@ -83,6 +83,23 @@ TEST(Nlgl, TheArcLawCommandsTheCircleThroughThePseudoTarget) {
   EXPECT_LT((Y.block<3, 1>(0, 3) - on_circle).norm(), 1e-12);
 }
 
+TEST(Nlgl, TheCrossTrackLawFeedsThePathCurvatureForwardAndClosesOnThePath) {
+  const ReferencePath path = ReferencePath::from_sections({{0.1, 5.0, 0.0}}, paper::start_pose());  // bends toward +x
+  NlglConfig cfg{20e-3, 5e-3};
+  cfg.law = GuidanceLaw::kCrossTrack;
+  cfg.max_curvature_per_m = 8.0;
+  Nlgl g;
+  g.configure(cfg, &path);
+  // On the path and tangent: exactly the path's curvature, toward N1 = +x.
+  const GuidanceResult on = g.step(paper::start_pose());
+  EXPECT_NEAR(on.cd.x(), 5.0, 0.05);
+  EXPECT_NEAR(on.cd.y(), 0.0, 0.05);
+  // 1 mm off toward -y (N2 negative side), heading along the path: steer toward +N2.
+  const GuidanceResult off = g.step(ptf::make_pose({0.0, -1e-3, 0.0}, {0, 0, 1}, {1, 0, 0}));
+  EXPECT_GT(off.cd.y(), 0.5);
+  EXPECT_LE(off.cd.norm(), 8.0 + 1e-9);  // within the authority it was given
+}
+
 TEST(Nlgl, SingleIntersectionNearTheStartUsesIt) {
   const ReferencePath path = straight_path();
   Nlgl g;

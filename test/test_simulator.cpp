@@ -44,15 +44,25 @@ TEST(Simulator, AMovingTargetIsHitWithinHalfAMillimetre) {
   EXPECT_NEAR(moved.norm(), 0.2 * r.trajectory.back().tip_m.z(), 2e-3);
 }
 
-TEST(Simulator, TheRealisticNeedleSettlesWithTheArcLawButNotWithThePapersParameters) {
+TEST(Simulator, TheRealisticNeedleSettlesByFiftyMillimetresWithTheCrossTrackLaw) {
   // realistic-needle.toml: about 10 1/m of authority; the paper's parameters do not converge.
   const SimMetrics paper = simulate(load_scenario(kDir + "realistic-needle.toml"), false).metrics;
   EXPECT_GT(paper.true_mean_m, 1.0e-3);
-  const SimMetrics arc = simulate(load_scenario(kDir + "realistic-needle-tuned.toml"), false).metrics;
-  EXPECT_TRUE(arc.physics_ok());
-  ASSERT_GT(arc.settle_depth_m, 0.0);
-  EXPECT_LT(arc.settled_mean_m, 0.3e-3);
-  EXPECT_LT(arc.true_target_m, 0.5e-3);
+  const SimMetrics tuned = simulate(load_scenario(kDir + "realistic-needle-tuned.toml"), false).metrics;
+  EXPECT_TRUE(tuned.physics_ok());
+  ASSERT_GT(tuned.settle_depth_m, 0.0);
+  EXPECT_LT(tuned.settle_depth_m, 0.050);  // below 0.5 mm for good by 50 mm
+  EXPECT_LT(tuned.true_mean_m, 0.3e-3);    // over 20-120 mm
+  EXPECT_LT(tuned.true_target_m, 0.5e-3);
+  EXPECT_LT(tuned.duration_s, 180.0);
+  // The arc law of reference [29] with a 25 mm look-ahead tracks after settling but cuts the
+  // corner after the 90 deg plane change.
+  Scenario arc = load_scenario(kDir + "realistic-needle-tuned.toml");
+  arc.controller.guidance.law = GuidanceLaw::kArc;
+  arc.controller.guidance.sphere_radius_m = arc.controller.guidance.sphere_radius_max_m = 25e-3;
+  const SimMetrics a = simulate(arc, false).metrics;
+  EXPECT_LT(a.settled_mean_m, 0.3e-3);
+  EXPECT_LT(a.true_target_m, 0.5e-3);
 }
 
 TEST(Simulator, TheSameSeedGivesTheSameRunAndAnotherSeedAnother) {
@@ -73,6 +83,18 @@ TEST(Simulator, AGainErrorATissueLayerAndABiasAreRejectedByTheObserver) {
   const SimResult r = simulate(sc, false);
   EXPECT_TRUE(r.metrics.physics_ok());
   EXPECT_LT(r.metrics.true_mean_m, 0.4e-3);
+}
+
+TEST(Simulator, ATemperatureDriftAfterTheTareLeavesTheTrackingAlone) {
+  // 3 K per minute over the three-minute insertion: every grating moves by about 0.3 nm, common
+  // to all cores of a set, which eq. (17) puts in eps0.
+  Scenario sc = default_scenario();
+  const SimMetrics still = simulate(sc, false).metrics;
+  sc.run.temperature_drift_K_per_min = 3.0;
+  const SimMetrics warm = simulate(sc, false).metrics;
+  EXPECT_TRUE(warm.physics_ok());
+  EXPECT_LT(warm.true_mean_m, still.true_mean_m + 0.03e-3);
+  EXPECT_EQ(warm.sensing.rejected_samples, 0);
 }
 
 TEST(Simulator, TheBenchsFeedbackReconstructedCurvatureAlsoRuns) {

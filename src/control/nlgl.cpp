@@ -1,6 +1,7 @@
 #include "pbn/control/nlgl.hpp"
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -89,6 +90,43 @@ void Nlgl::arc_curvature(const Eigen::Matrix4d& X, const Eigen::Vector3d& ps, Gu
   out.cd = ptf::Curvature(d.dot(X.block<3, 1>(0, 1)), d.dot(X.block<3, 1>(0, 2))) * (2.0 / L2);
 }
 
+Eigen::Vector3d Nlgl::path_curvature_at(double s) const noexcept {
+  // Turning of the tangent over +-1 mm (one-sided at the ends).
+  const double L = path_->length_m(), a = std::max(0.0, s - 1e-3), b = std::min(L, s + 1e-3), m = 0.5 * (a + b);
+  const Eigen::Vector3d ta = (path_->at(m) - path_->at(a)).normalized();
+  const Eigen::Vector3d tb = (path_->at(b) - path_->at(m)).normalized();
+  return (tb - ta) / (0.5 * (b - a));
+}
+
+Eigen::Vector3d Nlgl::path_tangent_at(double s) const noexcept {
+  const double d = path_->sample_m(), L = path_->length_m();
+  return (path_->at(std::min(L, s + d)) - path_->at(std::max(0.0, s - d))).normalized();
+}
+
+void Nlgl::cross_track_curvature(const Eigen::Matrix4d& X, GuidanceResult& out) const noexcept {
+  const Eigen::Vector3d p = X.block<3, 1>(0, 3), T = X.block<3, 1>(0, 0);
+  const Eigen::Vector3d N1 = X.block<3, 1>(0, 1), N2 = X.block<3, 1>(0, 2);
+  const PathPoint q = path_->closest_point(p);
+  const double s0 = q.s_m;
+  const Eigen::Vector3d tp = path_tangent_at(s0);
+  const Eigen::Vector3d kappa_path = path_curvature_at(s0);
+  const Eigen::Vector3d e = (p - q.point) - (p - q.point).dot(tp) * tp;  // cross-track error
+  const Eigen::Vector3d v = T - T.dot(tp) * tp;                          // its rate d e / ds
+  const double kmax = config_.max_curvature_per_m > 0.0 ? config_.max_curvature_per_m : 1e3;
+  // The braking margin: the authority left over the path's own curvature, at the worst point of
+  // the path ahead within the look-ahead r (the approach must still be brakeable there).
+  double worst = 0.0;
+  for (double a = 0.0; a <= config_.sphere_radius_m + 1e-9; a += 2e-3) worst = std::max(worst, path_curvature_at(s0 + a).norm());
+  const double margin = std::max(0.05 * kmax, kmax - worst);
+  const double en = e.norm();
+  const double v_close = std::min(std::sqrt(2.0 * 0.5 * margin * en), en / config_.sphere_radius_m);
+  const Eigen::Vector3d v_des = en > 0.0 ? Eigen::Vector3d(-v_close * e / en) : Eigen::Vector3d::Zero();
+  const Eigen::Vector3d turn = kappa_path + (v_des - v) / config_.step_m;  // heading to v_des within one step
+  out.cd = ptf::Curvature(turn.dot(N1), turn.dot(N2));
+  out.pseudo_target = q.point;
+  out.pseudo_target_s_m = q.s_m;
+}
+
 void Nlgl::limit(GuidanceResult& out) const noexcept {
   const double kmax = config_.max_curvature_per_m, k = out.cd.norm();
   if (kmax > 0.0 && k > kmax) {
@@ -99,6 +137,11 @@ void Nlgl::limit(GuidanceResult& out) const noexcept {
 
 GuidanceResult Nlgl::step(const Eigen::Matrix4d& X) const noexcept {
   GuidanceResult out = step_with_radius(X, config_.sphere_radius_m);
+  if (config_.law == GuidanceLaw::kCrossTrack && out.valid) {
+    cross_track_curvature(X, out);
+    limit(out);
+    return out;
+  }
   if (config_.max_curvature_per_m > 0.0 && out.valid && out.cd.norm() > config_.max_curvature_per_m) {
     // The smallest sphere (between r and r_max) whose demand fits the authority, by bisection.
     GuidanceResult hi = step_with_radius(X, r_max_m_);

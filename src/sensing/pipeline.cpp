@@ -49,7 +49,8 @@ const ShapeEstimate& SensingPipeline::update(const InterrogatorSample& sample, c
   est.sets_in_tissue = 0;
   // Predict every grating's wavelength from what is known of the shape at its set's arc
   // position: the memory where that cell was measured, else the steered curvature (new
-  // tissue), else the curvature held from behind; straight outside the tissue (eq. 15-17).
+  // tissue), else the curvature held from behind; straight outside the tissue (eq. 15-17);
+  // plus the set's last common-mode strain.
   const bool have_depth = depth.allFinite();
   if (have_depth) {
     const ReferenceWavelengths& rf = assigner_.reference();
@@ -68,8 +69,11 @@ const ShapeEstimate& SensingPipeline::update(const InterrogatorSample& sample, c
           k += ki / kPoints;
         }
         const Eigen::Vector2d kf = R.transpose() * k;  // needle frame -> fiber frame
+        // The set's common-mode strain (temperature, axial load) from its last fit: eps0 of eq. (17).
+        const CurvatureFit& last = fits_[static_cast<std::size_t>(f)][static_cast<std::size_t>(cfg_.set_of_grating(g))];
+        const double eps0 = last.valid ? last.eps0 : 0.0;
         for (int c = 0; c < cfg_.cores; ++c) {
-          const double eps = -cfg_.core_radius_m * (kf.x() * core_cos_[static_cast<std::size_t>(c)] + kf.y() * core_sin_[static_cast<std::size_t>(c)]);
+          const double eps = eps0 - cfg_.core_radius_m * (kf.x() * core_cos_[static_cast<std::size_t>(c)] + kf.y() * core_sin_[static_cast<std::size_t>(c)]);
           predicted_nm_[f][c][g] = rf.nm[f][c][g] * (1.0 + cfg_.gauge_factor * eps);
         }
       }

@@ -328,20 +328,21 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
       c.authority_fraction = v;
     }
     if (r.number(ct, "controller", "sphere_radius_max_mm", v, 0.0, 1000.0)) c.guidance.sphere_radius_max_m = mm_to_m(v);
-    if (r.string(ct, "controller", "guidance_law", str, {"twist", "arc"}))
-      c.guidance.law = str == "twist" ? GuidanceLaw::kTwist : GuidanceLaw::kArc;
+    if (r.string(ct, "controller", "guidance_law", str, {"twist", "arc", "cross_track"}))
+      c.guidance.law = str == "twist" ? GuidanceLaw::kTwist : str == "arc" ? GuidanceLaw::kArc : GuidanceLaw::kCrossTrack;
   }
 
   // [sensor]
   if (const toml::table* se = r.table("sensor", {"wavelength_noise_pm", "temperature_offset_K", "drop_probability",
                                                  "spurious_per_channel", "dead_core", "grating_average", "lead_out_mm",
                                                  "memory_cell_mm", "memory_process_noise", "curvature_feedback", "pose_feedback",
-                                                 "lead_out_from_steering"})) {
+                                                 "lead_out_from_steering", "temperature_drift_K_per_min"})) {
     if (r.number(se, "sensor", "wavelength_noise_pm", v, 0.0, 1000.0)) {
       s.noise.wavelength_noise_pm = v;
       s.sensor.wavelength_noise_pm = std::max(v, 0.1);
     }
     r.number(se, "sensor", "temperature_offset_K", s.noise.temperature_offset_K, -100.0, 100.0);
+    r.number(se, "sensor", "temperature_drift_K_per_min", s.run.temperature_drift_K_per_min, -10.0, 10.0);
     r.number(se, "sensor", "drop_probability", s.noise.drop_probability, 0.0, 1.0, false, true);
     r.number(se, "sensor", "spurious_per_channel", s.noise.spurious_per_channel, 0.0, 100.0);
     double d[4];
@@ -457,10 +458,11 @@ std::string to_toml(const Scenario& s) {
     << m_to_mm(c.programming.nu_s_mps) << "\nnu_all_mm_s = " << m_to_mm(c.programming.nu_all_mps)
     << "\noverlap_phases = " << (c.programming.overlap_phases ? "true" : "false") << "\nguidance = \""
     << (c.authority_fraction > 0.0 ? "saturation_aware" : "paper") << "\"\nguidance_law = \""
-    << (c.guidance.law == GuidanceLaw::kTwist ? "twist" : "arc") << "\"\n";
+    << (c.guidance.law == GuidanceLaw::kTwist ? "twist" : c.guidance.law == GuidanceLaw::kArc ? "arc" : "cross_track") << "\"\n";
   if (c.authority_fraction > 0.0) o << "authority_fraction = " << c.authority_fraction << "\n";
   if (c.guidance.sphere_radius_max_m > 0.0) o << "sphere_radius_max_mm = " << m_to_mm(c.guidance.sphere_radius_max_m) << "\n";
   o << "\n[sensor]\nwavelength_noise_pm = " << s.noise.wavelength_noise_pm << "\ntemperature_offset_K = " << s.noise.temperature_offset_K
+    << "\ntemperature_drift_K_per_min = " << s.run.temperature_drift_K_per_min
     << "\ndrop_probability = " << s.noise.drop_probability << "\nspurious_per_channel = " << s.noise.spurious_per_channel
     << "\ndead_core = [" << s.noise.dead_core[0] << ", " << s.noise.dead_core[1] << ", " << s.noise.dead_core[2] << ", "
     << s.noise.dead_core[3] << "]\ngrating_average = " << (s.sensor.grating_reads_mean ? "true" : "false")

@@ -152,6 +152,11 @@ SimResult simulate(const Scenario& sc, bool keep) {
   auto sense_until = [&](double t_end, const auto& pos_at) {
     while (next_sample_t < t_end - 1e-12) {
       const Offsets p = pos_at(next_sample_t);
+      if (sc.run.temperature_drift_K_per_min != 0.0) {  // the gratings warm or cool after the tare
+        FbgNoiseConfig drifting = sc.noise;
+        drifting.temperature_offset_K += sc.run.temperature_drift_K_per_min * next_sample_t / 60.0;
+        fwd.set_noise(drifting);
+      }
       fwd.sample(shape, p, sample);
       const ShapeEstimate& e = pipe.update(sample, p, next_sample_t);
       SimSample row;

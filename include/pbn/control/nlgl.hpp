@@ -18,6 +18,10 @@ enum class GuidanceLaw {
   kTwist,  ///< Algorithm 1 lines 13-19: the SE(3) log twist to the desired frame over m (the paper)
   kArc,    ///< the curvature of the circular arc tangent to T through p_s, 2 (d . N1, d . N2) / |d|^2
            ///< with d = p_s - p_T: the nonlinear guidance law of the paper's reference [29]
+  /// Cross-track law for needles with little authority (pbn): the path's curvature at the closest
+  /// point as feedforward, plus a heading correction toward a closing rate that the authority
+  /// left over the path ahead can still brake, v_max = sqrt(2 a |e|); path mode only.
+  kCrossTrack,
 };
 
 struct NlglConfig {
@@ -76,6 +80,9 @@ class Nlgl {
  private:
   GuidanceResult step_with_radius(const Eigen::Matrix4d& tip_pose, double r_m) const noexcept;
   static void arc_curvature(const Eigen::Matrix4d& tip_pose, const Eigen::Vector3d& pseudo_target, GuidanceResult& out) noexcept;
+  void cross_track_curvature(const Eigen::Matrix4d& tip_pose, GuidanceResult& out) const noexcept;
+  Eigen::Vector3d path_curvature_at(double s_m) const noexcept;
+  Eigen::Vector3d path_tangent_at(double s_m) const noexcept;
   void limit(GuidanceResult& out) const noexcept;
 
   NlglConfig config_;

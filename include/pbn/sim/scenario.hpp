@@ -43,6 +43,7 @@ struct PlantConfig {
 };
 
 struct RunConfig {
+  double temperature_drift_K_per_min = 0.0;  ///< the gratings' temperature drifts at this rate after the tare
   std::uint64_t seed = 1;
   double settle_m = 0.020;            ///< metrics from this depth on (Table III: 20 mm)
   double insertion_m = 0.0;           ///< stop depth; 0: 1.1 x the path length (or 130 mm for targets)
