@@ -1,9 +1,16 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-# pbn_add_test(NAME LIBS...): one executable per module test file, its tests discovered by ctest.
+# pbn_add_test(NAME [ALLOC_COUNTER] LIBS...): one executable per module test file, its tests
+# discovered by ctest. ALLOC_COUNTER links the global operator new replacement that counts
+# allocations (test/alloc_counter.hpp).
 function(pbn_add_test name)
-  add_executable(test_${name} test_${name}.cpp ${PBN_TEST_EXTRA_SOURCES})
+  set(extra "")
+  if(ARGV1 STREQUAL "ALLOC_COUNTER")
+    set(extra alloc_counter.cpp)
+    list(REMOVE_AT ARGN 0)
+  endif()
+  add_executable(test_${name} test_${name}.cpp ${extra})
   target_compile_definitions(test_${name} PRIVATE PBN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   target_link_libraries(test_${name} PRIVATE ${ARGN} GTest::gtest_main pbn_warnings)
   gtest_discover_tests(test_${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
@@ -18,9 +25,7 @@ pbn_add_test(adrc pbn::core)
 pbn_add_test(offset_qp pbn::core)
 pbn_add_test(tip_programming pbn::core)
 pbn_add_test(kinematic_loop pbn::sim)
-set(PBN_TEST_EXTRA_SOURCES alloc_counter.cpp)
-pbn_add_test(controller pbn::core)
-unset(PBN_TEST_EXTRA_SOURCES)
+pbn_add_test(controller ALLOC_COUNTER pbn::core)
 
 # find_package(pbn) from a separate project against an installed copy.
 add_test(NAME ConsumerFindsInstalledPbn
@@ -31,9 +36,7 @@ set_tests_properties(ConsumerFindsInstalledPbn PROPERTIES LABELS install TIMEOUT
 pbn_add_test(curvature_fit pbn::sensing)
 pbn_add_test(peak_assignment pbn::sensing)
 pbn_add_test(shape_memory pbn::sensing)
-set(PBN_TEST_EXTRA_SOURCES alloc_counter.cpp)
-pbn_add_test(sensing_pipeline pbn::sim)
-unset(PBN_TEST_EXTRA_SOURCES)
+pbn_add_test(sensing_pipeline ALLOC_COUNTER pbn::sim)
 
 pbn_add_test(scenario pbn::sim)
 pbn_add_test(simulator pbn::sim)

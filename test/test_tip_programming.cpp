@@ -25,8 +25,6 @@ struct Fixture {
   }
 };
 
-// Offsets of distal positions relative to the backmost.
-Offsets offsets_of(const Offsets& s) { return s - Offsets::Constant(s.minCoeff()); }
 
 // Dense re-check of a finished program, independent of the planner's own verification.
 void expect_permissible_throughout(const Fixture& f, const TipProgram& p) {
@@ -52,7 +50,7 @@ TEST(TipProgramming, SameLeaderKeepsItFixedAndRetractsTheDiagonalFirst) {
   ASSERT_GE(p.phase_count, 1);
   EXPECT_EQ(p.phases[0].line, 4);  // line 4: retract D
   EXPECT_EQ(p.phases[0].moves[0].segment, 2);
-  EXPECT_LT((offsets_of(p.end_m) - od).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_LT((relative_offsets(p.end_m) - od).cwiseAbs().maxCoeff(), 1e-12);
   EXPECT_DOUBLE_EQ(p.end_m(0), 10 * kMm);  // the leader did not move
   expect_permissible_throughout(f, p);
 }
@@ -85,7 +83,7 @@ TEST(TipProgramming, DiagonalBecomingLeaderFollowsLines13To17) {
     EXPECT_EQ(p.phases[static_cast<std::size_t>(k)].moves[0].segment, segs[k]);
   }
   EXPECT_DOUBLE_EQ(p.phases[0].moves[0].to_m, 10 * kMm);  // S_a to the tip of L
-  EXPECT_LT((offsets_of(p.end_m) - od).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_LT((relative_offsets(p.end_m) - od).cwiseAbs().maxCoeff(), 1e-12);
   EXPECT_DOUBLE_EQ(p.end_m.maxCoeff(), 10 * kMm);
   expect_permissible_throughout(f, p);
 }
@@ -140,7 +138,7 @@ TEST(TipProgramming, EveryQpSolutionIsReachedPermissiblyFromEveryReachableConfig
     const TipProgram p = f.prog.plan(s, od, 5 * kMm);
     ASSERT_TRUE(p.ok()) << "k " << k << ": " << to_string(p.violation.verdict) << " at t = " << p.violation_time_s
                         << "\ns  " << s.transpose() << "\nod " << od.transpose();
-    ASSERT_LT((offsets_of(p.end_m) - od).cwiseAbs().maxCoeff(), 1e-11);
+    ASSERT_LT((relative_offsets(p.end_m) - od).cwiseAbs().maxCoeff(), 1e-11);
     ASSERT_NEAR(p.end_m.maxCoeff(), s.maxCoeff(), 1e-15);
     branches.insert(p.branch);
     if (k < 200) expect_permissible_throughout(f, p);

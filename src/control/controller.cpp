@@ -12,10 +12,7 @@ namespace pbn {
 double curvature_authority_per_m(const PbnModel& model) noexcept {
   // Reachable set: sum over diagonal pairs of u_k x_k, |x_k| <= o_max (u_k = eta Pi column of
   // the pair's first segment). Distance from 0 to the edge x_k = o_max is o_max |det U| / |u_j|.
-  Eigen::Matrix2d U;
-  int k = 0;
-  for (int i = 0; i < kSegments && k < 2; ++i)
-    if (model.diagonal(i) > i) U.col(k++) = model.eta_pi().col(i);
+  const Eigen::Matrix2d& U = model.pair_axes();
   const double om = model.config().o_max_m;
   return om * std::abs(U.determinant()) / std::max(U.col(0).norm(), U.col(1).norm());
 }

@@ -136,12 +136,17 @@ void Nlgl::limit(GuidanceResult& out) const noexcept {
 }
 
 GuidanceResult Nlgl::step(const Eigen::Matrix4d& X) const noexcept {
-  GuidanceResult out = step_with_radius(X, config_.sphere_radius_m);
-  if (config_.law == GuidanceLaw::kCrossTrack && out.valid) {
+  if (config_.law == GuidanceLaw::kCrossTrack && path_ != nullptr) {
+    // No sphere and no pseudo-target ahead: the law works from the closest path point.
+    GuidanceResult out;
+    out.sphere_radius_m = config_.sphere_radius_m;
     cross_track_curvature(X, out);
+    out.valid = out.cd.allFinite();
+    if (!out.valid) out.cd.setZero();
     limit(out);
     return out;
   }
+  GuidanceResult out = step_with_radius(X, config_.sphere_radius_m);
   if (config_.max_curvature_per_m > 0.0 && out.valid && out.cd.norm() > config_.max_curvature_per_m) {
     // The smallest sphere (between r and r_max) whose demand fits the authority, by bisection.
     GuidanceResult hi = step_with_radius(X, r_max_m_);

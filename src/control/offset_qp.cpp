@@ -168,16 +168,11 @@ void OffsetQp::configure(const PbnModel& model, const QpConfig& config) {
       throw std::invalid_argument(
           "needle.bending_deg: qp_method = \"exact\" needs diagonal segments with opposite bending directions "
           "(use \"nlopt\" for other layouts)");
-    int k = 0;
-    for (int i = 0; i < kSegments && k < 2; ++i) {
-      const int c = model.diagonal(i);
-      if (c > i) {
-        pair_a_[static_cast<std::size_t>(k)] = i;
-        pair_c_[static_cast<std::size_t>(k)] = c;
-        U_.col(k) = model.eta_pi().col(i);
-        ++k;
-      }
+    for (int k = 0; k < 2; ++k) {
+      pair_a_[static_cast<std::size_t>(k)] = model.pair_first(k);
+      pair_c_[static_cast<std::size_t>(k)] = model.diagonal(model.pair_first(k));
     }
+    U_ = model.pair_axes();
     if (std::abs(U_.determinant()) < 1e-9 * U_.squaredNorm())
       throw std::invalid_argument("needle.bending_deg: the two diagonal pairs bend along the same axis (Pi has rank 1)");
     U_inv_ = U_.inverse();

@@ -45,6 +45,12 @@ void PbnModel::configure(const PbnConfig& c) {
     if ((pi_.col(i) + pi_.col(diagonal(i))).norm() > 1e-9) antipodal_ = false;
   config_ = c;
   eta_pi_ = c.eta_per_m2 * pi_;  // eta I Pi
+  int k = 0;
+  for (int i = 0; i < kSegments && k < 2; ++i)
+    if (diagonal(i) > i) {
+      pair_first_[static_cast<std::size_t>(k)] = i;
+      pair_axes_.col(k++) = eta_pi_.col(i);
+    }
 }
 
 }  // namespace pbn

@@ -74,8 +74,7 @@ KinematicLoopResult run_kinematic_loop(const ReferencePath& path, const Kinemati
     const TipProgram prog = ctl.program(s, o);
     if (!prog.ok()) {
       ++res.permissibility_violations;
-      o = Offsets::Zero();
-      for (int i = 0; i < kSegments; ++i) o(i) = s(i) - s.minCoeff();  // keep the configuration
+      o = relative_offsets(s);  // keep the configuration
     } else {
       s = prog.end_m;
     }

@@ -100,7 +100,7 @@ SimResult simulate(const Scenario& sc, bool keep) {
   const BiasProcess bias(sc.plant.bias_per_m, sc.plant.bias_correlation_m, max_depth + 0.01, rng);
   const PlantConfig& pc = sc.plant;
   auto potential = [&](const Offsets& s_pos, double depth) {
-    const Offsets o = s_pos - Offsets::Constant(s_pos.minCoeff());
+    const Offsets o = relative_offsets(s_pos);
     const bool beyond = pc.layer_depth_m >= 0.0 && depth > pc.layer_depth_m;
     ptf::Curvature c = pc.b * (beyond ? pc.layer_b : 1.0) * model.curvature(o) / model.config().b;  // eq. (3), true gain
     c += bias.at(depth);
@@ -140,7 +140,7 @@ SimResult simulate(const Scenario& sc, bool keep) {
     if (!chk.ok()) ++M.permissibility_violations, note(to_string(chk.verdict));
     if (programming && std::abs(p.maxCoeff() - lead) > kPermissibilityTolerance_m)
       ++M.permissibility_violations, note(to_string(Permissibility::kTipMoved));
-    const Offsets o = p - Offsets::Constant(p.minCoeff());
+    const Offsets o = relative_offsets(p);
     if (o.maxCoeff() > o_max + 1e-9) ++M.offset_violations, note("offset beyond o_max");
     // The offset-driven curvature must lie in b eta Pi [0, o_max]^4.
     const ptf::Curvature k = model.curvature(o);
@@ -174,7 +174,7 @@ SimResult simulate(const Scenario& sc, bool keep) {
       row.cd = cd;
       row.c_meas = c_meas;
       row.c_true = potential(p, row.depth_m);
-      row.o = p - Offsets::Constant(p.minCoeff());
+      row.o = relative_offsets(p);
       row.insertion = ctl.discrepancy().insertion_from_distal(p);
       if (target_mode) row.target_m = target;
       row.phase = phase;
@@ -213,7 +213,7 @@ SimResult simulate(const Scenario& sc, bool keep) {
                                                                             : pipe.estimate().tip_curvature;
       if (ticks > 0 && remaining <= 1e-12 && t_prog >= sc.run.llc_min_s - 1e-12 && (cd_reach - c_meas).norm() < sc.run.llc_tolerance_per_m)
         break;
-      const Offsets o_before = s - Offsets::Constant(s.minCoeff());
+      const Offsets o_before = relative_offsets(s);
       const LlcResult& r = ctl.llc_command(c_meas, o_before);
       if (r.qp.saturated) ++M.saturated_ticks;
       const TipProgram prog = ctl.program(s, r.qp.o);
@@ -235,7 +235,7 @@ SimResult simulate(const Scenario& sc, bool keep) {
         check_physics(s_new, v, true, lead);
         remaining = std::max(0.0, prog.programming_s - h);
       }
-      const Offsets o_after = s_new - Offsets::Constant(s_new.minCoeff());
+      const Offsets o_after = relative_offsets(s_new);
       ctl.llc_observe(c_meas, ctl.achieved_input(o_before, o_after));
       s = s_new;
       t += h;

@@ -12,6 +12,9 @@ namespace pbn {
 constexpr int kSegments = 4;
 /// Relative distal offsets o_i of the segments with respect to the backmost one [m] (eq. 3).
 using Offsets = Eigen::Matrix<double, kSegments, 1>;
+
+/// The offsets o of eq. (3) from distal tip positions s: relative to the backmost segment.
+inline Offsets relative_offsets(const Offsets& s) { return s - Offsets::Constant(s.minCoeff()); }
 /// Pi of eq. (4): column i is the unit bending direction of segment i in the tip frame (N1, N2).
 using PiMatrix = Eigen::Matrix<double, 2, kSegments>;
 
@@ -58,6 +61,11 @@ class PbnModel {
   }
   /// Unit vector of segment i's centroid in the cross-section (N1, N2 components).
   Eigen::Vector2d segment_direction(int i) const { return seg_dir_.col(i); }
+  /// The first (lower-indexed) segment of diagonal pair k (k = 0, 1); its partner is diagonal().
+  int pair_first(int k) const { return pair_first_[static_cast<std::size_t>(k)]; }
+  /// Column k: eta Pi of pair k's first segment [1/m per m]. For antipodal layouts
+  /// eta Pi o = pair_axes() x with x_k = o_first - o_diagonal.
+  const Eigen::Matrix2d& pair_axes() const { return pair_axes_; }
 
  private:
   PbnConfig config_;
@@ -65,6 +73,8 @@ class PbnModel {
   PiMatrix eta_pi_ = PiMatrix::Zero();
   PiMatrix seg_dir_ = PiMatrix::Zero();
   std::array<int, kSegments> diagonal_{{2, 3, 0, 1}};
+  std::array<int, 2> pair_first_{{0, 1}};
+  Eigen::Matrix2d pair_axes_ = Eigen::Matrix2d::Identity();
   bool antipodal_ = true;
 };
 
