@@ -38,7 +38,8 @@ struct Args {
   if (!err.empty()) std::fprintf(stderr, "pbn-sim: %s\n", err.c_str());
   std::fprintf(f,
                "usage:\n"
-               "  pbn-sim run SCENARIO --out DIR [--seed N]   one run: DIR/metrics.json, DIR/trajectory.csv\n"
+               "  pbn-sim run SCENARIO --out DIR [--seed N]   one run: DIR/metrics.json, trajectory.csv,\n"
+               "                                              reference.csv, fbg_reference.csv (the tare)\n"
                "  pbn-sim paper [--seeds N] [--out DIR]\n"
                "                                              Section V: LADRC and NADRC beside Table III\n"
                "  pbn-sim montecarlo SCENARIO --seeds N --out DIR\n"
@@ -122,6 +123,7 @@ int cmd_run(const Args& a) {
   make_dir(a.out);
   write_file(a.out + "/metrics.json", metrics_json(r.metrics, sc.target.enabled));
   write_file(a.out + "/trajectory.csv", trajectory_csv(r.trajectory));
+  r.fbg_reference.save(a.out + "/fbg_reference.csv", sc.sensor);  // the tare, for sensor.reference_file
   if (!sc.target.enabled) {
     const ReferencePath path = sc.build_path();
     std::string ref = "x_mm,y_mm,z_mm\n";

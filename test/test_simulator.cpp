@@ -2,6 +2,7 @@
 #include "pbn/sim/simulator.hpp"
 
 #include <cmath>
+#include <fstream>
 
 #include "pbn/sim/study.hpp"
 #include "test_util.hpp"
@@ -95,6 +96,35 @@ TEST(Simulator, ATemperatureDriftAfterTheTareLeavesTheTrackingAlone) {
   EXPECT_TRUE(warm.physics_ok());
   EXPECT_LT(warm.true_mean_m, still.true_mean_m + 0.03e-3);
   EXPECT_EQ(warm.sensing.rejected_samples, 0);
+}
+
+TEST(Simulator, ACalibrationFileFromARunReplacesTheTare) {
+  // The same seed's tare, saved and loaded, serves as well as taring (the noise draws differ:
+  // no tare samples are taken). A calibration from another interrogator (another seed: true
+  // references off by up to 0.2 nm, about 4.7 1/m of curvature per core at d = 37 um) is wrong
+  // by millimetres: a reference file only serves the fibers it was tared on.
+  Scenario sc = default_scenario();
+  const SimResult tared = simulate(sc, false);
+  const std::string file = ::testing::TempDir() + "/pbn_fbg_reference.csv";
+  tared.fbg_reference.save(file, sc.sensor);
+  Scenario with_file = sc;
+  with_file.reference_file = file;
+  const SimResult again = simulate(with_file, false);
+  EXPECT_LT(again.metrics.true_mean_m, 0.17e-3);
+  EXPECT_EQ(again.metrics.sensing.rejected_samples, 0);
+  for (int f = 0; f < 4; ++f) EXPECT_NEAR(again.fbg_reference.nm[f][0][0], tared.fbg_reference.nm[f][0][0], 1e-9);
+  with_file.run.seed = 7;
+  const SimResult stale = simulate(with_file, false);
+  EXPECT_TRUE(stale.metrics.physics_ok());
+  EXPECT_GT(stale.metrics.true_mean_m, 1e-3);
+  // A bad file is refused at load, naming the key.
+  std::ofstream(::testing::TempDir() + "/bad_ref.toml") << "[path]\nsections = [ { length_mm = 50.0 } ]\n[sensor]\nreference_file = \"nope.csv\"\n";
+  try {
+    load_scenario(::testing::TempDir() + "/bad_ref.toml");
+    FAIL();
+  } catch (const ScenarioError& e) {
+    EXPECT_NE(std::string(e.what()).find("sensor.reference_file"), std::string::npos) << e.what();
+  }
 }
 
 TEST(Simulator, TheBenchsFeedbackReconstructedCurvatureAlsoRuns) {

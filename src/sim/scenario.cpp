@@ -336,7 +336,7 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
   if (const toml::table* se = r.table("sensor", {"wavelength_noise_pm", "temperature_offset_K", "drop_probability",
                                                  "spurious_per_channel", "dead_core", "grating_average", "lead_out_mm",
                                                  "memory_cell_mm", "memory_process_noise", "curvature_feedback", "pose_feedback",
-                                                 "lead_out_from_steering", "temperature_drift_K_per_min"})) {
+                                                 "lead_out_from_steering", "temperature_drift_K_per_min", "reference_file"})) {
     if (r.number(se, "sensor", "wavelength_noise_pm", v, 0.0, 1000.0)) {
       s.noise.wavelength_noise_pm = v;
       s.sensor.wavelength_noise_pm = std::max(v, 0.1);
@@ -350,6 +350,15 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
       for (int i = 0; i < 4; ++i) s.noise.dead_core[static_cast<std::size_t>(i)] = static_cast<int>(d[i]);
     r.boolean(se, "sensor", "grating_average", s.sensor.grating_reads_mean);
     r.boolean(se, "sensor", "lead_out_from_steering", s.sensor.lead_out_from_steering);
+    std::string ref;
+    if (r.string(se, "sensor", "reference_file", ref, {})) {
+      s.reference_file = ref.empty() || ref[0] == '/' ? ref : base_dir + "/" + ref;
+      try {
+        ReferenceWavelengths::load(s.reference_file, s.sensor);
+      } catch (const std::exception& e) {
+        r.fail(se->get("reference_file"), std::string("sensor.reference_file: ") + e.what());
+      }
+    }
     if (r.number(se, "sensor", "lead_out_mm", v, 0.0, 100.0)) s.sensor.lead_out_m = mm_to_m(v);
     if (r.number(se, "sensor", "memory_cell_mm", v, 0.0, 5.0, true)) s.sensor.memory_cell_m = mm_to_m(v);
     r.number(se, "sensor", "memory_process_noise", s.sensor.memory_process_noise, 0.0, 1e6);
@@ -466,6 +475,7 @@ std::string to_toml(const Scenario& s) {
     << "\ndrop_probability = " << s.noise.drop_probability << "\nspurious_per_channel = " << s.noise.spurious_per_channel
     << "\ndead_core = [" << s.noise.dead_core[0] << ", " << s.noise.dead_core[1] << ", " << s.noise.dead_core[2] << ", "
     << s.noise.dead_core[3] << "]\ngrating_average = " << (s.sensor.grating_reads_mean ? "true" : "false")
+    << (s.reference_file.empty() ? "" : "\nreference_file = \"" + s.reference_file + "\"")
     << "\nlead_out_from_steering = " << (s.sensor.lead_out_from_steering ? "true" : "false")
     << "\nlead_out_mm = " << m_to_mm(s.sensor.lead_out_m) << "\nmemory_cell_mm = " << m_to_mm(s.sensor.memory_cell_m)
     << "\nmemory_process_noise = " << s.sensor.memory_process_noise << "\ncurvature_feedback = \""

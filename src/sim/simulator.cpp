@@ -71,7 +71,10 @@ SimResult simulate(const Scenario& sc, bool keep) {
   // Sensing, tared as on the bench (references off nominal by up to 0.2 nm).
   FbgForwardModel fwd;
   SensingPipeline pipe;
-  prepare_simulated_sensor(sc.sensor, sc.noise, entry, sc.run.seed + 1, 50, fwd, pipe);
+  std::optional<ReferenceWavelengths> loaded;
+  if (!sc.reference_file.empty()) loaded = ReferenceWavelengths::load(sc.reference_file, sc.sensor);
+  prepare_simulated_sensor(sc.sensor, sc.noise, entry, sc.run.seed + 1, 50, fwd, pipe, loaded ? &*loaded : nullptr);
+  res.fbg_reference = pipe.assigner().reference();
   InterrogatorSample sample;
 
   // The virtual FBG set at the tip for CurvatureFeedback::kPotential: the tip configuration's

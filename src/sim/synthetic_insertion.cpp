@@ -28,7 +28,8 @@ TrueShape helix_shape(double kappa, double tau) {
 }
 
 void prepare_simulated_sensor(const SensorConfig& sensor, const FbgNoiseConfig& noise, const Eigen::Matrix4d& entry,
-                              std::uint64_t seed, int tare_samples, FbgForwardModel& fwd, SensingPipeline& pipe) {
+                              std::uint64_t seed, int tare_samples, FbgForwardModel& fwd, SensingPipeline& pipe,
+                              const ReferenceWavelengths* reference) {
   ReferenceWavelengths truth = ReferenceWavelengths::nominal(sensor);
   std::mt19937_64 rng(seed ^ 0x9e3779b97f4a7c15ULL);
   std::uniform_real_distribution<double> dev(-0.2, 0.2);
@@ -39,6 +40,11 @@ void prepare_simulated_sensor(const SensorConfig& sensor, const FbgNoiseConfig& 
   tare_noise.temperature_offset_K = 0.0;
   fwd.configure(sensor, truth, tare_noise, seed);
   pipe.configure(sensor, ReferenceWavelengths::nominal(sensor), entry);
+  if (reference != nullptr) {
+    pipe.set_reference(*reference);
+    fwd.set_noise(noise);
+    return;
+  }
   PeakAssigner tare;
   tare.configure(sensor);
   tare.begin_tare();

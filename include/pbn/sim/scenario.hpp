@@ -75,6 +75,8 @@ struct Scenario {
   TargetConfig target;
   ControllerConfig controller;
   SensorConfig sensor;
+  /// Reference wavelengths to load (absolute path) instead of taring; "" = tare.
+  std::string reference_file;
   FbgNoiseConfig noise;
   PlantConfig plant;
   RunConfig run;

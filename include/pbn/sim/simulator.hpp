@@ -64,6 +64,7 @@ struct SimResult {
   SimMetrics metrics;
   std::vector<SimSample> trajectory;
   std::vector<std::string> violations;  ///< the first few, described
+  ReferenceWavelengths fbg_reference;   ///< what the pipeline used (tared or loaded)
 };
 
 /// Runs one scenario. Throws std::invalid_argument for an invalid scenario (load_scenario has

@@ -28,8 +28,11 @@ TrueShape helix_shape(double kappa_per_m, double tau_rad_per_m);
 /// interrogator's true references deviate from the nominal layout by up to +-0.2 nm, and the
 /// pipeline learns them from `tare_samples` samples of a straight needle outside the tissue.
 /// The forward model is left with `noise` (the tare itself runs without the temperature offset).
+/// With `reference` the pipeline takes those wavelengths instead of taring (e.g. a calibration
+/// file from another run: the interrogator's true references then differ from it).
 void prepare_simulated_sensor(const SensorConfig& sensor, const FbgNoiseConfig& noise, const Eigen::Matrix4d& entry_pose,
-                              std::uint64_t seed, int tare_samples, FbgForwardModel& forward, SensingPipeline& pipeline);
+                              std::uint64_t seed, int tare_samples, FbgForwardModel& forward, SensingPipeline& pipeline,
+                              const ReferenceWavelengths* reference = nullptr);
 
 struct SyntheticInsertionConfig {
   SensorConfig sensor;
