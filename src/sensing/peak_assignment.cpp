@@ -20,7 +20,7 @@ void ReferenceWavelengths::save(const std::string& file, const SensorConfig& cfg
   std::ofstream out(file);
   if (!out) throw std::runtime_error(file + ": cannot write the reference wavelengths");
   out << "fiber,core,grating,lambda_nm\n";
-  out.precision(12);
+  out.precision(17);  // lossless round trip of a double
   for (int f = 0; f < cfg.fibers; ++f)
     for (int c = 0; c < cfg.cores; ++c)
       for (int g = 0; g < cfg.gratings; ++g) out << f << ',' << c << ',' << g << ',' << nm[f][c][g] << '\n';
