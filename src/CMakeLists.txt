@@ -26,6 +26,14 @@ pbn_add_library(sensing
     sensing/forward_model.cpp
   PUBLIC_DEPS pbn::core)
 
+# pbn::safety: no-go zones (libccd).
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(CCD REQUIRED IMPORTED_TARGET ccd)
+pbn_add_library(safety
+  SOURCES safety/no_go.cpp
+  PUBLIC_DEPS Eigen3::Eigen
+  PRIVATE_DEPS PkgConfig::CCD)
+
 # pbn::sim: closed-loop simulation.
 pbn_add_library(sim
   SOURCES
@@ -33,7 +41,9 @@ pbn_add_library(sim
     sim/kinematic_loop.cpp
     sim/synthetic_insertion.cpp
     sim/scenario.cpp
+    sim/needle_plant.cpp
     sim/simulator.cpp
     sim/study.cpp
-  PUBLIC_DEPS pbn::core pbn::sensing Threads::Threads
+  PUBLIC_DEPS pbn::core pbn::sensing pbn::safety Threads::Threads
   PRIVATE_DEPS tomlplusplus::tomlplusplus NLopt::nlopt)
+target_include_directories(pbn_sim PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

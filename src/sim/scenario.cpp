@@ -12,135 +12,17 @@
 
 #include "pbn/paper.hpp"
 #include "pbn/units.hpp"
+#include "sim/toml_reader.hpp"
 
 namespace pbn {
 namespace {
+
+using detail::Reader;
 
 using units::deg_to_rad;
 using units::mm_to_m;
 using units::rad_to_deg;
 using units::m_to_mm;
-
-// Reads one TOML document strictly. Every access names "table.key"; unknown keys are errors.
-class Reader {
- public:
-  Reader(const toml::table& root, std::string name) : root_(root), name_(std::move(name)) {}
-
-  [[noreturn]] void fail(const toml::node* n, const std::string& msg) const {
-    std::ostringstream os;
-    os << name_;
-    if (n != nullptr && n->source().begin.line > 0) os << ':' << n->source().begin.line << ':' << n->source().begin.column;
-    os << ": " << msg;
-    throw ScenarioError(os.str());
-  }
-
-  const toml::table* table(const std::string& t, const std::set<std::string>& allowed) {
-    const toml::node* n = root_.get(t);
-    if (n == nullptr) return nullptr;
-    const toml::table* tbl = n->as_table();
-    if (tbl == nullptr) fail(n, "'" + t + "' must be a table");
-    check_keys(*tbl, t, allowed);
-    return tbl;
-  }
-
-  void check_keys(const toml::table& tbl, const std::string& prefix, const std::set<std::string>& allowed) const {
-    for (const auto& [k, v] : tbl) {
-      const std::string key(k.str());
-      if (!allowed.count(key)) {
-        std::string list;
-        for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
-        fail(&v, "unknown key '" + prefix + "." + key + "' (allowed: " + list + ")");
-      }
-    }
-  }
-
-  // A number in [lo, hi] (open bounds when the flags say so).
-  bool number(const toml::table* tbl, const std::string& prefix, const char* key, double& out, double lo, double hi,
-              bool lo_open = false, bool hi_open = false) const {
-    if (tbl == nullptr) return false;
-    const toml::node* n = tbl->get(key);
-    if (n == nullptr) return false;
-    const std::string full = prefix + "." + key;
-    if (!n->is_number()) fail(n, full + " must be a number (got " + type_name(*n) + ")");
-    const double v = n->value<double>().value();
-    const bool ok = std::isfinite(v) && (lo_open ? v > lo : v >= lo) && (hi_open ? v < hi : v <= hi);
-    if (!ok) fail(n, full + " = " + fmt(v) + " is out of range: allowed " + (lo_open ? "(" : "[") + fmt(lo) + ", " + fmt(hi) + (hi_open ? ")" : "]"));
-    out = v;
-    return true;
-  }
-
-  bool boolean(const toml::table* tbl, const std::string& prefix, const char* key, bool& out) const {
-    if (tbl == nullptr) return false;
-    const toml::node* n = tbl->get(key);
-    if (n == nullptr) return false;
-    if (!n->is_boolean()) fail(n, prefix + "." + key + " must be true or false (got " + type_name(*n) + ")");
-    out = n->value<bool>().value();
-    return true;
-  }
-
-  bool string(const toml::table* tbl, const std::string& prefix, const char* key, std::string& out,
-              const std::vector<std::string>& choices) const {
-    if (tbl == nullptr) return false;
-    const toml::node* n = tbl->get(key);
-    if (n == nullptr) return false;
-    const std::string full = prefix + "." + key;
-    if (!n->is_string()) fail(n, full + " must be a string (got " + type_name(*n) + ")");
-    out = n->value<std::string>().value();
-    if (!choices.empty() && std::find(choices.begin(), choices.end(), out) == choices.end()) {
-      std::string list;
-      for (const auto& c : choices) list += (list.empty() ? "\"" : ", \"") + c + "\"";
-      fail(n, full + " = \"" + out + "\" is not one of " + list);
-    }
-    return true;
-  }
-
-  // An array of exactly n numbers, each in [lo, hi].
-  bool numbers(const toml::table* tbl, const std::string& prefix, const char* key, double* out, int n, double lo,
-               double hi) const {
-    if (tbl == nullptr) return false;
-    const toml::node* node = tbl->get(key);
-    if (node == nullptr) return false;
-    const std::string full = prefix + "." + key;
-    const toml::array* a = node->as_array();
-    if (a == nullptr || static_cast<int>(a->size()) != n)
-      fail(node, full + " must be an array of " + std::to_string(n) + " numbers");
-    for (int i = 0; i < n; ++i) {
-      const toml::node& e = *a->get(static_cast<std::size_t>(i));
-      if (!e.is_number()) fail(&e, full + "[" + std::to_string(i) + "] must be a number (got " + type_name(e) + ")");
-      const double v = e.value<double>().value();
-      if (!std::isfinite(v) || v < lo || v > hi)
-        fail(&e, full + "[" + std::to_string(i) + "] = " + fmt(v) + " is out of range: allowed [" + fmt(lo) + ", " + fmt(hi) + "]");
-      out[i] = v;
-    }
-    return true;
-  }
-
-  // The source position of a dotted key, for errors found after parsing.
-  const toml::node* find(const std::string& dotted) const {
-    return root_.at_path(dotted).node();
-  }
-
-  static std::string fmt(double v) {
-    std::ostringstream os;
-    os << v;
-    return os.str();
-  }
-  static std::string type_name(const toml::node& n) {
-    switch (n.type()) {
-      case toml::node_type::string: return "a string";
-      case toml::node_type::integer: return "an integer";
-      case toml::node_type::floating_point: return "a number";
-      case toml::node_type::boolean: return "a boolean";
-      case toml::node_type::array: return "an array";
-      case toml::node_type::table: return "a table";
-      default: return "a date or time";
-    }
-  }
-
- private:
-  const toml::table& root_;
-  std::string name_;
-};
 
 constexpr double kBig = 1e9;
 
@@ -161,6 +43,12 @@ Scenario default_scenario() {
 ReferencePath Scenario::build_path() const {
   if (!csv.empty()) return ReferencePath::from_csv(csv, sample_m);
   return ReferencePath::from_sections(sections, paper::start_pose(), sample_m);
+}
+
+NoGoZones Scenario::no_go_zones() const {
+  NoGoZones z;
+  z.configure(safety.zones, safety.needle_radius_m, safety.margin_m);
+  return z;
 }
 
 Eigen::Matrix4d Scenario::start_pose() const {
@@ -190,6 +78,17 @@ void validate(const Scenario& s) {
       throw std::invalid_argument("run.settle_mm must be below the path length " + Reader::fmt(m_to_mm(path.length_m())) + " mm");
   }
   if (!(s.plant.b > 0.0)) throw std::invalid_argument("needle.b must be > 0");
+  const NoGoZones zones = s.no_go_zones();
+  if (!s.target.enabled && !zones.empty()) {
+    const ReferencePath path = s.build_path();
+    for (std::size_t i = 0; i + 1 < path.size(); ++i) {
+      const NoGoHit h = zones.check_capsule(path.point(i), path.point(i + 1), zones.capsule_radius_m());
+      if (h.hit)
+        throw std::invalid_argument("safety.zone[" + std::to_string(h.zone) + "] (\"" + zones.zones()[static_cast<std::size_t>(h.zone)].name +
+                                    "\"): the reference path passes within the needle radius + margin of it at s = " +
+                                    Reader::fmt(m_to_mm(path.arc_length(i))) + " mm");
+    }
+  }
   const StabilityReport rep = analyse_stability(s.controller.adrc, s.plant.b / s.controller.adrc.b0);
   if (!rep.discrete_stable)
     throw std::invalid_argument("needle.b: the true gain b / b0 = " + Reader::fmt(s.plant.b / s.controller.adrc.b0) +
@@ -207,7 +106,7 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
     throw ScenarioError(os.str());
   }
   Reader r(root, name);
-  r.check_keys(root, "", {"path", "start", "target", "needle", "controller", "sensor", "disturbance", "run"});
+  r.check_keys(root, "", {"path", "start", "target", "needle", "controller", "sensor", "disturbance", "run", "safety"});
   Scenario s = default_scenario();
   s.file = name;
 
@@ -396,6 +295,69 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
     r.number(ru, "run", "llc_min_s", s.run.llc_min_s, 0.0, 1e4);
   }
 
+  // [safety]
+  if (const toml::table* sf = r.table("safety", {"needle_radius_mm", "margin_mm", "zone"})) {
+    if (r.number(sf, "safety", "needle_radius_mm", v, 0.0, 10.0, true, true)) s.safety.needle_radius_m = mm_to_m(v);
+    if (r.number(sf, "safety", "margin_mm", v, 0.0, 50.0, false, true)) s.safety.margin_m = mm_to_m(v);
+    if (const toml::node* zn = sf->get("zone")) {
+      const toml::array* arr = zn->as_array();
+      if (arr == nullptr) r.fail(zn, "safety.zone must be an array of tables ([[safety.zone]])");
+      for (std::size_t i = 0; i < arr->size(); ++i) {
+        const toml::table* t = arr->get(i)->as_table();
+        const std::string p = "safety.zone[" + std::to_string(i) + "]";
+        if (t == nullptr) r.fail(arr->get(i), p + " must be a table");
+        r.check_keys(*t, p, {"name", "type", "center_mm", "radius_mm", "half_extents_mm", "rotation_deg", "a_mm", "b_mm", "points_mm"});
+        NoGoZone z;
+        r.string(t, p, "name", z.name, {});
+        std::string type;
+        if (!r.string(t, p, "type", type, {"sphere", "box", "capsule", "hull"})) r.fail(arr->get(i), p + ".type is required (sphere, box, capsule or hull)");
+        double q[3];
+        auto vec = [&](const char* key, Eigen::Vector3d& out, bool required) {
+          if (r.numbers(t, p, key, q, 3, -kBig, kBig)) out = Eigen::Vector3d(mm_to_m(q[0]), mm_to_m(q[1]), mm_to_m(q[2]));
+          else if (required) r.fail(arr->get(i), p + "." + key + " is required for type = \"" + type + "\"");
+        };
+        auto radius = [&]() {
+          if (!r.number(t, p, "radius_mm", v, 0.0, 1000.0, true, true)) r.fail(arr->get(i), p + ".radius_mm is required for type = \"" + type + "\"");
+          z.radius_m = mm_to_m(v);
+        };
+        if (type == "sphere") {
+          z.kind = NoGoZone::Kind::kSphere;
+          vec("center_mm", z.center_m, true);
+          radius();
+        } else if (type == "box") {
+          z.kind = NoGoZone::Kind::kBox;
+          vec("center_mm", z.center_m, true);
+          vec("half_extents_mm", z.half_extents_m, true);
+          if (r.numbers(t, p, "rotation_deg", q, 3, -360.0, 360.0))
+            z.rotation = (Eigen::AngleAxisd(deg_to_rad(q[2]), Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(deg_to_rad(q[1]), Eigen::Vector3d::UnitY()) *
+                          Eigen::AngleAxisd(deg_to_rad(q[0]), Eigen::Vector3d::UnitX())).toRotationMatrix();
+        } else if (type == "capsule") {
+          z.kind = NoGoZone::Kind::kCapsule;
+          vec("a_mm", z.a_m, true);
+          vec("b_mm", z.b_m, true);
+          radius();
+        } else {
+          z.kind = NoGoZone::Kind::kHull;
+          const toml::node* pn = t->get("points_mm");
+          const toml::array* pa = pn ? pn->as_array() : nullptr;
+          if (pa == nullptr) r.fail(arr->get(i), p + ".points_mm (an array of [x, y, z]) is required for type = \"hull\"");
+          for (std::size_t k = 0; k < pa->size(); ++k) {
+            const toml::array* xyz = pa->get(k)->as_array();
+            if (xyz == nullptr || xyz->size() != 3) r.fail(pa->get(k), p + ".points_mm[" + std::to_string(k) + "] must be [x, y, z]");
+            Eigen::Vector3d pt;
+            for (int c = 0; c < 3; ++c) {
+              const auto val = xyz->get(static_cast<std::size_t>(c))->value<double>();
+              if (!val || !std::isfinite(*val)) r.fail(xyz->get(static_cast<std::size_t>(c)), p + ".points_mm[" + std::to_string(k) + "] must hold numbers");
+              pt(c) = mm_to_m(*val);
+            }
+            z.points_m.push_back(pt);
+          }
+        }
+        s.safety.zones.push_back(z);
+      }
+    }
+  }
+
   // Every component's own range checks, located at their key.
   try {
     validate(s);
@@ -490,6 +452,27 @@ std::string to_toml(const Scenario& s) {
   if (s.run.insertion_m > 0.0) o << "insertion_mm = " << m_to_mm(s.run.insertion_m) << "\n";
   o << "sample_hz = " << s.run.sample_hz << "\nmax_programming_s = " << s.run.max_programming_s
     << "\nllc_tolerance_per_m = " << s.run.llc_tolerance_per_m << "\nllc_min_s = " << s.run.llc_min_s << "\n";
+  o << "\n[safety]\nneedle_radius_mm = " << m_to_mm(s.safety.needle_radius_m) << "\nmargin_mm = " << m_to_mm(s.safety.margin_m) << "\n";
+  for (const NoGoZone& z : s.safety.zones) {
+    o << "\n[[safety.zone]]\nname = \"" << z.name << "\"\n";
+    switch (z.kind) {
+      case NoGoZone::Kind::kSphere: o << "type = \"sphere\"\ncenter_mm = " << vec3(z.center_m) << "\nradius_mm = " << m_to_mm(z.radius_m) << "\n"; break;
+      case NoGoZone::Kind::kBox: {
+        const Eigen::Vector3d e = z.rotation.eulerAngles(2, 1, 0);  // z, y, x
+        o << "type = \"box\"\ncenter_mm = " << vec3(z.center_m) << "\nhalf_extents_mm = " << vec3(z.half_extents_m)
+          << "\nrotation_deg = [" << rad_to_deg(e(2)) << ", " << rad_to_deg(e(1)) << ", " << rad_to_deg(e(0)) << "]\n";
+        break;
+      }
+      case NoGoZone::Kind::kCapsule:
+        o << "type = \"capsule\"\na_mm = " << vec3(z.a_m) << "\nb_mm = " << vec3(z.b_m) << "\nradius_mm = " << m_to_mm(z.radius_m) << "\n";
+        break;
+      case NoGoZone::Kind::kHull:
+        o << "type = \"hull\"\npoints_mm = [";
+        for (std::size_t k = 0; k < z.points_m.size(); ++k) o << (k ? ", " : "") << vec3(z.points_m[k]);
+        o << "]\n";
+        break;
+    }
+  }
   return o.str();
 }
 

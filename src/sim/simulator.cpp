@@ -9,6 +9,7 @@
 
 #include "pbn/sensing/pipeline.hpp"
 #include "pbn/sim/metrics.hpp"
+#include "pbn/sim/needle_plant.hpp"
 #include "pbn/sim/synthetic_insertion.hpp"
 #include "pbn/units.hpp"
 
@@ -16,32 +17,6 @@ namespace pbn {
 namespace {
 
 using units::m_to_mm;
-
-// A slowly varying bias along the insertion depth: a first-order Gauss-Markov process in depth
-// (two independent components, RMS sigma, correlation length ell), sampled every 1 mm.
-class BiasProcess {
- public:
-  BiasProcess(double sigma, double ell, double max_depth, std::mt19937_64& rng) {
-    const double dz = 1e-3;
-    const auto n = static_cast<std::size_t>(max_depth / dz) + 3;
-    v_.resize(n, Eigen::Vector2d::Zero());
-    if (sigma <= 0.0) return;
-    std::normal_distribution<double> g(0.0, 1.0);
-    const double a = std::exp(-dz / ell), k = sigma * std::sqrt(1.0 - a * a);
-    v_[0] = sigma * Eigen::Vector2d(g(rng), g(rng));
-    for (std::size_t i = 1; i < n; ++i) v_[i] = a * v_[i - 1] + k * Eigen::Vector2d(g(rng), g(rng));
-  }
-  Eigen::Vector2d at(double depth) const {
-    const double x = std::clamp(depth / 1e-3, 0.0, static_cast<double>(v_.size() - 2));
-    const auto i = static_cast<std::size_t>(x);
-    return v_[i] + (x - i) * (v_[i + 1] - v_[i]);
-  }
-
- private:
-  std::vector<Eigen::Vector2d> v_;
-};
-
-constexpr double kHistStep = 50e-6;  // resolution of the true shape's curvature history [m]
 
 }  // namespace
 
@@ -100,29 +75,11 @@ SimResult simulate(const Scenario& sc, bool keep) {
   };
 
   // Plant.
-  const BiasProcess bias(sc.plant.bias_per_m, sc.plant.bias_correlation_m, max_depth + 0.01, rng);
-  const PlantConfig& pc = sc.plant;
-  auto potential = [&](const Offsets& s_pos, double depth) {
-    const Offsets o = relative_offsets(s_pos);
-    const bool beyond = pc.layer_depth_m >= 0.0 && depth > pc.layer_depth_m;
-    ptf::Curvature c = pc.b * (beyond ? pc.layer_b : 1.0) * model.curvature(o) / model.config().b;  // eq. (3), true gain
-    c += bias.at(depth);
-    if (beyond) c += pc.layer_step_per_m;
-    if (pc.tendon_per_m_per_mm != 0.0) {
-      Eigen::Index lead = 0;
-      o.maxCoeff(&lead);
-      c += pc.tendon_per_m_per_mm * m_to_mm(o(lead)) * model.segment_direction(static_cast<int>(lead));
-    }
-    return c;
-  };
-  std::vector<ptf::Curvature> hist;  // the true curvature along the inserted arc (tissue-fixed)
-  hist.reserve(static_cast<std::size_t>(max_depth / kHistStep) + 8);
-  const FbgForwardModel::ShapeFunction shape = [&hist](double s) -> ptf::Curvature {
-    if (hist.empty() || s < 0.0) return ptf::Curvature::Zero();
-    return hist[std::min(static_cast<std::size_t>(s / kHistStep), hist.size() - 1)];
-  };
-
-  ptf::Frame F = ptf::Frame::from_pose(entry);  // the true tip
+  NeedlePlant plant;
+  plant.configure(sc.plant, model, entry, max_depth + 0.01, rng);
+  auto potential = [&plant](const Offsets& s_pos, double depth) { return plant.potential(s_pos, depth); };
+  const FbgForwardModel::ShapeFunction shape = plant.shape();
+  const ptf::Frame& F = plant.tip();  // the true tip
   Offsets s = Offsets::Zero();                 // distal tip positions (arc length from the entry)
   double depth = 0.0, t = 0.0, next_sample_t = 0.0;
   const double sample_dt = 1.0 / sc.run.sample_hz;
@@ -257,13 +214,7 @@ SimResult simulate(const Scenario& sc, bool keep) {
     const double z0 = F.p.z();
     pipe.note_advance(depth, depth + adv, c_meas);  // what the controller is about to steer with
     for (int k = 0; k < n_sub; ++k) {
-      const ptf::Curvature c = potential(s, depth);
-      ptf::advance(F, c, ds);  // eq. (1), the true tip
-      for (double a = depth; a < depth + ds; a += kHistStep) {
-        const auto idx = static_cast<std::size_t>(a / kHistStep);
-        if (idx >= hist.size()) hist.resize(idx + 1, c);
-        hist[idx] = c;
-      }
+      plant.advance(potential(s, depth), ds);
       const Offsets s0 = s;
       s += Offsets::Constant(ds);
       depth += ds;

@@ -11,6 +11,7 @@
 
 #include "pbn/control/controller.hpp"
 #include "pbn/geometry/reference_path.hpp"
+#include "pbn/safety/no_go.hpp"
 #include "pbn/sensing/forward_model.hpp"
 #include "pbn/sensing/sensor_config.hpp"
 
@@ -63,6 +64,14 @@ struct TargetConfig {
   bool predict = true;         ///< extrapolate the target one cycle ahead (pbn; the paper did not)
 };
 
+/// No-go zones (docs/safety.md): the simulator refuses a path through them; the bench checks
+/// the reconstructed needle and each planned advance against them.
+struct SafetyConfig {
+  double needle_radius_m = 1.25e-3;  ///< the PBN's outer radius (2.5 mm diameter)
+  double margin_m = 0.5e-3;          ///< added to the radius
+  std::vector<NoGoZone> zones;
+};
+
 struct Scenario {
   std::string file;  ///< where it was loaded from ("" when built in code)
   // path
@@ -80,12 +89,15 @@ struct Scenario {
   FbgNoiseConfig noise;
   PlantConfig plant;
   RunConfig run;
+  SafetyConfig safety;
 
   /// The reference path (sections or CSV); target mode has none.
   ReferencePath build_path() const;
   /// The initial tip pose (world): the path's start frame (or the paper's start pose), rotated by
   /// the heading, moved by the offset.
   Eigen::Matrix4d start_pose() const;
+  /// The no-go zones, validated (throws std::invalid_argument naming safety.*).
+  NoGoZones no_go_zones() const;
 };
 
 /// The paper's Section V scenario with Table IV LADRC parameters (all defaults).

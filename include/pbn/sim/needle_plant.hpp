@@ -1,0 +1,53 @@
+#pragma once
+// The needle-tissue plant that the simulator and pbn-virtual-bench share: the potential
+// curvature of a segment configuration (eq. 3 with the true gain, a slowly varying bias, a
+// tissue-layer step and the tendon effect; docs/simulator.md), and the true tip, which follows
+// the leading segment with the parallel transport frame (eq. 1) and leaves a tissue-fixed
+// curvature history behind it (the shape the FBG forward model reads).
+
+#include <Eigen/Core>
+#include <random>
+#include <vector>
+
+#include "pbn/geometry/ptf.hpp"
+#include "pbn/needle/pbn_model.hpp"
+#include "pbn/sensing/forward_model.hpp"
+#include "pbn/sim/scenario.hpp"
+
+namespace pbn {
+
+class NeedlePlant {
+ public:
+  static constexpr double kHistStep_m = 50e-6;  ///< resolution of the curvature history
+
+  /// max_depth_m bounds the history; the bias process draws from rng here (and only here).
+  void configure(const PlantConfig& plant, const PbnModel& model, const Eigen::Matrix4d& entry_pose, double max_depth_m,
+                 std::mt19937_64& rng);
+  /// The potential curvature of distal positions s at insertion depth [1/m].
+  ptf::Curvature potential(const Offsets& s_m, double depth_m) const;
+  /// The needle tip follows the leading segment: when max(s) is deeper than the tip, the tip
+  /// advances by the difference with the potential curvature of s (in substeps of at most
+  /// max_step_m). Returns the distance advanced.
+  double follow(const Offsets& s_m, double max_step_m = 0.25e-3);
+  /// Advances the tip by exactly ds_m with curvature c (the simulator's substeps).
+  void advance(const ptf::Curvature& c, double ds_m);
+
+  const ptf::Frame& tip() const { return tip_; }
+  double depth_m() const { return depth_; }
+  /// The true curvature at arc length s from the entry (zero outside the tissue).
+  ptf::Curvature curvature_at(double s_m) const noexcept;
+  /// The shape for FbgForwardModel::sample (refers to this plant).
+  FbgForwardModel::ShapeFunction shape() const;
+
+ private:
+  PlantConfig cfg_;
+  const PbnModel* model_ = nullptr;
+  double b0_ = 1.0;
+  std::vector<Eigen::Vector2d> bias_;  // every 1 mm
+  std::vector<ptf::Curvature> hist_;
+  ptf::Frame tip_;
+  double depth_ = 0.0;
+  Eigen::Vector2d bias_at(double depth_m) const;
+};
+
+}  // namespace pbn

@@ -1,0 +1,81 @@
+#include "pbn/sim/needle_plant.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "pbn/units.hpp"
+
+namespace pbn {
+
+void NeedlePlant::configure(const PlantConfig& plant, const PbnModel& model, const Eigen::Matrix4d& entry_pose, double max_depth_m,
+                            std::mt19937_64& rng) {
+  cfg_ = plant;
+  model_ = &model;
+  b0_ = model.config().b;
+  // The slowly varying bias: a first-order Gauss-Markov process in depth (two independent
+  // components, RMS sigma, correlation length ell), sampled every 1 mm.
+  const double dz = 1e-3, sigma = plant.bias_per_m, ell = plant.bias_correlation_m;
+  const auto n = static_cast<std::size_t>(max_depth_m / dz) + 3;
+  bias_.assign(n, Eigen::Vector2d::Zero());
+  if (sigma > 0.0) {
+    std::normal_distribution<double> g(0.0, 1.0);
+    const double a = std::exp(-dz / ell), k = sigma * std::sqrt(1.0 - a * a);
+    bias_[0] = sigma * Eigen::Vector2d(g(rng), g(rng));
+    for (std::size_t i = 1; i < n; ++i) bias_[i] = a * bias_[i - 1] + k * Eigen::Vector2d(g(rng), g(rng));
+  }
+  hist_.clear();
+  hist_.reserve(static_cast<std::size_t>(max_depth_m / kHistStep_m) + 8);
+  tip_ = ptf::Frame::from_pose(entry_pose);
+  depth_ = 0.0;
+}
+
+Eigen::Vector2d NeedlePlant::bias_at(double depth) const {
+  const double x = std::clamp(depth / 1e-3, 0.0, static_cast<double>(bias_.size() - 2));
+  const auto i = static_cast<std::size_t>(x);
+  return bias_[i] + (x - i) * (bias_[i + 1] - bias_[i]);
+}
+
+ptf::Curvature NeedlePlant::potential(const Offsets& s_pos, double depth) const {
+  const Offsets o = relative_offsets(s_pos);
+  const bool beyond = cfg_.layer_depth_m >= 0.0 && depth > cfg_.layer_depth_m;
+  ptf::Curvature c = cfg_.b * (beyond ? cfg_.layer_b : 1.0) * model_->curvature(o) / b0_;  // eq. (3), true gain
+  c += bias_at(depth);
+  if (beyond) c += cfg_.layer_step_per_m;
+  if (cfg_.tendon_per_m_per_mm != 0.0) {
+    Eigen::Index lead = 0;
+    o.maxCoeff(&lead);
+    c += cfg_.tendon_per_m_per_mm * units::m_to_mm(o(lead)) * model_->segment_direction(static_cast<int>(lead));
+  }
+  return c;
+}
+
+void NeedlePlant::advance(const ptf::Curvature& c, double ds) {
+  ptf::advance(tip_, c, ds);  // eq. (1), the true tip
+  for (double a = depth_; a < depth_ + ds; a += kHistStep_m) {
+    const auto idx = static_cast<std::size_t>(a / kHistStep_m);
+    if (idx >= hist_.size()) hist_.resize(idx + 1, c);
+    hist_[idx] = c;
+  }
+  depth_ += ds;
+}
+
+double NeedlePlant::follow(const Offsets& s, double max_step) {
+  const double lead = s.maxCoeff();
+  if (!(lead > depth_)) return 0.0;
+  const double total = lead - depth_;
+  const int n = std::max(1, static_cast<int>(std::ceil(total / max_step)));
+  const ptf::Curvature c0 = potential(s, depth_);
+  for (int k = 0; k < n; ++k) advance(k == 0 ? c0 : potential(s, depth_), total / n);
+  return total;
+}
+
+ptf::Curvature NeedlePlant::curvature_at(double s) const noexcept {
+  if (hist_.empty() || s < 0.0) return ptf::Curvature::Zero();
+  return hist_[std::min(static_cast<std::size_t>(s / kHistStep_m), hist_.size() - 1)];
+}
+
+FbgForwardModel::ShapeFunction NeedlePlant::shape() const {
+  return [this](double s) { return curvature_at(s); };
+}
+
+}  // namespace pbn

@@ -1,0 +1,140 @@
+#pragma once
+// pbn's strict TOML reader (internal): every access names "table.key"; unknown keys, wrong
+// types and values out of range are errors "FILE:LINE:COL: KEY ... allowed [lo, hi]". Scenario
+// files (sim/scenario.cpp) and the bench configuration (bench/bench_config.cpp) share it.
+
+#include <toml++/toml.h>
+
+#include <algorithm>
+#include <cmath>
+#include <set>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "pbn/sim/scenario.hpp"
+
+namespace pbn::detail {
+
+// Reads one TOML document strictly. Every access names "table.key"; unknown keys are errors.
+class Reader {
+ public:
+  Reader(const toml::table& root, std::string name) : root_(root), name_(std::move(name)) {}
+
+  [[noreturn]] void fail(const toml::node* n, const std::string& msg) const {
+    std::ostringstream os;
+    os << name_;
+    if (n != nullptr && n->source().begin.line > 0) os << ':' << n->source().begin.line << ':' << n->source().begin.column;
+    os << ": " << msg;
+    throw ScenarioError(os.str());
+  }
+
+  const toml::table* table(const std::string& t, const std::set<std::string>& allowed) {
+    const toml::node* n = root_.get(t);
+    if (n == nullptr) return nullptr;
+    const toml::table* tbl = n->as_table();
+    if (tbl == nullptr) fail(n, "'" + t + "' must be a table");
+    check_keys(*tbl, t, allowed);
+    return tbl;
+  }
+
+  void check_keys(const toml::table& tbl, const std::string& prefix, const std::set<std::string>& allowed) const {
+    for (const auto& [k, v] : tbl) {
+      const std::string key(k.str());
+      if (!allowed.count(key)) {
+        std::string list;
+        for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
+        fail(&v, "unknown key '" + prefix + "." + key + "' (allowed: " + list + ")");
+      }
+    }
+  }
+
+  // A number in [lo, hi] (open bounds when the flags say so).
+  bool number(const toml::table* tbl, const std::string& prefix, const char* key, double& out, double lo, double hi,
+              bool lo_open = false, bool hi_open = false) const {
+    if (tbl == nullptr) return false;
+    const toml::node* n = tbl->get(key);
+    if (n == nullptr) return false;
+    const std::string full = prefix + "." + key;
+    if (!n->is_number()) fail(n, full + " must be a number (got " + type_name(*n) + ")");
+    const double v = n->value<double>().value();
+    const bool ok = std::isfinite(v) && (lo_open ? v > lo : v >= lo) && (hi_open ? v < hi : v <= hi);
+    if (!ok) fail(n, full + " = " + fmt(v) + " is out of range: allowed " + (lo_open ? "(" : "[") + fmt(lo) + ", " + fmt(hi) + (hi_open ? ")" : "]"));
+    out = v;
+    return true;
+  }
+
+  bool boolean(const toml::table* tbl, const std::string& prefix, const char* key, bool& out) const {
+    if (tbl == nullptr) return false;
+    const toml::node* n = tbl->get(key);
+    if (n == nullptr) return false;
+    if (!n->is_boolean()) fail(n, prefix + "." + key + " must be true or false (got " + type_name(*n) + ")");
+    out = n->value<bool>().value();
+    return true;
+  }
+
+  bool string(const toml::table* tbl, const std::string& prefix, const char* key, std::string& out,
+              const std::vector<std::string>& choices) const {
+    if (tbl == nullptr) return false;
+    const toml::node* n = tbl->get(key);
+    if (n == nullptr) return false;
+    const std::string full = prefix + "." + key;
+    if (!n->is_string()) fail(n, full + " must be a string (got " + type_name(*n) + ")");
+    out = n->value<std::string>().value();
+    if (!choices.empty() && std::find(choices.begin(), choices.end(), out) == choices.end()) {
+      std::string list;
+      for (const auto& c : choices) list += (list.empty() ? "\"" : ", \"") + c + "\"";
+      fail(n, full + " = \"" + out + "\" is not one of " + list);
+    }
+    return true;
+  }
+
+  // An array of exactly n numbers, each in [lo, hi].
+  bool numbers(const toml::table* tbl, const std::string& prefix, const char* key, double* out, int n, double lo,
+               double hi) const {
+    if (tbl == nullptr) return false;
+    const toml::node* node = tbl->get(key);
+    if (node == nullptr) return false;
+    const std::string full = prefix + "." + key;
+    const toml::array* a = node->as_array();
+    if (a == nullptr || static_cast<int>(a->size()) != n)
+      fail(node, full + " must be an array of " + std::to_string(n) + " numbers");
+    for (int i = 0; i < n; ++i) {
+      const toml::node& e = *a->get(static_cast<std::size_t>(i));
+      if (!e.is_number()) fail(&e, full + "[" + std::to_string(i) + "] must be a number (got " + type_name(e) + ")");
+      const double v = e.value<double>().value();
+      if (!std::isfinite(v) || v < lo || v > hi)
+        fail(&e, full + "[" + std::to_string(i) + "] = " + fmt(v) + " is out of range: allowed [" + fmt(lo) + ", " + fmt(hi) + "]");
+      out[i] = v;
+    }
+    return true;
+  }
+
+  // The source position of a dotted key, for errors found after parsing.
+  const toml::node* find(const std::string& dotted) const {
+    return root_.at_path(dotted).node();
+  }
+
+  static std::string fmt(double v) {
+    std::ostringstream os;
+    os << v;
+    return os.str();
+  }
+  static std::string type_name(const toml::node& n) {
+    switch (n.type()) {
+      case toml::node_type::string: return "a string";
+      case toml::node_type::integer: return "an integer";
+      case toml::node_type::floating_point: return "a number";
+      case toml::node_type::boolean: return "a boolean";
+      case toml::node_type::array: return "an array";
+      case toml::node_type::table: return "a table";
+      default: return "a date or time";
+    }
+  }
+
+ private:
+  const toml::table& root_;
+  std::string name_;
+};
+
+}  // namespace pbn::detail
