@@ -10,3 +10,9 @@ target_link_libraries(pbn-sensing-study PRIVATE pbn::sim Threads::Threads pbn_wa
 
 add_executable(pbn-sim pbn_sim.cpp)
 target_link_libraries(pbn-sim PRIVATE pbn::sim Threads::Threads pbn_warnings)
+
+add_executable(pbn-controller pbn_controller.cpp)
+target_link_libraries(pbn-controller PRIVATE pbn::bench pbn_warnings)
+
+add_executable(pbn-virtual-bench pbn_virtual_bench.cpp)
+target_link_libraries(pbn-virtual-bench PRIVATE pbn::bench pbn_warnings)

@@ -12,6 +12,11 @@ packages=(
   libbenchmark-dev         # pbn-bench
   libtomlplusplus-dev      # toml++ 3: scenario files (with line/column for errors)
   python3 python3-matplotlib  # plots of simulator runs (scripts/plot_run.py)
+  liblcm-dev liblcm-bin liblcm-java  # LCM 1.3.1: telemetry, lcm-gen, lcm-logger, lcm-spy
+  default-jdk-headless libjchart2d-java  # the Java jar of pbn's LCM types for lcm-spy
+  can-utils libsocketcan-dev  # candump in the vcan tests; bus restart through libsocketcan
+  rt-tests                 # cyclictest, beside the executive's own latency figures
+  iproute2                 # network namespaces for the LCM and interrogator tests
 )
 
 missing=()

@@ -24,6 +24,7 @@ pbn_add_library(sensing
     sensing/shape_memory.cpp
     sensing/pipeline.cpp
     sensing/forward_model.cpp
+    sensing/potential_estimator.cpp
   PUBLIC_DEPS pbn::core)
 
 # pbn::safety: no-go zones (libccd).
@@ -47,3 +48,66 @@ pbn_add_library(sim
   PUBLIC_DEPS pbn::core pbn::sensing pbn::safety Threads::Threads
   PRIVATE_DEPS tomlplusplus::tomlplusplus NLopt::nlopt)
 target_include_directories(pbn_sim PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+
+# ---- the bench: CAN, CANopen, interrogator, executive, telemetry (LCM) ----
+# LCM 1.3.1 in Debian ships lcm.pc only (it needs glib's .pc files), so the library and lcm-gen
+# are found directly; the C++ headers of lcmtypes/*.lcm are generated at build time.
+find_library(LCM_LIBRARY lcm REQUIRED)
+find_path(LCM_INCLUDE_DIR lcm/lcm-cpp.hpp REQUIRED)
+find_program(LCM_GEN lcm-gen REQUIRED)
+pkg_check_modules(SOCKETCAN REQUIRED IMPORTED_TARGET libsocketcan)
+file(GLOB PBN_LCM_TYPES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/lcmtypes/*.lcm)
+set(PBN_LCM_CPP_DIR ${PROJECT_BINARY_DIR}/lcmtypes/cpp)
+set(PBN_LCM_HEADERS "")
+foreach(t ${PBN_LCM_TYPES})
+  get_filename_component(n ${t} NAME_WE)
+  list(APPEND PBN_LCM_HEADERS ${PBN_LCM_CPP_DIR}/pbn/${n}.hpp)
+endforeach()
+add_custom_command(OUTPUT ${PBN_LCM_HEADERS}
+  COMMAND ${LCM_GEN} -x --cpp-hpath ${PBN_LCM_CPP_DIR} ${PBN_LCM_TYPES}
+  DEPENDS ${PBN_LCM_TYPES} COMMENT "lcm-gen: C++ headers of pbn's LCM types")
+add_custom_target(pbn_lcmtypes_cpp DEPENDS ${PBN_LCM_HEADERS})
+add_library(pbn_lcmtypes INTERFACE)
+add_dependencies(pbn_lcmtypes pbn_lcmtypes_cpp)
+target_include_directories(pbn_lcmtypes INTERFACE $<BUILD_INTERFACE:${PBN_LCM_CPP_DIR}> $<BUILD_INTERFACE:${LCM_INCLUDE_DIR}>)
+target_link_libraries(pbn_lcmtypes INTERFACE $<BUILD_INTERFACE:${LCM_LIBRARY}>)
+
+pbn_add_library(bench
+  SOURCES
+    can/can_bus.cpp
+    can/udp_bus.cpp
+    can/socketcan_bus.cpp
+    canopen/codec.cpp
+    canopen/drive.cpp
+    canopen/drive_network.cpp
+    canopen/simulated_drive.cpp
+    interrogator/datagram.cpp
+    interrogator/receiver.cpp
+    rt/executive.cpp
+    bench/bench_config.cpp
+    bench/bench_controller.cpp
+    bench/telemetry.cpp
+    bench/replay.cpp
+  PUBLIC_DEPS pbn::sim pbn::safety Threads::Threads
+  PRIVATE_DEPS tomlplusplus::tomlplusplus PkgConfig::SOCKETCAN $<BUILD_INTERFACE:pbn_lcmtypes>)
+target_include_directories(pbn_bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(pbn_bench PUBLIC $<BUILD_INTERFACE:${LCM_LIBRARY}> $<INSTALL_INTERFACE:lcm>)
+
+# The Java jar of the same types, for lcm-spy (CLASSPATH=build/lcmtypes/pbn_lcmtypes.jar).
+find_package(Java COMPONENTS Development)
+if(Java_FOUND AND EXISTS /usr/share/java/lcm.jar)
+  include(UseJava)
+  set(PBN_LCM_JAVA_DIR ${PROJECT_BINARY_DIR}/lcmtypes/java)
+  set(PBN_LCM_JAVA "")
+  foreach(t ${PBN_LCM_TYPES})
+    get_filename_component(n ${t} NAME_WE)
+    list(APPEND PBN_LCM_JAVA ${PBN_LCM_JAVA_DIR}/pbn/${n}.java)
+  endforeach()
+  add_custom_command(OUTPUT ${PBN_LCM_JAVA}
+    COMMAND ${LCM_GEN} -j --jpath ${PBN_LCM_JAVA_DIR} ${PBN_LCM_TYPES}
+    DEPENDS ${PBN_LCM_TYPES} COMMENT "lcm-gen: Java classes of pbn's LCM types")
+  add_jar(pbn_lcmtypes_jar SOURCES ${PBN_LCM_JAVA} INCLUDE_JARS /usr/share/java/lcm.jar
+          OUTPUT_NAME pbn_lcmtypes OUTPUT_DIR ${PROJECT_BINARY_DIR}/lcmtypes)
+else()
+  message(WARNING "No JDK or /usr/share/java/lcm.jar: the lcm-spy jar is not built (scripts/setup-deps.sh installs both)")
+endif()

@@ -146,4 +146,12 @@ void ShapeMemory::sample_shape(const Eigen::Matrix4d& entry, double tip_s, doubl
   for (double s = step; s < tip_s + 0.5 * step; s += step) out.push_back(integrate(entry, std::min(s, tip_s)).block<3, 1>(0, 3));
 }
 
+int ShapeMemory::sample_shape(const Eigen::Matrix4d& entry, double tip_s, double step, Eigen::Vector3d* out, int max) const noexcept {
+  if (max <= 0 || !(step > 0.0)) return 0;
+  int n = 0;
+  out[n++] = entry.block<3, 1>(0, 3);
+  for (double s = step; s < tip_s + 0.5 * step && n < max; s += step) out[n++] = integrate(entry, std::min(s, tip_s)).block<3, 1>(0, 3);
+  return n;
+}
+
 }  // namespace pbn

@@ -234,7 +234,7 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
   // [sensor]
   if (const toml::table* se = r.table("sensor", {"wavelength_noise_pm", "temperature_offset_K", "drop_probability",
                                                  "spurious_per_channel", "dead_core", "grating_average", "lead_out_mm",
-                                                 "memory_cell_mm", "memory_process_noise", "curvature_feedback", "pose_feedback",
+                                                 "memory_cell_mm", "memory_process_noise", "curvature_feedback", "residual_alpha", "pose_feedback",
                                                  "lead_out_from_steering", "temperature_drift_K_per_min", "reference_file"})) {
     if (r.number(se, "sensor", "wavelength_noise_pm", v, 0.0, 1000.0)) {
       s.noise.wavelength_noise_pm = v;
@@ -262,8 +262,11 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
     if (r.number(se, "sensor", "memory_cell_mm", v, 0.0, 5.0, true)) s.sensor.memory_cell_m = mm_to_m(v);
     r.number(se, "sensor", "memory_process_noise", s.sensor.memory_process_noise, 0.0, 1e6);
     std::string str;
-    if (r.string(se, "sensor", "curvature_feedback", str, {"potential", "reconstructed"}))
-      s.run.curvature_feedback = str == "potential" ? CurvatureFeedback::kPotential : CurvatureFeedback::kReconstructed;
+    if (r.string(se, "sensor", "curvature_feedback", str, {"potential", "reconstructed", "model_corrected"}))
+      s.run.curvature_feedback = str == "potential"       ? CurvatureFeedback::kPotential
+                                 : str == "reconstructed" ? CurvatureFeedback::kReconstructed
+                                                          : CurvatureFeedback::kModelCorrected;
+    r.number(se, "sensor", "residual_alpha", s.run.residual_alpha, 0.0, 1.0, true);
     if (r.string(se, "sensor", "pose_feedback", str, {"reconstructed", "true"}))
       s.run.pose_feedback = str == "true" ? PoseFeedback::kTrue : PoseFeedback::kReconstructed;
   }
@@ -441,7 +444,10 @@ std::string to_toml(const Scenario& s) {
     << "\nlead_out_from_steering = " << (s.sensor.lead_out_from_steering ? "true" : "false")
     << "\nlead_out_mm = " << m_to_mm(s.sensor.lead_out_m) << "\nmemory_cell_mm = " << m_to_mm(s.sensor.memory_cell_m)
     << "\nmemory_process_noise = " << s.sensor.memory_process_noise << "\ncurvature_feedback = \""
-    << (s.run.curvature_feedback == CurvatureFeedback::kPotential ? "potential" : "reconstructed") << "\"\npose_feedback = \""
+    << (s.run.curvature_feedback == CurvatureFeedback::kPotential       ? "potential"
+        : s.run.curvature_feedback == CurvatureFeedback::kReconstructed ? "reconstructed"
+                                                                         : "model_corrected")
+    << "\"\nresidual_alpha = " << s.run.residual_alpha << "\npose_feedback = \""
     << (s.run.pose_feedback == PoseFeedback::kTrue ? "true" : "reconstructed") << "\"\n";
   o << "\n[disturbance]\nbias_per_m = " << s.plant.bias_per_m << "\nbias_correlation_mm = " << m_to_mm(s.plant.bias_correlation_m)
     << "\n";

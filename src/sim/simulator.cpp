@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "pbn/sensing/pipeline.hpp"
+#include "pbn/sensing/potential_estimator.hpp"
 #include "pbn/sim/metrics.hpp"
 #include "pbn/sim/needle_plant.hpp"
 #include "pbn/sim/synthetic_insertion.hpp"
@@ -80,6 +81,8 @@ SimResult simulate(const Scenario& sc, bool keep) {
   auto potential = [&plant](const Offsets& s_pos, double depth) { return plant.potential(s_pos, depth); };
   const FbgForwardModel::ShapeFunction shape = plant.shape();
   const ptf::Frame& F = plant.tip();  // the true tip
+  PotentialCurvatureEstimator estimator;  // curvature_feedback = "model_corrected"
+  estimator.configure(model, sc.run.residual_alpha);
   Offsets s = Offsets::Zero();                 // distal tip positions (arc length from the entry)
   double depth = 0.0, t = 0.0, next_sample_t = 0.0;
   const double sample_dt = 1.0 / sc.run.sample_hz;
@@ -119,6 +122,7 @@ SimResult simulate(const Scenario& sc, bool keep) {
       }
       fwd.sample(shape, p, sample);
       const ShapeEstimate& e = pipe.update(sample, p, next_sample_t);
+      if (e.deepest_measured_m >= 0.0) estimator.measure(e.deepest_measured_m, e.tip_curvature);
       SimSample row;
       row.t_s = next_sample_t;
       row.depth_m = p.maxCoeff();
@@ -143,6 +147,14 @@ SimResult simulate(const Scenario& sc, bool keep) {
     }
   };
 
+  auto feedback = [&]() -> ptf::Curvature {
+    switch (sc.run.curvature_feedback) {
+      case CurvatureFeedback::kPotential: return read_potential(potential(s, depth));
+      case CurvatureFeedback::kReconstructed: return pipe.estimate().tip_curvature;
+      case CurvatureFeedback::kModelCorrected: break;
+    }
+    return estimator.estimate(relative_offsets(s));
+  };
   last_potential_reading = potential(s, 0.0);
   ctl.reset(last_potential_reading);
   while (depth < max_depth - 1e-12) {
@@ -169,8 +181,7 @@ SimResult simulate(const Scenario& sc, bool keep) {
     int ticks = 0;
     const double lead = s.maxCoeff();
     while (t_prog < sc.run.max_programming_s - 1e-12) {
-      c_meas = sc.run.curvature_feedback == CurvatureFeedback::kPotential ? read_potential(potential(s, depth))
-                                                                            : pipe.estimate().tip_curvature;
+      c_meas = feedback();
       if (ticks > 0 && remaining <= 1e-12 && t_prog >= sc.run.llc_min_s - 1e-12 && (cd_reach - c_meas).norm() < sc.run.llc_tolerance_per_m)
         break;
       const Offsets o_before = relative_offsets(s);
@@ -213,6 +224,7 @@ SimResult simulate(const Scenario& sc, bool keep) {
     const double ds = adv / n_sub;
     const double z0 = F.p.z();
     pipe.note_advance(depth, depth + adv, c_meas);  // what the controller is about to steer with
+    estimator.note_advance(depth, depth + adv, model.curvature(relative_offsets(s)));
     for (int k = 0; k < n_sub; ++k) {
       plant.advance(potential(s, depth), ds);
       const Offsets s0 = s;

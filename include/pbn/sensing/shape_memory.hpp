@@ -74,6 +74,10 @@ class ShapeMemory {
   void sample_shape(const Eigen::Matrix4d& entry_pose, double tip_s_m, double step_m,
                     std::vector<Eigen::Vector3d>& out) const;
 
+  /// The same into a fixed array: the entry point, then every step_m to the tip (at most max
+  /// points). Returns the count. Real-time safe.
+  int sample_shape(const Eigen::Matrix4d& entry_pose, double tip_s_m, double step_m, Eigen::Vector3d* out, int max) const noexcept;
+
   double cell_m() const { return cell_m_; }
   int cells() const { return static_cast<int>(x_.size()); }
 

@@ -26,7 +26,10 @@ class ScenarioError : public std::runtime_error {
 enum class CurvatureFeedback {
   kPotential,      ///< the tip configuration's curvature (eq. 3), read through a virtual FBG set at
                    ///< the tip with the forward model's noise: the paper's simulation (Section V)
-  kReconstructed,  ///< the sensing pipeline's tip curvature (the body at the tip FBG set): the bench
+  kReconstructed,  ///< the sensing pipeline's tip curvature (the body at the tip FBG set), as is
+  /// eq. (3) with b0 for the current offsets plus a residual learned where the tip set later
+  /// reads the arc each advance made (PotentialCurvatureEstimator): what the bench can measure
+  kModelCorrected,
 };
 /// Where the guidance law's tip pose comes from.
 enum class PoseFeedback { kReconstructed, kTrue };
@@ -54,6 +57,7 @@ struct RunConfig {
   double llc_min_s = 0.0;             ///< ...and at least this long has passed
   CurvatureFeedback curvature_feedback = CurvatureFeedback::kPotential;
   PoseFeedback pose_feedback = PoseFeedback::kReconstructed;
+  double residual_alpha = 0.05;  ///< kModelCorrected: the residual filter's weight per sample
 };
 
 struct TargetConfig {

@@ -1,0 +1,73 @@
+#pragma once
+// The bench configuration (TOML, docs/bench.md): which scenario (controller, path, sensor,
+// no-go zones; the virtual bench also takes its plant and noise), the executive's rate, the CAN
+// bus and the four drives, the interrogator's UDP port and allowed source, LCM, and the
+// virtual bench's hardware model. Strict like scenarios: every error names the file, line, key
+// and allowed range; values are converted to SI here.
+
+#include <array>
+#include <string>
+
+#include "pbn/canopen/drive.hpp"
+#include "pbn/interrogator/receiver.hpp"
+#include "pbn/rt/executive.hpp"
+#include "pbn/sim/scenario.hpp"
+
+namespace pbn {
+
+struct InterrogatorWatchdog {
+  double freshness_s = 0.15;     ///< no valid sample for this long: hold (nothing moves)
+  double silence_fault_s = 1.0;  ///< ... for this long: fault, safe state
+  int tare_samples = 50;         ///< samples of the straight needle averaged by the tare
+  double sample_hz = 50.0;       ///< the interrogator's rate (the virtual bench emits at it)
+};
+
+struct LcmConfig {
+  std::string url = "udpm://239.255.76.67:7667?ttl=0";  ///< ttl 0: this host only
+  double shape_hz = 10.0;        ///< PBN_NEEDLE_SHAPE rate
+  double drives_hz = 10.0;       ///< PBN_DRIVES rate
+  double stats_hz = 1.0;         ///< PBN_LOOP_STATS rate
+};
+
+struct BenchSafety {
+  double speed_margin = 1.05;          ///< a setpoint step may move a segment at most margin x nu
+  double offset_tolerance_m = 2e-6;    ///< beyond o_max
+  double position_tolerance_m = 20e-6; ///< a planned setpoint the drives must reach before the next phase
+  double settle_timeout_s = 2.0;       ///< to reach it
+  double safe_state_timeout_s = 1.0;   ///< every drive stopped within this after a fault
+  double advance_check_step_m = 1e-3;  ///< capsule length along the predicted advance
+};
+
+struct VirtualBenchConfig {
+  std::string interrogator_target = "127.0.0.1:47010";  ///< where the datagrams go
+  std::string interrogator_source = "127.0.0.1";        ///< the address it sends from
+  double lag_time_constant_s = 0.004;
+  double boot_time_s = 0.05;
+  bool supports_csp = true;
+  double rate_hz = 1000.0;  ///< the hardware model's step rate (physical)
+};
+
+struct BenchConfig {
+  std::string file;
+  Scenario scenario;
+  double time_scale = 1.0;  ///< physical seconds per wall second (> 1 only with the udp: bus)
+  rt::ExecutiveConfig executive;
+  std::string bus = "udp:47001:127.0.0.1:47002";
+  std::string virtual_bus = "udp:47002:127.0.0.1:47001";  ///< the virtual bench's end
+  double can_cycle_hz = 100.0;
+  canopen::MasterConfig master;
+  std::array<canopen::DriveConfig, kSegments> drives{};
+  interrogator::ReceiverConfig interrogator;
+  InterrogatorWatchdog watchdog;
+  LcmConfig lcm;
+  BenchSafety safety;
+  VirtualBenchConfig virtual_bench;
+  /// The executive's physical period [s] and its wall period.
+  double physical_period_s() const { return 1.0 / executive.rate_hz; }
+};
+
+/// Loads a bench configuration; throws ScenarioError "FILE:LINE:COL: KEY ...".
+BenchConfig load_bench_config(const std::string& file);
+BenchConfig parse_bench_config(const std::string& text, const std::string& name, const std::string& base_dir);
+
+}  // namespace pbn

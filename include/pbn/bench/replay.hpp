@@ -1,0 +1,25 @@
+#pragma once
+// Replay: a logged bench run's interrogator samples (PBN_FBG_PEAKS, with the segment depths the
+// pipeline was given), its reference wavelengths and the inputs of every controller decision
+// (PBN_CONTROLLER: the offsets a command started from, the achieved input of each observer
+// update) are fed back through a fresh SensingPipeline and Controller. Every decision (c^d of
+// each guidance step, the feedback c and o^d of each command, the ESO state after each update)
+// is recomputed and compared with the log.
+
+#include <string>
+
+#include "pbn/bench/bench_config.hpp"
+
+namespace pbn {
+
+struct ReplayReport {
+  long events = 0, samples = 0, guides = 0, commands = 0, observes = 0, advances = 0, undecodable = 0;
+  double max_cd_diff = 0.0, max_c_diff = 0.0, max_od_diff = 0.0, max_zeta_diff = 0.0;
+  bool reproduced = false;  ///< every decision within 1e-9 and at least one guidance step
+  std::string summary;
+};
+
+/// Throws std::runtime_error naming the file when it cannot be read.
+ReplayReport replay_log(const BenchConfig& cfg, const std::string& log_file);
+
+}  // namespace pbn

@@ -1,0 +1,121 @@
+#pragma once
+// Telemetry from the real-time cycle to LCM: the cycle fills fixed-size records and pushes them
+// through a wait-free SPSC ring; a non-real-time thread turns them into pbn LCM messages
+// (lcmtypes/), publishes them on the LCM URL and, optionally, into the controller's own LCM log
+// file, and prints events for the operator. Records carry plain arrays only (no Eigen, no
+// strings), so a push is a memcpy.
+
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <thread>
+
+#include "pbn/rt/spsc_ring.hpp"
+
+namespace pbn {
+
+constexpr int kTelemetryPeaks = 256;
+constexpr int kTelemetryShapePoints = 32;
+
+struct PeaksRecord {
+  std::int64_t sample_number;
+  int channels;
+  std::int16_t counts[8];
+  int n;
+  bool truncated;
+  double nm[kTelemetryPeaks];
+  double depths_m[4];
+};
+struct ReferenceRecord {
+  int fibers, gratings, cores;
+  double nm[4 * 16 * 6];  // [fiber][grating][core]
+};
+struct ShapeRecord {
+  bool valid;
+  double tip_p[3], tip_R[9], tip_c[2], depth_m, e_pos_m;
+  int n;
+  double pts[kTelemetryShapePoints][3];
+};
+struct ControllerRecord {
+  std::int8_t kind;
+  int cycle, tick;
+  double cd[2], c_meas[2], zeta1[2], zeta2[2], u[2], u_ach[2], od[4], o[4], s[4], l_set[4], pseudo[3], e_pos, adv_from, adv_to;
+  bool saturated;
+};
+struct DrivesRecord {
+  std::int16_t node[4], statusword[4], controlword[4], emcy[4];
+  std::uint8_t phase[4], cia[4];
+  double pos_m[4], target_m[4], hb_age_s[4];
+  std::uint8_t bus_state;
+  std::int64_t tx, rx, tx_full, err_frames;
+};
+struct EventRecord {
+  std::int8_t severity;
+  char code[32];
+  char text[224];
+};
+struct StatsRecord {
+  double rate_hz;
+  std::int64_t cycles, overruns, p50, p99, p999, max, max_cycle;
+  std::int64_t bins[201];
+  std::int64_t dropped, accepted, invalid, lost, stale;
+  bool fifo, locked;
+};
+
+struct TelemetryRecord {
+  enum Kind : std::uint8_t { kPeaks, kReference, kShape, kController, kDrives, kEvent, kStats, kEnd };
+  Kind kind = kEvent;
+  double t_s = 0.0;
+  char state[16] = {};  ///< the insertion state's name
+  union {
+    PeaksRecord peaks;
+    ReferenceRecord reference;
+    ShapeRecord shape;
+    ControllerRecord controller;
+    DrivesRecord drives;
+    EventRecord event;
+    StatsRecord stats;
+  };
+  TelemetryRecord() : peaks{} {}
+};
+
+/// Channel names (UPPER_SNAKE, docs/bench.md).
+namespace channel {
+constexpr const char* kPeaks = "PBN_FBG_PEAKS";
+constexpr const char* kReference = "PBN_FBG_REFERENCE";
+constexpr const char* kShape = "PBN_NEEDLE_SHAPE";
+constexpr const char* kController = "PBN_CONTROLLER";
+constexpr const char* kDrives = "PBN_DRIVES";
+constexpr const char* kEvent = "PBN_EVENT";
+constexpr const char* kStats = "PBN_LOOP_STATS";
+constexpr const char* kCommand = "PBN_COMMAND";
+}  // namespace channel
+
+using TelemetryRing = rt::SpscRing<TelemetryRecord>;
+
+/// The non-real-time side: pops records and publishes them. Owns its LCM instances.
+class TelemetryPublisher {
+ public:
+  /// url: the LCM URL ("" = none); log_file: an LCM log to write ("" = none); echo_events: print
+  /// events on stderr. Throws std::runtime_error naming the URL or file that failed.
+  TelemetryPublisher(TelemetryRing& ring, const std::string& url, const std::string& log_file, bool echo_events);
+  ~TelemetryPublisher();
+  void start();
+  /// Drains what is left (until a kEnd record) and stops.
+  void stop();
+  std::uint64_t published() const { return published_.load(); }
+  /// Commands received on PBN_COMMAND (the latest), consumed by take_command().
+  std::string take_command();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  TelemetryRing& ring_;
+  std::thread thread_;
+  std::atomic<bool> stop_{false};
+  std::atomic<std::uint64_t> published_{0};
+};
+
+}  // namespace pbn

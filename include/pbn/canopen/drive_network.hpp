@@ -1,0 +1,52 @@
+#pragma once
+// The CANopen master for the needle's four drives on one bus: receives and dispatches every
+// frame, supervises the bus state, and sends each CAN cycle's RPDOs, then SYNC, and the master's
+// heartbeat. Real-time safe after configure().
+
+#include <array>
+
+#include "pbn/canopen/drive.hpp"
+#include "pbn/needle/pbn_model.hpp"
+
+namespace pbn::canopen {
+
+struct NetworkCounters {
+  std::uint64_t syncs = 0, frames_in = 0, foreign_frames = 0, error_frames = 0;
+};
+
+class DriveNetwork {
+ public:
+  /// Validates every drive (distinct node ids) and installs the bus's receive filters.
+  void configure(const MasterConfig& master, const std::array<DriveConfig, kSegments>& drives, can::Bus& bus);
+  /// Starts every drive's boot sequence.
+  void begin(double t) noexcept;
+  /// Drains the receive queue (at most max_frames), dispatches, runs each link's timeouts.
+  void poll(double t, int max_frames = 256) noexcept;
+  /// One CAN cycle: each drive's RPDO, then SYNC; the master heartbeat when due.
+  void cycle(double t) noexcept;
+  /// Every drive to quick stop (the safe state on any fault).
+  void quick_stop_all() noexcept;
+  /// Fault reset of every faulted drive (operator command).
+  int fault_reset_all(double t) noexcept;
+
+  bool all_operational() const noexcept;
+  bool any_fault() const noexcept;  ///< a link in kFault or kFailed
+  bool all_safe() const noexcept;
+  /// The first faulted link (-1: none).
+  int first_fault() const noexcept;
+  DriveLink& link(int i) { return links_[static_cast<std::size_t>(i)]; }
+  const DriveLink& link(int i) const { return links_[static_cast<std::size_t>(i)]; }
+  can::Bus& bus() { return *bus_; }
+  const NetworkCounters& counters() const { return counters_; }
+  const MasterConfig& config() const { return master_; }
+
+ private:
+  MasterConfig master_;
+  std::array<DriveLink, kSegments> links_{};
+  can::Bus* bus_ = nullptr;
+  double next_heartbeat_s_ = 0.0;
+  NetworkCounters counters_;
+  bool bus_off_reported_ = false;
+};
+
+}  // namespace pbn::canopen

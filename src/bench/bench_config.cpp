@@ -1,0 +1,171 @@
+#include "pbn/bench/bench_config.hpp"
+
+#include <fstream>
+#include <sstream>
+
+#include "pbn/units.hpp"
+#include "sim/toml_reader.hpp"
+
+namespace pbn {
+
+using detail::Reader;
+using units::mm_to_m;
+
+BenchConfig parse_bench_config(const std::string& text, const std::string& name, const std::string& base_dir) {
+  toml::table root;
+  try {
+    root = toml::parse(text, name);
+  } catch (const toml::parse_error& e) {
+    std::ostringstream os;
+    os << name << ':' << e.source().begin.line << ':' << e.source().begin.column << ": " << e.description();
+    throw ScenarioError(os.str());
+  }
+  Reader r(root, name);
+  r.check_keys(root, "", {"scenario", "time_scale", "executive", "can", "drives", "interrogator", "lcm", "safety", "virtual_bench"});
+  BenchConfig c;
+  c.file = name;
+  std::string scen;
+  if (!r.string(&root, "", "scenario", scen, {})) r.fail(nullptr, "'scenario' (the scenario file with the controller, path and sensor) is required");
+  const std::string scen_path = scen.empty() || scen[0] == '/' ? scen : base_dir + "/" + scen;
+  c.scenario = load_scenario(scen_path);
+  if (c.scenario.target.enabled) r.fail(root.get("scenario"), "scenario: the bench follows a [path]; target mode is simulator-only");
+  r.number(&root, "", "time_scale", c.time_scale, 1.0, 20.0);
+  // The simulator's virtual FBG at the tip has no bench counterpart: the model-corrected estimate
+  // (PotentialCurvatureEstimator) stands in for "potential" (docs/bench.md).
+  if (c.scenario.run.curvature_feedback == CurvatureFeedback::kPotential) c.scenario.run.curvature_feedback = CurvatureFeedback::kModelCorrected;
+  double v = 0.0;
+
+  if (const toml::table* e = r.table("executive", {"rate_hz", "priority", "cpu", "lock_memory"})) {
+    r.number(e, "executive", "rate_hz", c.executive.rate_hz, 50.0, 5000.0);
+    if (r.number(e, "executive", "priority", v, 0.0, 99.0)) c.executive.priority = static_cast<int>(v);
+    if (r.number(e, "executive", "cpu", v, -1.0, 1023.0)) c.executive.cpu = static_cast<int>(v);
+    r.boolean(e, "executive", "lock_memory", c.executive.lock_memory);
+  }
+  if (const toml::table* t = r.table("can", {"bus", "virtual_bus", "cycle_hz", "master_node_id", "master_heartbeat_ms", "drive_heartbeat_ms",
+                                             "heartbeat_loss_factor", "consumer_timeout_ms", "boot_timeout_s", "boot_attempts",
+                                             "sdo_timeout_ms", "sdo_attempts", "enable_timeout_s", "feedback_timeout_cycles"})) {
+    r.string(t, "can", "bus", c.bus, {});
+    r.string(t, "can", "virtual_bus", c.virtual_bus, {});
+    r.number(t, "can", "cycle_hz", c.can_cycle_hz, 10.0, 1000.0);
+    if (r.number(t, "can", "master_node_id", v, 1.0, 127.0)) c.master.master_node_id = static_cast<int>(v);
+    if (r.number(t, "can", "master_heartbeat_ms", v, 5.0, 1000.0)) c.master.master_heartbeat_s = v * 1e-3;
+    if (r.number(t, "can", "drive_heartbeat_ms", v, 5.0, 1000.0)) c.master.drive_heartbeat_s = v * 1e-3;
+    r.number(t, "can", "heartbeat_loss_factor", c.master.heartbeat_loss_factor, 1.5, 10.0);
+    if (r.number(t, "can", "consumer_timeout_ms", v, 10.0, 5000.0)) c.master.consumer_timeout_s = v * 1e-3;
+    r.number(t, "can", "boot_timeout_s", c.master.boot_timeout_s, 0.01, 60.0);
+    if (r.number(t, "can", "boot_attempts", v, 1.0, 10.0)) c.master.boot_attempts = static_cast<int>(v);
+    if (r.number(t, "can", "sdo_timeout_ms", v, 1.0, 5000.0)) c.master.sdo_timeout_s = v * 1e-3;
+    if (r.number(t, "can", "sdo_attempts", v, 1.0, 10.0)) c.master.sdo_attempts = static_cast<int>(v);
+    r.number(t, "can", "enable_timeout_s", c.master.enable_timeout_s, 0.01, 60.0);
+    if (r.number(t, "can", "feedback_timeout_cycles", v, 1.0, 100.0)) c.master.feedback_timeout_cycles = static_cast<int>(v);
+  }
+  c.master.sync_period_s = 1.0 / c.can_cycle_hz;
+  if (c.time_scale != 1.0 && c.bus.rfind("socketcan:", 0) == 0)
+    r.fail(root.get("time_scale"), "time_scale must be 1 on a real CAN bus (can.bus = \"" + c.bus + "\"); it speeds up the virtual bench only");
+
+  canopen::DriveConfig d;
+  std::array<int, kSegments> ids{{1, 2, 3, 4}};
+  if (const toml::table* t = r.table("drives", {"node_ids", "mode", "encoder_counts_per_turn", "gear_ratio", "lead_mm", "min_position_mm",
+                                                "max_position_mm", "max_speed_mm_s", "acceleration_mm_s2", "quick_stop_deceleration_mm_s2",
+                                                "following_window_mm"})) {
+    double n[kSegments];
+    if (r.numbers(t, "drives", "node_ids", n, kSegments, 1.0, 127.0))
+      for (int i = 0; i < kSegments; ++i) ids[static_cast<std::size_t>(i)] = static_cast<int>(n[i]);
+    std::string mode;
+    if (r.string(t, "drives", "mode", mode, {"csp", "ppm"}))
+      d.mode = mode == "csp" ? canopen::Mode::kCyclicSynchronousPosition : canopen::Mode::kProfilePosition;
+    r.number(t, "drives", "encoder_counts_per_turn", d.units.counts_per_turn, 1.0, 1e6);
+    r.number(t, "drives", "gear_ratio", d.units.gear_ratio, 1.0, 1000.0);
+    if (r.number(t, "drives", "lead_mm", v, 0.01, 50.0)) d.units.lead_m = mm_to_m(v);
+    if (r.number(t, "drives", "min_position_mm", v, -1000.0, 1000.0)) d.min_position_m = mm_to_m(v);
+    if (r.number(t, "drives", "max_position_mm", v, -1000.0, 1000.0)) d.max_position_m = mm_to_m(v);
+    if (r.number(t, "drives", "max_speed_mm_s", v, 0.0, 50.0, true)) d.max_speed_mps = mm_to_m(v);
+    if (r.number(t, "drives", "acceleration_mm_s2", v, 0.0, 10000.0, true)) d.acceleration_mps2 = mm_to_m(v);
+    if (r.number(t, "drives", "quick_stop_deceleration_mm_s2", v, 0.0, 10000.0, true)) d.quick_stop_deceleration_mps2 = mm_to_m(v);
+    if (r.number(t, "drives", "following_window_mm", v, 0.0, 10.0, true)) d.following_window_m = mm_to_m(v);
+  }
+  for (int i = 0; i < kSegments; ++i) {
+    c.drives[static_cast<std::size_t>(i)] = d;
+    c.drives[static_cast<std::size_t>(i)].node_id = ids[static_cast<std::size_t>(i)];
+  }
+  const double o_max = c.scenario.controller.needle.o_max_m;
+  if (d.min_position_m > -o_max)
+    r.fail(root.get("drives"), "drives.min_position_mm = " + Reader::fmt(units::m_to_mm(d.min_position_m)) + " must be at most -o_max = " +
+                                   Reader::fmt(-units::m_to_mm(o_max)) + " mm: at the entry Algorithm 2 retracts a segment by up to o_max");
+  const ProgrammingConfig& pg = c.scenario.controller.programming;
+  if (std::max(pg.nu_s_mps, pg.nu_all_mps) > d.max_speed_mps)
+    r.fail(root.get("drives"), "drives.max_speed_mm_s = " + Reader::fmt(units::m_to_mm(d.max_speed_mps)) +
+                                   " is below the scenario's programming speeds (nu_s, nu_all up to " +
+                                   Reader::fmt(units::m_to_mm(std::max(pg.nu_s_mps, pg.nu_all_mps))) + " mm/s)");
+
+  if (const toml::table* t = r.table("interrogator", {"bind_host", "port", "source_host", "source_port", "min_nm", "max_nm", "freshness_ms",
+                                                      "silence_fault_s", "tare_samples"})) {
+    r.string(t, "interrogator", "bind_host", c.interrogator.bind_host, {});
+    if (r.number(t, "interrogator", "port", v, 0.0, 65535.0)) c.interrogator.port = static_cast<int>(v);
+    r.string(t, "interrogator", "source_host", c.interrogator.source_host, {});
+    if (r.number(t, "interrogator", "source_port", v, 0.0, 65535.0)) c.interrogator.source_port = static_cast<int>(v);
+    r.number(t, "interrogator", "min_nm", c.interrogator.limits.min_nm, 1000.0, 2000.0);
+    r.number(t, "interrogator", "max_nm", c.interrogator.limits.max_nm, 1000.0, 2000.0);
+    if (r.number(t, "interrogator", "freshness_ms", v, 1.0, 10000.0)) c.watchdog.freshness_s = v * 1e-3;
+    r.number(t, "interrogator", "silence_fault_s", c.watchdog.silence_fault_s, 0.01, 600.0);
+    if (r.number(t, "interrogator", "tare_samples", v, 1.0, 10000.0)) c.watchdog.tare_samples = static_cast<int>(v);
+  }
+  if (c.interrogator.limits.min_nm >= c.interrogator.limits.max_nm)
+    r.fail(root.get("interrogator"), "interrogator.min_nm must be below interrogator.max_nm");
+  if (c.watchdog.silence_fault_s <= c.watchdog.freshness_s)
+    r.fail(root.get("interrogator"), "interrogator.silence_fault_s must exceed interrogator.freshness_ms");
+  c.interrogator.limits.channels = c.scenario.sensor.cores;
+  c.watchdog.sample_hz = c.scenario.run.sample_hz;
+
+  if (const toml::table* t = r.table("lcm", {"url", "shape_hz", "drives_hz", "stats_hz"})) {
+    r.string(t, "lcm", "url", c.lcm.url, {});
+    r.number(t, "lcm", "shape_hz", c.lcm.shape_hz, 0.0, 1000.0);
+    r.number(t, "lcm", "drives_hz", c.lcm.drives_hz, 0.0, 1000.0);
+    r.number(t, "lcm", "stats_hz", c.lcm.stats_hz, 0.0, 100.0);
+  }
+  if (const toml::table* t = r.table("safety", {"speed_margin", "offset_tolerance_mm", "position_tolerance_mm", "settle_timeout_s",
+                                                "safe_state_timeout_s"})) {
+    r.number(t, "safety", "speed_margin", c.safety.speed_margin, 1.0, 2.0);
+    if (r.number(t, "safety", "offset_tolerance_mm", v, 0.0, 1.0)) c.safety.offset_tolerance_m = mm_to_m(v);
+    if (r.number(t, "safety", "position_tolerance_mm", v, 0.0, 1.0, true)) c.safety.position_tolerance_m = mm_to_m(v);
+    r.number(t, "safety", "settle_timeout_s", c.safety.settle_timeout_s, 0.01, 60.0);
+    r.number(t, "safety", "safe_state_timeout_s", c.safety.safe_state_timeout_s, 0.01, 60.0);
+  }
+  if (const toml::table* t = r.table("virtual_bench", {"interrogator_target", "interrogator_source", "lag_time_constant_ms", "boot_time_ms",
+                                                       "supports_csp", "rate_hz"})) {
+    r.string(t, "virtual_bench", "interrogator_target", c.virtual_bench.interrogator_target, {});
+    r.string(t, "virtual_bench", "interrogator_source", c.virtual_bench.interrogator_source, {});
+    if (r.number(t, "virtual_bench", "lag_time_constant_ms", v, 0.0, 1000.0, true)) c.virtual_bench.lag_time_constant_s = v * 1e-3;
+    if (r.number(t, "virtual_bench", "boot_time_ms", v, 0.0, 60000.0)) c.virtual_bench.boot_time_s = v * 1e-3;
+    r.boolean(t, "virtual_bench", "supports_csp", c.virtual_bench.supports_csp);
+    r.number(t, "virtual_bench", "rate_hz", c.virtual_bench.rate_hz, 100.0, 20000.0);
+  }
+  if (c.executive.rate_hz < c.can_cycle_hz) r.fail(root.get("can"), "can.cycle_hz must not exceed executive.rate_hz");
+  if (c.executive.rate_hz * c.time_scale > 20000.0)
+    r.fail(root.get("time_scale"), "executive.rate_hz x time_scale = " + Reader::fmt(c.executive.rate_hz * c.time_scale) +
+                                        " wake-ups per second is out of range: allowed up to 20000");
+  // Every drive's own checks (node ids, limits, heartbeat times), located at their table.
+  try {
+    canopen::DriveLink probe;
+    for (const auto& dc : c.drives) probe.configure(dc, c.master);
+    for (int i = 0; i < kSegments; ++i)
+      for (int j = 0; j < i; ++j)
+        if (ids[static_cast<std::size_t>(i)] == ids[static_cast<std::size_t>(j)])
+          throw std::invalid_argument("drives.node_ids: node " + std::to_string(ids[static_cast<std::size_t>(i)]) + " is used by two segments");
+  } catch (const std::invalid_argument& e) {
+    const std::string msg = e.what();
+    r.fail(root.get(msg.rfind("can.", 0) == 0 ? "can" : "drives"), msg);
+  }
+  return c;
+}
+
+BenchConfig load_bench_config(const std::string& file) {
+  std::ifstream in(file);
+  if (!in) throw ScenarioError(file + ": cannot open the bench configuration");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const auto slash = file.find_last_of('/');
+  return parse_bench_config(ss.str(), file, slash == std::string::npos ? "." : file.substr(0, slash));
+}
+
+}  // namespace pbn

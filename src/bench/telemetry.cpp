@@ -1,0 +1,236 @@
+#include "pbn/bench/telemetry.hpp"
+
+#include <lcm/lcm-cpp.hpp>
+
+#include <chrono>
+#include <cstdio>
+#include <mutex>
+#include <stdexcept>
+
+#include "pbn/can/can_bus.hpp"
+#include "pbn/canopen/codec.hpp"
+#include "pbn/canopen/drive.hpp"
+#include "pbn/command_t.hpp"
+#include "pbn/controller_state_t.hpp"
+#include "pbn/drive_state_t.hpp"
+#include "pbn/event_t.hpp"
+#include "pbn/fbg_peaks_t.hpp"
+#include "pbn/fbg_reference_t.hpp"
+#include "pbn/loop_stats_t.hpp"
+#include "pbn/needle_shape_t.hpp"
+
+namespace pbn {
+
+struct TelemetryPublisher::Impl {
+  std::unique_ptr<lcm::LCM> bus, log;
+  bool echo = false;
+  std::mutex cmd_mutex;  // between the LCM handler and take_command(), both non-real-time
+  std::string command;
+
+  void on_command(const lcm::ReceiveBuffer*, const std::string&, const pbn::command_t* m) {
+    std::lock_guard<std::mutex> g(cmd_mutex);
+    command = m->command;
+  }
+  template <typename M>
+  void publish(const char* ch, const M& m) {
+    if (bus) bus->publish(ch, &m);
+    if (log) log->publish(ch, &m);
+  }
+};
+
+namespace {
+std::int64_t utime_now() {
+  return std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
+}  // namespace
+
+TelemetryPublisher::TelemetryPublisher(TelemetryRing& ring, const std::string& url, const std::string& log_file, bool echo)
+    : impl_(new Impl), ring_(ring) {
+  impl_->echo = echo;
+  if (!url.empty()) {
+    impl_->bus = std::make_unique<lcm::LCM>(url);
+    if (!impl_->bus->good())
+      throw std::runtime_error("lcm.url = \"" + url + "\": LCM could not open it (a multicast route is needed: see docs/bench.md)");
+    impl_->bus->subscribe(channel::kCommand, &Impl::on_command, impl_.get());
+  }
+  if (!log_file.empty()) {
+    impl_->log = std::make_unique<lcm::LCM>("file://" + log_file + "?mode=w");
+    if (!impl_->log->good()) throw std::runtime_error("--log " + log_file + ": cannot write the LCM log file");
+  }
+}
+
+TelemetryPublisher::~TelemetryPublisher() { stop(); }
+
+std::string TelemetryPublisher::take_command() {
+  std::lock_guard<std::mutex> g(impl_->cmd_mutex);
+  std::string c;
+  c.swap(impl_->command);
+  return c;
+}
+
+void TelemetryPublisher::start() {
+  stop_.store(false);
+  thread_ = std::thread([this] {
+    TelemetryRecord r;
+    Impl& I = *impl_;
+    bool ended = false;
+    for (;;) {
+      bool any = false;
+      while (ring_.pop(r)) {
+        any = true;
+        const std::int64_t ut = utime_now();
+        switch (r.kind) {
+          case TelemetryRecord::kPeaks: {
+            pbn::fbg_peaks_t m;
+            m.utime = ut;
+            m.t_s = r.t_s;
+            m.sample_number = r.peaks.sample_number;
+            m.num_channels = static_cast<std::int16_t>(r.peaks.channels);
+            m.peak_count.assign(r.peaks.counts, r.peaks.counts + r.peaks.channels);
+            m.num_peaks = r.peaks.n;
+            m.wavelength_nm.assign(r.peaks.nm, r.peaks.nm + r.peaks.n);
+            for (int i = 0; i < 4; ++i) m.segment_tip_depth_m[i] = r.peaks.depths_m[i];
+            m.truncated = r.peaks.truncated;
+            I.publish(channel::kPeaks, m);
+            break;
+          }
+          case TelemetryRecord::kReference: {
+            pbn::fbg_reference_t m;
+            m.utime = ut;
+            m.fibers = static_cast<std::int16_t>(r.reference.fibers);
+            m.gratings = static_cast<std::int16_t>(r.reference.gratings);
+            m.cores = static_cast<std::int16_t>(r.reference.cores);
+            m.num_values = r.reference.fibers * r.reference.gratings * r.reference.cores;
+            m.wavelength_nm.assign(r.reference.nm, r.reference.nm + m.num_values);
+            I.publish(channel::kReference, m);
+            break;
+          }
+          case TelemetryRecord::kShape: {
+            pbn::needle_shape_t m;
+            m.utime = ut;
+            m.t_s = r.t_s;
+            m.valid = r.shape.valid;
+            for (int i = 0; i < 3; ++i) m.tip_position_m[i] = r.shape.tip_p[i];
+            for (int i = 0; i < 9; ++i) m.tip_rotation[i] = r.shape.tip_R[i];
+            for (int i = 0; i < 2; ++i) m.tip_curvature_per_m[i] = r.shape.tip_c[i];
+            m.tip_depth_m = r.shape.depth_m;
+            m.e_pos_m = r.shape.e_pos_m;
+            m.num_points = r.shape.n;
+            m.points_m.assign(static_cast<std::size_t>(r.shape.n), std::vector<double>(3, 0.0));
+            for (int k = 0; k < r.shape.n; ++k)
+              for (int i = 0; i < 3; ++i) m.points_m[static_cast<std::size_t>(k)][static_cast<std::size_t>(i)] = r.shape.pts[k][i];
+            I.publish(channel::kShape, m);
+            break;
+          }
+          case TelemetryRecord::kController: {
+            const ControllerRecord& c = r.controller;
+            pbn::controller_state_t m;
+            m.utime = ut;
+            m.t_s = r.t_s;
+            m.state = r.state;
+            m.kind = c.kind;
+            m.cycle = c.cycle;
+            m.tick = c.tick;
+            for (int i = 0; i < 2; ++i) {
+              m.cd_per_m[i] = c.cd[i];
+              m.c_meas_per_m[i] = c.c_meas[i];
+              m.zeta1_per_m[i] = c.zeta1[i];
+              m.zeta2[i] = c.zeta2[i];
+              m.u_per_m[i] = c.u[i];
+              m.u_achieved_per_m[i] = c.u_ach[i];
+            }
+            for (int i = 0; i < 4; ++i) {
+              m.od_m[i] = c.od[i];
+              m.o_m[i] = c.o[i];
+              m.s_distal_m[i] = c.s[i];
+              m.insertion_setpoint_m[i] = c.l_set[i];
+            }
+            for (int i = 0; i < 3; ++i) m.pseudo_target_m[i] = c.pseudo[i];
+            m.e_pos_m = c.e_pos;
+            m.advance_from_m = c.adv_from;
+            m.advance_to_m = c.adv_to;
+            m.saturated = c.saturated;
+            I.publish(channel::kController, m);
+            break;
+          }
+          case TelemetryRecord::kDrives: {
+            const DrivesRecord& d = r.drives;
+            pbn::drive_state_t m;
+            m.utime = ut;
+            m.t_s = r.t_s;
+            m.num_drives = 4;
+            for (int i = 0; i < 4; ++i) {
+              m.node_id.push_back(d.node[i]);
+              m.link_phase.push_back(canopen::to_string(static_cast<canopen::LinkPhase>(d.phase[i])));
+              m.cia402_state.push_back(canopen::to_string(static_cast<canopen::DriveState>(d.cia[i])));
+              m.statusword.push_back(d.statusword[i]);
+              m.controlword.push_back(d.controlword[i]);
+              m.position_m.push_back(d.pos_m[i]);
+              m.target_m.push_back(d.target_m[i]);
+              m.last_emcy.push_back(d.emcy[i]);
+              m.heartbeat_age_s.push_back(d.hb_age_s[i]);
+            }
+            m.bus_state = can::to_string(static_cast<can::BusState>(d.bus_state));
+            m.tx_frames = d.tx;
+            m.rx_frames = d.rx;
+            m.tx_queue_full = d.tx_full;
+            m.error_frames = d.err_frames;
+            I.publish(channel::kDrives, m);
+            break;
+          }
+          case TelemetryRecord::kEvent: {
+            pbn::event_t m;
+            m.utime = ut;
+            m.t_s = r.t_s;
+            m.severity = r.event.severity;
+            m.code = r.event.code;
+            m.state = r.state;
+            m.text = r.event.text;
+            I.publish(channel::kEvent, m);
+            if (I.echo)
+              std::fprintf(stderr, "[%9.3f s] %-7s %-22s %s\n", r.t_s, m.severity == 2 ? "FAULT" : m.severity == 1 ? "warning" : "info",
+                           m.code.c_str(), m.text.c_str());
+            break;
+          }
+          case TelemetryRecord::kStats: {
+            const StatsRecord& s = r.stats;
+            pbn::loop_stats_t m;
+            m.utime = ut;
+            m.t_s = r.t_s;
+            m.rate_hz = s.rate_hz;
+            m.cycles = s.cycles;
+            m.overruns = s.overruns;
+            m.latency_median_ns = s.p50;
+            m.latency_p99_ns = s.p99;
+            m.latency_p999_ns = s.p999;
+            m.latency_max_ns = s.max;
+            m.max_cycle_ns = s.max_cycle;
+            m.num_bins = 201;
+            m.latency_histogram.assign(s.bins, s.bins + 201);
+            m.telemetry_dropped = s.dropped;
+            m.datagrams_accepted = s.accepted;
+            m.datagrams_invalid = s.invalid;
+            m.datagrams_lost = s.lost;
+            m.datagrams_stale = s.stale;
+            m.sched_fifo = s.fifo;
+            m.memory_locked = s.locked;
+            I.publish(channel::kStats, m);
+            break;
+          }
+          case TelemetryRecord::kEnd: ended = true; break;
+        }
+        published_.fetch_add(1);
+      }
+      if (I.bus) I.bus->handleTimeout(0);
+      if (ended || (stop_.load() && ring_.size() == 0)) break;
+      if (!any) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+  });
+}
+
+void TelemetryPublisher::stop() {
+  stop_.store(true);
+  if (thread_.joinable()) thread_.join();
+}
+
+}  // namespace pbn
