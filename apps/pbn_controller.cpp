@@ -7,6 +7,7 @@
 //   pbn-controller --replay LOG --config FILE       re-run a logged insertion's decisions
 
 #include <poll.h>
+#include <time.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -37,9 +38,16 @@ int usage() {
   return pbn::exit_code::kConfig;
 }
 
-std::string metrics_json(const pbn::BenchMetrics& m, const pbn::BenchController& c) {
+double realtime_s() {
+  timespec ts{};
+  clock_gettime(CLOCK_REALTIME, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+std::string metrics_json(const pbn::BenchMetrics& m, const pbn::BenchController& c, const pbn::interrogator::ReceiverCounters& rc,
+                         double epoch, double scale) {
   using pbn::units::m_to_mm;
-  char buf[2048];
+  char buf[3072];
   const double n = m.e_samples > 0 ? static_cast<double>(m.e_samples) : 1.0;
   const double mean = m.sum_e / n, var = std::max(0.0, m.sum_e2 / n - mean * mean);
   std::snprintf(buf, sizeof buf,
@@ -47,11 +55,16 @@ std::string metrics_json(const pbn::BenchMetrics& m, const pbn::BenchController&
                 "  \"target_mm\": %.6f,\n  \"goal_distance_mm\": %.6f,\n  \"depth_mm\": %.4f,\n  \"duration_s\": %.3f,\n"
                 "  \"programming_s\": %.3f,\n  \"advance_s\": %.3f,\n  \"held_s\": %.3f,\n  \"cycles\": %d,\n  \"llc_ticks\": %d,\n"
                 "  \"saturated_ticks\": %d,\n  \"holds\": %d,\n  \"guard_rejections\": %d,\n  \"stopped_by_rule\": %s,\n"
-                "  \"fault_t_s\": %.4f,\n  \"safe_t_s\": %.4f,\n  \"fault\": \"%s\",\n  \"samples\": %ld\n}\n",
+                "  \"fault_t_s\": %.4f,\n  \"safe_t_s\": %.4f,\n  \"fault\": \"%s\",\n  \"samples\": %ld,\n"
+                "  \"datagrams\": {\"received\": %llu, \"accepted\": %llu, \"invalid\": %llu, \"wrong_source\": %llu, \"lost\": %llu, "
+                "\"stale\": %llu, \"duplicates\": %llu},\n  \"epoch_unix_s\": %.6f,\n  \"time_scale\": %.3f\n}\n",
                 pbn::to_string(c.state()), c.exit_code(), m_to_mm(mean), m_to_mm(std::sqrt(var)), m_to_mm(m.max_e), m_to_mm(m.final_e_m),
                 m_to_mm(m.goal_distance_m), m_to_mm(m.depth_m), m.duration_s, m.programming_s, m.advance_s, m.held_s, m.cycles, m.llc_ticks,
                 m.saturated_ticks, m.holds, m.guard_rejections, m.stopped_by_rule ? "true" : "false", m.fault_t_s, m.safe_t_s,
-                c.state() == pbn::BenchState::kFault ? c.fault_message() : "", m.e_samples);
+                c.state() == pbn::BenchState::kFault ? c.fault_message() : "", m.e_samples, static_cast<unsigned long long>(rc.datagrams),
+                static_cast<unsigned long long>(rc.accepted), static_cast<unsigned long long>(rc.invalid),
+                static_cast<unsigned long long>(rc.wrong_source), static_cast<unsigned long long>(rc.lost), static_cast<unsigned long long>(rc.stale),
+                static_cast<unsigned long long>(rc.duplicates), epoch, scale);
   return buf;
 }
 
@@ -139,12 +152,14 @@ int main(int argc, char** argv) {
   pub->start();
   const double scale = cfg.time_scale;
   std::int64_t t0 = 0;
+  double epoch = 0.0;
   bool first = true;
   const pbn::rt::ExecutiveStats* stats = nullptr;
   exec.start([&](std::int64_t now_ns) {
     if (first) {
       first = false;
       t0 = now_ns;
+      epoch = realtime_s();
       stats = &exec.stats();
       bench.set_loop_stats(stats);
       bench.begin(0.0);
@@ -159,7 +174,7 @@ int main(int argc, char** argv) {
   }
   // The non-real-time side: commands, the tare's completion, signals.
   std::string line;
-  bool stdin_open = isatty(STDIN_FILENO) || true;
+  bool stdin_open = true;
   while (exec.running()) {
     bench.service();
     if (g_signal.load()) bench.command(pbn::BenchCommand::kAbort);
@@ -188,7 +203,7 @@ int main(int argc, char** argv) {
   pub->stop();
   const pbn::rt::ExecutiveStats& st = exec.stats();
   const int code = bench.exit_code();
-  const std::string mj = metrics_json(bench.metrics(), bench);
+  const std::string mj = metrics_json(bench.metrics(), bench, rx->counters(), epoch, scale);
   if (!out.empty()) {
     std::ofstream(out + "/controller_metrics.json") << mj;
   }

@@ -88,6 +88,7 @@ pbn_add_library(bench
     bench/bench_controller.cpp
     bench/telemetry.cpp
     bench/replay.cpp
+    bench/virtual_bench.cpp
   PUBLIC_DEPS pbn::sim pbn::safety Threads::Threads
   PRIVATE_DEPS tomlplusplus::tomlplusplus PkgConfig::SOCKETCAN $<BUILD_INTERFACE:pbn_lcmtypes>)
 target_include_directories(pbn_bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

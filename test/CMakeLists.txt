@@ -40,3 +40,19 @@ pbn_add_test(sensing_pipeline ALLOC_COUNTER pbn::sim)
 
 pbn_add_test(scenario pbn::sim)
 pbn_add_test(simulator pbn::sim)
+
+# ---- the bench, end to end: two processes over real sockets (test/e2e/bench_e2e.py) ----
+set(PBN_E2E_CASES table2 datagram-loss malformed-burst interrogator-gap drive-fault heartbeat-loss interrogator-silence bus-off)
+set(port 48000)
+foreach(case ${PBN_E2E_CASES})
+  add_test(NAME Bench.EndToEnd.${case}
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/e2e/bench_e2e.py ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${case} ${port}
+                   ${CMAKE_CURRENT_BINARY_DIR}/e2e/${case})
+  set_tests_properties(Bench.EndToEnd.${case} PROPERTIES LABELS e2e TIMEOUT 400)
+  math(EXPR port "${port} + 10")
+endforeach()
+
+pbn_add_test(canopen pbn::bench)
+pbn_add_test(interrogator pbn::bench)
+pbn_add_test(rt pbn::bench)
+pbn_add_test(bench_controller ALLOC_COUNTER pbn::bench)

@@ -297,6 +297,7 @@ void BenchController::start_cycle(double t) noexcept {
   cd_ = ctl_.guide(pose).cd;  // Algorithm 1
   cd_reach_ = ctl_.qp().nearest_reachable(cd_);
   adv_len_ = std::min({cfg_.scenario.controller.guidance.step_m, max_depth_m_ - lead, to_plane});
+  if (stop_depth_m_ > 0.0) adv_len_ = std::min(adv_len_, stop_depth_m_ - lead);
   // The next advance, predicted with c^d from the estimated pose, against the no-go zones.
   if (!zones_.empty()) {
     ptf::Frame F = ptf::Frame::from_pose(pose);
@@ -627,10 +628,11 @@ bool BenchController::cycle(double t) noexcept {
         return false;
       }
       if (t - t_state_ > cfg_.safety.safe_state_timeout_s) {
+        metrics_.duration_s = metrics_.duration_s > 0 ? metrics_.duration_s : t - t_begin_;
         event(t, 2, "safe-state-unconfirmed",
               "not every drive confirmed a stop within %.2f s; the drives stop on their own when the master heartbeat ends (%.0f ms)",
               cfg_.safety.safe_state_timeout_s, cfg_.master.consumer_timeout_s * 1e3);
-        exit_code_.store(state_ == BenchState::kFault ? exit_code::kFaultUnconfirmed : exit_code::kFaultUnconfirmed, std::memory_order_release);
+        exit_code_.store(exit_code::kFaultUnconfirmed, std::memory_order_release);
         if (claim(TelemetryRecord::kEnd, t) != nullptr) ring_->commit();
         return false;
       }

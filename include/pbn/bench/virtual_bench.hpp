@@ -1,0 +1,95 @@
+#pragma once
+// The bench hardware as one object (pbn-virtual-bench, and in-process tests): four simulated
+// EPOS4 nodes on a CAN bus, the needle-tissue plant of the simulator driven by the drives' true
+// positions (insertion lengths plus the true distal discrepancy), and an FBG interrogator that
+// sends pbn datagrams at the scenario's rate, with faults and network impairments on schedule.
+
+#include <arpa/inet.h>
+
+#include <memory>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "pbn/bench/bench_config.hpp"
+#include "pbn/can/can_bus.hpp"
+#include "pbn/canopen/simulated_drive.hpp"
+#include "pbn/sim/needle_plant.hpp"
+
+namespace pbn {
+
+/// A scheduled fault: KIND[:ARG[:ARG]]@t=SECONDS | @depth=MM (docs/bench.md lists the kinds).
+struct VirtualFault {
+  std::string kind, spec;
+  std::vector<std::string> args;
+  double at_t = -1.0, at_depth_m = -1.0;
+  bool fired = false;
+};
+/// Throws std::runtime_error naming the spec and what is wrong.
+VirtualFault parse_virtual_fault(const std::string& spec);
+
+struct Impairments {
+  double loss = 0.0, reorder = 0.0, duplicate = 0.0, malformed = 0.0;
+  std::uint64_t seed = 1;
+};
+
+struct TruthRow {
+  double t_s, depth_m;
+  Eigen::Vector3d tip_m;
+  double e_pos_m;
+};
+
+class VirtualBench {
+ public:
+  /// bus: the virtual bench's end of the CAN bus. Throws on a bad configuration or socket.
+  VirtualBench(const BenchConfig& cfg, can::Bus& bus, const Impairments& imp, std::vector<VirtualFault> faults);
+  ~VirtualBench();
+  /// One step of 1 / virtual_bench.rate_hz physical seconds at time t.
+  void step(double t);
+  /// The controller has been silent on the bus for this long (and no bus-off is in progress).
+  double controller_silence_s(double t) const { return controller_seen_ && busoff_until_ < 0 ? t - last_rx_t_ : 0.0; }
+
+  const NeedlePlant& plant() const { return plant_; }
+  const ReferencePath& path() const { return path_; }
+  const std::vector<canopen::SimulatedDrive>& drives() const { return drives_; }
+  std::vector<canopen::SimulatedDrive>& drives() { return drives_; }
+  const std::vector<TruthRow>& truth() const { return rows_; }
+  const std::vector<std::string>& events() const { return events_; }
+  /// JSON with the true tip's errors, the datagram counts and the drives' final state.
+  std::string metrics_json(double t) const;
+  double first_fault_t() const { return first_fault_t_; }
+  bool drives_stopped() const;
+
+ private:
+  void inject(VirtualFault& f, double t);
+  void send_datagram(const std::uint8_t* b, std::size_t n);
+  class Gate;
+  BenchConfig cfg_;
+  std::unique_ptr<Gate> gate_;
+  can::Bus& raw_;
+  Impairments imp_;
+  std::vector<VirtualFault> faults_;
+  std::vector<canopen::SimulatedDrive> drives_;
+  PbnModel model_;
+  OffsetDiscrepancy truth_discrepancy_;
+  ReferencePath path_;
+  NeedlePlant plant_;
+  FbgForwardModel fwd_;
+  FbgForwardModel::ShapeFunction shape_;
+  InterrogatorSample sample_;
+  std::mt19937_64 net_rng_;
+  int fd_ = -1;
+  sockaddr_in target_{};
+  double inc_per_m_ = 1.0, dt_ = 1e-3, sample_dt_ = 0.02;
+  double next_sample_ = 0.0, silence_until_ = -1.0, busoff_until_ = -1.0, last_rx_t_ = -1.0, first_fault_t_ = -1.0;
+  bool controller_seen_ = false;
+  std::uint32_t seq_ = 0;
+  std::vector<std::uint8_t> held_;
+  long sent_ = 0, dropped_ = 0, dup_ = 0, reord_ = 0, corrupted_ = 0;
+  bool perm_violation_ = false;
+  Offsets s_true_ = Offsets::Zero();
+  std::vector<TruthRow> rows_;
+  std::vector<std::string> events_;
+};
+
+}  // namespace pbn

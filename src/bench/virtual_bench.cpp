@@ -1,0 +1,261 @@
+#include "pbn/bench/virtual_bench.hpp"
+
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <sstream>
+#include <stdexcept>
+
+#include "pbn/interrogator/datagram.hpp"
+#include "pbn/needle/permissibility.hpp"
+#include "pbn/sim/synthetic_insertion.hpp"
+#include "pbn/units.hpp"
+
+namespace pbn {
+
+using units::m_to_mm;
+
+VirtualFault parse_virtual_fault(const std::string& spec) {
+  VirtualFault f;
+  f.spec = spec;
+  const auto at = spec.find('@');
+  if (at == std::string::npos) throw std::runtime_error("--fault " + spec + ": needs @t=SECONDS or @depth=MM");
+  std::stringstream head(spec.substr(0, at));
+  std::string part;
+  std::getline(head, f.kind, ':');
+  while (std::getline(head, part, ':')) f.args.push_back(part);
+  const std::string trig = spec.substr(at + 1);
+  try {
+    if (trig.rfind("t=", 0) == 0) f.at_t = std::stod(trig.substr(2));
+    else if (trig.rfind("depth=", 0) == 0) f.at_depth_m = units::mm_to_m(std::stod(trig.substr(6)));
+    else throw std::invalid_argument("trigger");
+    if (f.kind == "drive-fault" || f.kind == "heartbeat-loss") {
+      const int seg = f.args.empty() ? 0 : std::stoi(f.args[0]);
+      if (seg < 1 || seg > kSegments) throw std::invalid_argument("segment");
+      if (f.kind == "drive-fault" && f.args.size() > 1) (void)std::stoul(f.args[1], nullptr, 16);
+    }
+    if ((f.kind == "interrogator-silence" || f.kind == "bus-off") && !f.args.empty() && !(std::stod(f.args[0]) > 0.0))
+      throw std::invalid_argument("duration");
+    if (f.kind == "loss" || f.kind == "malformed") {
+      const double p = f.args.empty() ? -1.0 : std::stod(f.args[0]);
+      if (!(p >= 0.0 && p <= 1.0)) throw std::invalid_argument("probability");
+    }
+  } catch (const std::exception& e) {
+    throw std::runtime_error("--fault " + spec + ": bad " + e.what() +
+                             " (examples: drive-fault:2@depth=30, drive-fault:2:7320@t=40, heartbeat-loss:3@depth=30, "
+                             "interrogator-silence:2@t=50, bus-off:0.3@depth=30, loss:0.2@t=0)");
+  }
+  static const char* kinds[] = {"drive-fault", "heartbeat-loss", "interrogator-silence", "bus-off", "loss", "malformed"};
+  bool ok = false;
+  for (const char* k : kinds) ok = ok || f.kind == k;
+  if (!ok)
+    throw std::runtime_error("--fault " + spec + ": unknown kind '" + f.kind +
+                             "' (drive-fault, heartbeat-loss, interrogator-silence, bus-off, loss, malformed)");
+  return f;
+}
+
+/// The controller's view of the bus can be cut (bus-off): frames then go nowhere.
+class VirtualBench::Gate final : public can::Bus {
+ public:
+  explicit Gate(can::Bus& inner) : inner_(inner) {}
+  void set_filters(const std::vector<can::Filter>& f) override { inner_.set_filters(f); }
+  can::SendStatus send(const can::Frame& f) noexcept override { return blocked ? can::SendStatus::kOk : inner_.send(f); }
+  bool receive(can::Frame& f) noexcept override { return inner_.receive(f) && !blocked; }
+  int fd() const noexcept override { return inner_.fd(); }
+  bool restart(std::string& why) override { return inner_.restart(why); }
+  std::string describe() const override { return inner_.describe(); }
+  bool blocked = false;
+
+ private:
+  can::Bus& inner_;
+};
+
+VirtualBench::VirtualBench(const BenchConfig& cfg, can::Bus& bus, const Impairments& imp, std::vector<VirtualFault> faults)
+    : cfg_(cfg), gate_(new Gate(bus)), raw_(bus), imp_(imp), faults_(std::move(faults)), path_(cfg.scenario.build_path()), net_rng_(imp.seed) {
+  const Scenario& sc = cfg_.scenario;
+  const std::string& tgt = cfg_.virtual_bench.interrogator_target;
+  const auto colon = tgt.rfind(':');
+  target_.sin_family = AF_INET;
+  int port = 0;
+  try {
+    port = colon == std::string::npos ? 0 : std::stoi(tgt.substr(colon + 1));
+  } catch (const std::exception&) {
+  }
+  if (colon == std::string::npos || port < 1 || port > 65535 || inet_pton(AF_INET, tgt.substr(0, colon).c_str(), &target_.sin_addr) != 1)
+    throw std::runtime_error("virtual_bench.interrogator_target = \"" + tgt + "\" must be IPV4:PORT");
+  target_.sin_port = htons(static_cast<std::uint16_t>(port));
+  fd_ = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  sockaddr_in src{};
+  src.sin_family = AF_INET;
+  if (inet_pton(AF_INET, cfg_.virtual_bench.interrogator_source.c_str(), &src.sin_addr) != 1)
+    throw std::runtime_error("virtual_bench.interrogator_source must be an IPv4 address");
+  if (fd_ < 0 || ::bind(fd_, reinterpret_cast<sockaddr*>(&src), sizeof src) != 0)
+    throw std::runtime_error("virtual_bench.interrogator_source " + cfg_.virtual_bench.interrogator_source + ": " + std::strerror(errno));
+  inc_per_m_ = cfg_.drives[0].units.increments_per_m();
+  for (int i = 0; i < kSegments; ++i) {
+    canopen::SimulatedDriveConfig dc;
+    dc.node_id = cfg_.drives[static_cast<std::size_t>(i)].node_id;
+    dc.supports_csp = cfg_.virtual_bench.supports_csp;
+    dc.boot_time_s = cfg_.virtual_bench.boot_time_s;
+    dc.lag_time_constant_s = cfg_.virtual_bench.lag_time_constant_s;
+    dc.max_speed_inc_per_s = 2.0 * cfg_.drives[0].max_speed_mps * inc_per_m_;
+    drives_.emplace_back(dc);
+  }
+  model_.configure(sc.controller.needle);
+  truth_discrepancy_.configure(model_);
+  const Eigen::Matrix4d entry = sc.start_pose();
+  std::mt19937_64 rng(sc.run.seed);
+  const double max_depth = (sc.run.insertion_m > 0 ? sc.run.insertion_m : 1.1 * path_.length_m()) + 0.02;
+  plant_.configure(sc.plant, model_, entry, max_depth + 0.01, rng);
+  SensingPipeline unused;  // prepare_simulated_sensor also tares a pipeline; the controller tares its own
+  prepare_simulated_sensor(sc.sensor, sc.noise, entry, sc.run.seed + 1, 1, fwd_, unused);
+  shape_ = plant_.shape();
+  dt_ = 1.0 / cfg_.virtual_bench.rate_hz;
+  sample_dt_ = 1.0 / sc.run.sample_hz;
+  rows_.reserve(static_cast<std::size_t>(600.0 * sc.run.sample_hz));
+  for (auto& d : drives_) d.power_on(0.0);
+}
+
+VirtualBench::~VirtualBench() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+void VirtualBench::send_datagram(const std::uint8_t* b, std::size_t n) {
+  ::sendto(fd_, b, n, MSG_DONTWAIT, reinterpret_cast<const sockaddr*>(&target_), sizeof target_);
+  ++sent_;
+}
+
+void VirtualBench::inject(VirtualFault& fl, double t) {
+  fl.fired = true;
+  if (first_fault_t_ < 0) first_fault_t_ = t;
+  if (fl.kind == "drive-fault") {
+    const int seg = std::stoi(fl.args[0]);
+    const auto code = static_cast<std::uint16_t>(fl.args.size() > 1 ? std::stoul(fl.args[1], nullptr, 16) : 0x2310);
+    drives_[static_cast<std::size_t>(seg - 1)].inject_fault(code, false, t, *gate_);
+  } else if (fl.kind == "heartbeat-loss") {
+    drives_[static_cast<std::size_t>(std::stoi(fl.args[0]) - 1)].set_silent(true);
+  } else if (fl.kind == "interrogator-silence") {
+    silence_until_ = fl.args.empty() ? 1e18 : t + std::stod(fl.args[0]);
+  } else if (fl.kind == "bus-off") {
+    can::Frame e;
+    e.flags = can::Frame::kError;
+    e.id = can::err::kBusOff;
+    e.len = 8;
+    raw_.send(e);
+    gate_->blocked = true;
+    busoff_until_ = t + (fl.args.empty() ? 0.3 : std::stod(fl.args[0]));
+  } else if (fl.kind == "loss") {
+    imp_.loss = std::stod(fl.args.at(0));
+  } else if (fl.kind == "malformed") {
+    imp_.malformed = std::stod(fl.args.at(0));
+  }
+  char b[200];
+  std::snprintf(b, sizeof b, "[%9.3f s] injected %s at depth %.2f mm", t, fl.spec.c_str(), m_to_mm(plant_.depth_m()));
+  events_.push_back(b);
+}
+
+void VirtualBench::step(double t) {
+  Gate& bus = *gate_;
+  can::Frame f;
+  for (int n = 0; n < 512 && bus.receive(f); ++n) {
+    last_rx_t_ = t;
+    controller_seen_ = true;
+    for (auto& d : drives_) d.on_frame(f, t, bus);
+  }
+  for (auto& d : drives_) d.step(t, dt_, bus);
+  // Physics: the true distal positions from the drives' true (unquantised) positions.
+  Offsets l;
+  for (int i = 0; i < kSegments; ++i) l(i) = drives_[static_cast<std::size_t>(i)].position_inc() / inc_per_m_;
+  const Offsets s_new = truth_discrepancy_.distal_from_insertion(l);
+  const Offsets v = (s_new - s_true_) / dt_;
+  const double before = plant_.depth_m();
+  const double grown = plant_.follow(s_new);
+  if (grown > 0.0) truth_discrepancy_.accumulate(plant_.curvature_at(before), grown);
+  if (!check_permissibility(model_, s_new, v, 20e-6).ok()) perm_violation_ = true;  // with the real, lagging positions
+  s_true_ = s_new;
+  for (VirtualFault& fl : faults_)
+    if (!fl.fired && ((fl.at_t >= 0 && t >= fl.at_t) || (fl.at_depth_m >= 0 && plant_.depth_m() >= fl.at_depth_m))) inject(fl, t);
+  if (busoff_until_ >= 0 && t >= busoff_until_) {
+    busoff_until_ = -1;
+    bus.blocked = false;
+    can::Frame e;
+    e.flags = can::Frame::kError;
+    e.id = can::err::kRestarted;
+    e.len = 8;
+    raw_.send(e);
+    char b[96];
+    std::snprintf(b, sizeof b, "[%9.3f s] bus restarted (CAN_ERR_RESTARTED)", t);
+    events_.push_back(b);
+  }
+  // The interrogator.
+  if (t >= next_sample_) {
+    next_sample_ += sample_dt_;
+    if (next_sample_ < t) next_sample_ = t + sample_dt_;
+    fwd_.sample(shape_, s_true_, sample_);
+    sample_.timestamp_ns = static_cast<std::int64_t>(t * 1e9);
+    const Eigen::Vector3d tip = plant_.tip().p;
+    rows_.push_back({t, plant_.depth_m(), tip, path_.closest_point(tip).distance_m});
+    if (!(silence_until_ >= 0 && t < silence_until_)) {
+      std::uniform_real_distribution<double> U(0.0, 1.0);
+      std::uint8_t buf[interrogator::kMaxDatagramBytes];
+      const std::size_t n = interrogator::encode_datagram(sample_, ++seq_, 0, buf, sizeof buf);
+      if (U(net_rng_) < imp_.loss) {
+        ++dropped_;
+      } else {
+        if (U(net_rng_) < imp_.malformed) {
+          buf[40 + static_cast<std::size_t>(U(net_rng_) * static_cast<double>(n - 44))] ^= 0x5A;
+          ++corrupted_;
+        }
+        if (!held_.empty()) {
+          send_datagram(buf, n);
+          send_datagram(held_.data(), held_.size());  // the older one arrives late
+          held_.clear();
+        } else if (U(net_rng_) < imp_.reorder) {
+          held_.assign(buf, buf + n);
+          ++reord_;
+        } else {
+          send_datagram(buf, n);
+        }
+        if (U(net_rng_) < imp_.duplicate) send_datagram(buf, n), ++dup_;
+      }
+    }
+  }
+}
+
+bool VirtualBench::drives_stopped() const {
+  for (const auto& d : drives_)
+    if (d.velocity_inc_per_s() != 0.0) return false;
+  return true;
+}
+
+std::string VirtualBench::metrics_json(double t) const {
+  const double settle = cfg_.scenario.run.settle_m;
+  double sum = 0, sum2 = 0, mx = 0;
+  long n = 0;
+  for (const TruthRow& r : rows_)
+    if (r.depth_m >= settle) sum += r.e_pos_m, sum2 += r.e_pos_m * r.e_pos_m, mx = std::max(mx, r.e_pos_m), ++n;
+  const double mean = n ? sum / n : 0.0, sd = n ? std::sqrt(std::max(0.0, sum2 / n - mean * mean)) : 0.0;
+  const Eigen::Vector3d tip = plant_.tip().p;
+  std::string states;
+  for (const auto& d : drives_) states += std::string(states.empty() ? "" : ", ") + canopen::to_string(d.state());
+  unsigned following = 0;
+  for (const auto& d : drives_) following += d.following_error_faults();
+  char js[1600];
+  std::snprintf(js, sizeof js,
+                "{\n  \"true_mean_mm\": %.6f,\n  \"true_std_mm\": %.6f,\n  \"true_max_mm\": %.6f,\n  \"true_target_mm\": %.6f,\n"
+                "  \"true_goal_distance_mm\": %.6f,\n  \"depth_mm\": %.4f,\n  \"duration_s\": %.3f,\n  \"datagrams_sent\": %ld,\n"
+                "  \"datagrams_dropped\": %ld,\n  \"datagrams_duplicated\": %ld,\n  \"datagrams_reordered\": %ld,\n  \"datagrams_corrupted\": %ld,\n"
+                "  \"drives_stopped\": %s,\n  \"drive_states\": \"%s\",\n  \"first_fault_t_s\": %.4f,\n  \"permissibility_violation_20um\": %s,\n"
+                "  \"following_error_faults\": %u\n}\n",
+                m_to_mm(mean), m_to_mm(sd), m_to_mm(mx), m_to_mm(path_.closest_point(tip).distance_m), m_to_mm((tip - path_.end()).norm()),
+                m_to_mm(plant_.depth_m()), t, sent_, dropped_, dup_, reord_, corrupted_, drives_stopped() ? "true" : "false", states.c_str(),
+                first_fault_t_, perm_violation_ ? "true" : "false", following);
+  return js;
+}
+
+}  // namespace pbn

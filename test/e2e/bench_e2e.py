@@ -1,0 +1,119 @@
+#!/usr/bin/python3
+"""End-to-end bench scenarios: pbn-virtual-bench and pbn-controller as two processes over real
+sockets (CAN-over-UDP, interrogator UDP, LCM multicast on this host), each on its own ports.
+
+  bench_e2e.py BUILD_DIR SOURCE_DIR CASE PORT_BASE [OUT_DIR]
+
+CASE is one of the names in CASES below. Each case states the expected exit codes and, for a
+fault, the longest allowed reaction (fault injected on the virtual bench -> fault detected by
+the controller) and safe-state time (fault detected -> every drive confirmed stopped), in
+physical seconds. Exit 0 when everything holds; the reason otherwise."""
+import json
+import os
+import re
+import subprocess
+import sys
+import time
+
+SCALE = 5.0
+# name: (controller args, virtual bench args, expected controller exit, checks)
+CASES = {
+    # The Table II path to the end, as accurate as the simulator (LADRC: 0.097 / 0.356 mm true).
+    "table2": ([], [], 0, {"true_mean_max_mm": 0.2, "true_max_max_mm": 0.5, "replay": True}),
+    # 20 % datagram loss, 10 % corrupted, 5 % reordered and duplicated: no fault, still accurate.
+    "datagram-loss": (["--stop-depth-mm", "50"], ["--loss", "0.2", "--malformed", "0.1", "--reorder", "0.05", "--duplicate", "0.05"], 0,
+                      {"true_mean_max_mm": 0.3, "invalid_min": 1, "lost_min": 1, "stale_min": 1}),
+    # Only malformed datagrams for 0.5 s: counted and dropped, the controller holds, then resumes.
+    "malformed-burst": (["--stop-depth-mm", "30"], ["--fault", "malformed:1.0@t=30", "--fault", "malformed:0.0@t=30.5"], 0,
+                        {"holds_min": 1, "invalid_min": 20}),
+    "interrogator-gap": (["--stop-depth-mm", "30"], ["--fault", "interrogator-silence:0.5@depth=15"], 0, {"holds_min": 1}),
+    # Faults mid-insertion: the safe state within the stated time.
+    "drive-fault": (["--stop-depth-mm", "60"], ["--fault", "drive-fault:2@depth=25"], 3, {"reaction_max_s": 0.05, "safe_max_s": 0.2}),
+    "heartbeat-loss": (["--stop-depth-mm", "60"], ["--fault", "heartbeat-loss:3@depth=25"], 4, {"reaction_max_s": 0.2, "safe_max_s": 1.2}),
+    "interrogator-silence": (["--stop-depth-mm", "60"], ["--fault", "interrogator-silence@depth=25"], 3, {"reaction_max_s": 1.1, "safe_max_s": 0.2}),
+    "bus-off": (["--stop-depth-mm", "60"], ["--fault", "bus-off:0.3@depth=25"], 3, {"reaction_max_s": 0.05, "safe_max_s": 0.6}),
+}
+
+
+def write_config(src, out, base):
+    text = open(os.path.join(src, "config", "virtual-bench.toml")).read()
+    text = text.replace('scenario = "../scenarios/', 'scenario = "%s/scenarios/' % src)
+    text = re.sub(r"^time_scale = .*$", "time_scale = %.1f" % SCALE, text, flags=re.M)
+    text = text.replace("udp:47001:127.0.0.1:47002", "udp:%d:127.0.0.1:%d" % (base, base + 1))
+    text = text.replace("udp:47002:127.0.0.1:47001", "udp:%d:127.0.0.1:%d" % (base + 1, base))
+    text = text.replace("port = 47010", "port = %d" % (base + 2))
+    text = text.replace('"127.0.0.1:47010"', '"127.0.0.1:%d"' % (base + 2))
+    text = text.replace("udpm://239.255.76.67:7667", "udpm://239.255.76.67:%d" % (base + 3))
+    path = os.path.join(out, "bench.toml")
+    open(path, "w").write(text)
+    return path
+
+
+def main():
+    build, src, case, base = os.path.abspath(sys.argv[1]), os.path.abspath(sys.argv[2]), sys.argv[3], int(sys.argv[4])
+    out = sys.argv[5] if len(sys.argv) > 5 else os.path.join(build, "e2e", case)
+    os.makedirs(out, exist_ok=True)
+    cargs, vargs, want_rc, checks = CASES[case]
+    cfg = write_config(src, out, base)
+    apps = os.path.join(build, "apps")
+    vb = subprocess.Popen([os.path.join(apps, "pbn-virtual-bench"), "--config", cfg, "--out", out, "--quiet"] + vargs,
+                          stdout=subprocess.DEVNULL, stderr=open(os.path.join(out, "vb.err"), "w"))
+    time.sleep(0.1)
+    log = os.path.join(out, "run.lcmlog")
+    t0 = time.time()
+    ctl = subprocess.run([os.path.join(apps, "pbn-controller"), "--config", cfg, "--auto-start", "--log", log, "--out", out] + cargs,
+                         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=open(os.path.join(out, "ctl.err"), "w"), timeout=300)
+    vb_rc = vb.wait(timeout=60)
+    wall = time.time() - t0
+    fails = []
+    if ctl.returncode != want_rc:
+        fails.append("controller exit %d, expected %d (%s)" % (ctl.returncode, want_rc, open(os.path.join(out, "ctl.err")).read()[-600:]))
+    if vb_rc != 0:
+        fails.append("virtual bench exit %d: a drive was still moving at the end" % vb_rc)
+    c = json.load(open(os.path.join(out, "controller_metrics.json")))
+    v = json.load(open(os.path.join(out, "virtual_bench_metrics.json")))
+    if not v["drives_stopped"]:
+        fails.append("drives still moving: %s" % v["drive_states"])
+    if v["permissibility_violation_20um"]:
+        fails.append("the real (lagging) segment positions broke P1-P3 by more than 20 um")
+    if v["following_error_faults"]:
+        fails.append("%d following-error faults" % v["following_error_faults"])
+    if "true_mean_max_mm" in checks and not v["true_mean_mm"] <= checks["true_mean_max_mm"]:
+        fails.append("true mean error %.3f mm > %.3f" % (v["true_mean_mm"], checks["true_mean_max_mm"]))
+    if "true_max_max_mm" in checks and not v["true_max_mm"] <= checks["true_max_max_mm"]:
+        fails.append("true max error %.3f mm > %.3f" % (v["true_max_mm"], checks["true_max_max_mm"]))
+    d = c["datagrams"]
+    for key, field in (("invalid_min", "invalid"), ("lost_min", "lost"), ("stale_min", "stale")):
+        if key in checks and d[field] < checks[key]:
+            fails.append("datagrams %s = %d, expected at least %d" % (field, d[field], checks[key]))
+    if "holds_min" in checks and c["holds"] < checks["holds_min"]:
+        fails.append("holds = %d, expected at least %d" % (c["holds"], checks["holds_min"]))
+    reaction = safe = None
+    if "reaction_max_s" in checks:
+        # Both processes count physical time from their own start; align them on the wall clock.
+        inject_wall = v["epoch_unix_s"] + v["first_fault_t_s"] / SCALE
+        detect_wall = c["epoch_unix_s"] + c["fault_t_s"] / SCALE
+        reaction = (detect_wall - inject_wall) * SCALE
+        if v["first_fault_t_s"] < 0 or c["fault_t_s"] < 0:
+            fails.append("the fault was not injected or not detected")
+        elif not reaction <= checks["reaction_max_s"]:
+            fails.append("reaction %.3f s > %.3f s" % (reaction, checks["reaction_max_s"]))
+        safe = (c["safe_t_s"] - c["fault_t_s"]) if c["safe_t_s"] >= 0 else None
+        if want_rc == 3 and (safe is None or safe > checks["safe_max_s"]):
+            fails.append("safe state after %s s, limit %.2f s" % (safe, checks["safe_max_s"]))
+    if checks.get("replay"):
+        r = subprocess.run([os.path.join(apps, "pbn-controller"), "--config", cfg, "--replay", log], capture_output=True, text=True)
+        print(r.stdout.strip())
+        if r.returncode != 0:
+            fails.append("replay did not reproduce the decisions")
+    print("%s: controller exit %d (%s), true mean %.3f mm, max %.3f mm, depth %.1f mm, %.1f s physical in %.1f s wall%s%s; %s" % (
+        case, ctl.returncode, c["state"], v["true_mean_mm"], v["true_max_mm"], v["depth_mm"], c["duration_s"], wall,
+        "" if reaction is None else ", reaction %.3f s" % reaction, "" if safe is None else ", safe after %.3f s" % safe,
+        c["fault"] or "no fault"))
+    for f in fails:
+        print("FAIL: " + f)
+    return 1 if fails else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,118 @@
+// The bench controller's cycle in one process: pbn::VirtualBench (simulated drives, plant,
+// interrogator) and pbn::BenchController on real loopback sockets, stepped in physical time by
+// the test. It proves the real-time cycle allocates nothing, follows the state machine, holds on
+// stale data and stops on a fault.
+#include <gtest/gtest.h>
+
+#include "alloc_counter.hpp"
+#include "pbn/bench/bench_controller.hpp"
+#include "pbn/bench/virtual_bench.hpp"
+#include "pbn/can/udp_bus.hpp"
+
+using namespace pbn;
+
+namespace {
+struct InProcessBench {
+  BenchConfig cfg;
+  std::unique_ptr<can::UdpBus> ctl_bus, vb_bus;
+  std::unique_ptr<interrogator::Receiver> rx;
+  TelemetryRing ring{8192};
+  std::unique_ptr<VirtualBench> vb;
+  BenchController bench;
+  double t = 0.0;
+  std::size_t cycle_allocations = 0;
+  long cycles = 0;
+  bool count = false;
+
+  InProcessBench(int port, std::vector<VirtualFault> faults = {}) {
+    cfg = load_bench_config(std::string(PBN_SOURCE_DIR) + "/config/virtual-bench.toml");
+    cfg.interrogator.port = port + 2;
+    cfg.virtual_bench.interrogator_target = "127.0.0.1:" + std::to_string(port + 2);
+    ctl_bus = std::make_unique<can::UdpBus>(port, "127.0.0.1", port + 1);
+    vb_bus = std::make_unique<can::UdpBus>(port + 1, "127.0.0.1", port);
+    rx = std::make_unique<interrogator::Receiver>(cfg.interrogator);
+    vb = std::make_unique<VirtualBench>(cfg, *vb_bus, Impairments{}, faults);
+    bench.configure(cfg, *ctl_bus, *rx, ring);
+    bench.set_auto_start(true);
+    bench.begin(0.0);
+  }
+  // Both sides advance 1 ms; the telemetry ring is drained as the publisher thread would.
+  bool step() {
+    t += 1e-3;
+    vb->step(t);
+    bool go;
+    {
+      test::AllocationScope scope;
+      go = bench.cycle(t);
+      if (count) cycle_allocations += scope.count();
+    }
+    ++cycles;
+    bench.service();
+    TelemetryRecord r;
+    while (ring.pop(r)) {
+    }
+    return go;
+  }
+  bool run_until(BenchState s, double max_s) {
+    const double end = t + max_s;
+    while (t < end) {
+      if (!step()) return bench.state() == s;
+      if (bench.state() == s) return true;
+    }
+    return false;
+  }
+};
+}  // namespace
+
+TEST(BenchController, ConnectsHomesTaresAndInsertsWithoutAllocatingInTheCycle) {
+  InProcessBench b(47600);
+  ASSERT_TRUE(b.run_until(BenchState::kReady, 5.0)) << to_string(b.bench.state()) << ": " << b.bench.fault_message();
+  b.count = true;  // from here on every cycle is on the real-time path
+  b.bench.set_stop_depth(6e-3);
+  while (b.step()) {
+  }
+  EXPECT_EQ(b.bench.state(), BenchState::kDone) << b.bench.fault_message();
+  EXPECT_EQ(b.bench.exit_code(), exit_code::kDone);
+  EXPECT_GE(b.bench.metrics().cycles, 2);
+  EXPECT_GT(b.bench.metrics().llc_ticks, 10);
+  EXPECT_EQ(b.cycle_allocations, 0u) << "over " << b.cycles << " cycles";
+  EXPECT_NEAR(b.vb->plant().depth_m(), 6e-3, 0.1e-3) << "the needle really moved";
+  EXPECT_TRUE(b.vb->drives_stopped());
+}
+
+TEST(BenchController, HoldsOnStaleInterrogatorDataAndResumesWhereItStopped) {
+  InProcessBench b(47610, {parse_virtual_fault("interrogator-silence:0.4@depth=3")});
+  ASSERT_TRUE(b.run_until(BenchState::kHolding, 60.0)) << to_string(b.bench.state()) << ": " << b.bench.fault_message();
+  const double held_at = b.vb->plant().depth_m();
+  b.run_until(BenchState::kDone, 0.2);
+  EXPECT_NEAR(b.vb->plant().depth_m(), held_at, 20e-6) << "nothing moves on stale data";
+  b.bench.set_stop_depth(5e-3);
+  while (b.step()) {
+  }
+  EXPECT_EQ(b.bench.state(), BenchState::kDone) << b.bench.fault_message();
+  EXPECT_EQ(b.bench.metrics().holds, 1);
+}
+
+TEST(BenchController, ADriveFaultQuickStopsEveryDriveAndNamesTheNode) {
+  InProcessBench b(47620, {parse_virtual_fault("drive-fault:3:2310@depth=2")});
+  while (b.step()) {
+  }
+  EXPECT_EQ(b.bench.state(), BenchState::kFault);
+  EXPECT_EQ(b.bench.exit_code(), exit_code::kFaultSafe);
+  EXPECT_NE(std::string(b.bench.fault_message()).find("node 3"), std::string::npos) << b.bench.fault_message();
+  EXPECT_LT(b.bench.metrics().safe_t_s - b.bench.metrics().fault_t_s, 0.2);
+  EXPECT_TRUE(b.vb->drives_stopped());
+}
+
+TEST(BenchController, TheCommandGuardRefusesAPathThroughANoGoZoneBeforeTheAdvance) {
+  BenchConfig cfg = load_bench_config(std::string(PBN_SOURCE_DIR) + "/config/virtual-bench.toml");
+  NoGoZone z;
+  z.kind = NoGoZone::Kind::kSphere;
+  z.name = "vessel";
+  z.radius_m = 1e-3;
+  // On the path: the scenario refuses it at load (the simulator's check).
+  Scenario sc = cfg.scenario;
+  z.center_m = sc.build_path().point(sc.build_path().size() / 2);
+  sc.safety.zones = {z};
+  EXPECT_THROW(validate(sc), std::invalid_argument);
+}

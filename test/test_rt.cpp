@@ -1,0 +1,77 @@
+// The real-time building blocks: the SPSC ring between two threads, the latency histogram, and
+// the executive's fixed-rate loop (counts, not timing: timing is measured by benchmarks).
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <thread>
+
+#include "pbn/rt/executive.hpp"
+#include "pbn/rt/spsc_ring.hpp"
+
+using namespace pbn::rt;
+
+TEST(SpscRing, OneMillionItemsCrossThreadsInOrderAndAFullRingDropsAndCounts) {
+  SpscRing<std::uint64_t> ring(1024);
+  constexpr std::uint64_t kN = 1000000;
+  std::atomic<bool> done{false};
+  std::uint64_t received = 0, expect = 0;
+  bool ordered = true;
+  std::thread consumer([&] {
+    std::uint64_t v;
+    while (!done.load() || ring.size() > 0) {
+      while (ring.pop(v)) {
+        ordered = ordered && v == expect;
+        ++expect, ++received;
+      }
+    }
+  });
+  for (std::uint64_t i = 0; i < kN; ++i)
+    while (!ring.push(i)) {
+    }
+  done.store(true);
+  consumer.join();
+  EXPECT_TRUE(ordered);
+  EXPECT_EQ(received, kN);
+  // Without a consumer: capacity items fit, the rest is dropped and counted, nothing blocks.
+  SpscRing<int> small(8);
+  int pushed = 0;
+  for (int i = 0; i < 20; ++i) pushed += small.push(i) ? 1 : 0;
+  EXPECT_EQ(pushed, 8);
+  EXPECT_GE(small.dropped(), 12u);
+  EXPECT_THROW(SpscRing<int>(6), std::invalid_argument);
+}
+
+TEST(LatencyHistogram, QuantilesAreBinUpperEdgesAndTheMaxIsExact) {
+  LatencyHistogram h;
+  for (int i = 0; i < 990; ++i) h.add(10'500);  // 10.5 us
+  for (int i = 0; i < 9; ++i) h.add(40'200);
+  h.add(2'500'000);  // 2.5 ms: the overflow bin
+  EXPECT_EQ(h.count(), 1000u);
+  EXPECT_EQ(h.quantile(0.5), 11'000);
+  EXPECT_EQ(h.quantile(0.99), 11'000);
+  EXPECT_EQ(h.quantile(0.999), 41'000);
+  EXPECT_EQ(h.quantile(1.0), 2'500'000);
+  EXPECT_EQ(h.bins()[LatencyHistogram::kBins], 1u);
+}
+
+TEST(Executive, CallsTheCycleEveryPeriodUntilItReturnsFalseAndReportsItsSetup) {
+  ExecutiveConfig c;
+  c.rate_hz = 2000;
+  Executive e(c);
+  int calls = 0;
+  std::int64_t last = 0;
+  bool monotonic = true;
+  e.start([&](std::int64_t scheduled) {
+    monotonic = monotonic && scheduled > last;
+    last = scheduled;
+    return ++calls < 500;
+  });
+  e.join();
+  EXPECT_EQ(calls, 500);
+  EXPECT_TRUE(monotonic);
+  EXPECT_EQ(e.stats().cycles, 500u);
+  EXPECT_EQ(e.stats().latency.count(), 500u);
+  // Either SCHED_FIFO was granted or a warning says why not and what to do.
+  EXPECT_TRUE(e.setup().fifo || !e.setup().warnings.empty());
+  EXPECT_THROW(Executive(ExecutiveConfig{0.5}), std::invalid_argument);
+}
