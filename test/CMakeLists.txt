@@ -48,7 +48,8 @@ foreach(case ${PBN_E2E_CASES})
   add_test(NAME Bench.EndToEnd.${case}
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/e2e/bench_e2e.py ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${case} ${port}
                    ${CMAKE_CURRENT_BINARY_DIR}/e2e/${case})
-  set_tests_properties(Bench.EndToEnd.${case} PROPERTIES LABELS e2e TIMEOUT 400)
+  # Serial: at 5x time scale a 30 ms stall of either process is a 150 ms heartbeat loss.
+  set_tests_properties(Bench.EndToEnd.${case} PROPERTIES LABELS e2e TIMEOUT 400 RUN_SERIAL TRUE)
   math(EXPR port "${port} + 10")
 endforeach()
 
@@ -56,3 +57,18 @@ pbn_add_test(canopen pbn::bench)
 pbn_add_test(interrogator pbn::bench)
 pbn_add_test(rt pbn::bench)
 pbn_add_test(bench_controller ALLOC_COUNTER pbn::bench)
+
+# SocketCAN on a real vcan0: this kernel has no AF_CAN, so the test binary runs in a small VM
+# (../shared/tools/run-in-vcan-vm.sh) with candump, the two bench programs and their files.
+pbn_add_test(socketcan pbn::bench)
+set(PBN_VCAN_VM "${PROJECT_SOURCE_DIR}/../shared/tools/run-in-vcan-vm.sh" CACHE FILEPATH "the vcan VM runner")
+if(EXISTS ${PBN_VCAN_VM})
+  add_test(NAME SocketCan.InVcanVm
+           COMMAND ${PBN_VCAN_VM} -x /usr/bin/candump -x ${PROJECT_BINARY_DIR}/apps/pbn-controller
+                   -x ${PROJECT_BINARY_DIR}/apps/pbn-virtual-bench -x ${PROJECT_SOURCE_DIR}/config -x ${PROJECT_SOURCE_DIR}/scenarios
+                   -e PBN_APPS=${PROJECT_BINARY_DIR}/apps -e PBN_VCAN_CONFIG=${PROJECT_SOURCE_DIR}/config/vcan-bench.toml
+                   $<TARGET_FILE:test_socketcan>)
+  set_tests_properties(SocketCan.InVcanVm PROPERTIES LABELS vcan TIMEOUT 900)
+else()
+  message(STATUS "pbn: ${PBN_VCAN_VM} not found; the SocketCAN tests run only where vcan0 exists")
+endif()

@@ -1,0 +1,129 @@
+// SocketCAN on a real vcan0 (CI runs this binary in ../shared/tools/run-in-vcan-vm.sh; on a
+// kernel without AF_CAN it skips): the CANopen master boots four simulated EPOS4 nodes across
+// two CAN_RAW sockets, with kernel filters; candump records the bus; and the real
+// pbn-controller and pbn-virtual-bench processes run an insertion on vcan0.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <fstream>
+#include <memory>
+#include <sstream>
+#include <thread>
+
+#include "pbn/can/socketcan_bus.hpp"
+#include "pbn/canopen/drive_network.hpp"
+#include "pbn/canopen/simulated_drive.hpp"
+
+using namespace pbn;
+
+namespace {
+bool have_vcan(std::string& why) {
+  try {
+    can::SocketCanBus probe("vcan0");
+    return true;
+  } catch (const std::exception& e) {
+    why = e.what();
+    return false;
+  }
+}
+std::string env(const char* name, const char* fallback) {
+  const char* v = std::getenv(name);
+  return v ? v : fallback;
+}
+pid_t spawn(const std::vector<std::string>& argv, const std::string& out) {
+  const pid_t p = fork();
+  if (p == 0) {
+    FILE* f = std::fopen(out.c_str(), "w");
+    if (f) dup2(fileno(f), 1), dup2(fileno(f), 2);
+    std::vector<char*> a;
+    for (const auto& s : argv) a.push_back(const_cast<char*>(s.c_str()));
+    a.push_back(nullptr);
+    execv(a[0], a.data());
+    _exit(127);
+  }
+  return p;
+}
+std::string slurp(const std::string& f) {
+  std::ifstream in(f);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+}  // namespace
+
+TEST(SocketCan, TheMasterBootsFourDrivesOnVcan0AndCandumpSeesTheSequence) {
+  std::string why;
+  if (!have_vcan(why)) GTEST_SKIP() << why;
+  const std::string dump = "/tmp/pbn-candump.log";
+  const pid_t cd = spawn({env("PBN_CANDUMP", "/usr/bin/candump"), "-L", "vcan0"}, dump);
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  can::SocketCanBus master("vcan0"), drives_bus("vcan0");
+  std::vector<canopen::SimulatedDrive> drives;
+  std::array<canopen::DriveConfig, kSegments> dc{};
+  for (int i = 0; i < kSegments; ++i) {
+    canopen::SimulatedDriveConfig s;
+    s.node_id = i + 1;
+    drives.emplace_back(s);
+    dc[static_cast<std::size_t>(i)].node_id = i + 1;
+  }
+  canopen::MasterConfig mc;
+  canopen::DriveNetwork net;
+  net.configure(mc, dc, master);  // kernel filters: EMCY, TPDO1, SDO and heartbeat of nodes 1-4
+  for (auto& d : drives) d.power_on(0.0);
+  net.begin(0.0);
+  double t = 0.0, next_sync = 0.0;
+  int k = 0;
+  for (; k < 5000 && !net.all_operational(); ++k) {
+    t += 1e-3;
+    can::Frame f;
+    while (drives_bus.receive(f))
+      for (auto& d : drives) d.on_frame(f, t, drives_bus);
+    for (auto& d : drives) d.step(t, 1e-3, drives_bus);
+    std::this_thread::sleep_for(std::chrono::microseconds(200));  // let the kernel deliver
+    net.poll(t);
+    if (t >= next_sync) net.cycle(t), next_sync += mc.sync_period_s;
+  }
+  ASSERT_TRUE(net.all_operational()) << net.link(0).status().message;
+  EXPECT_EQ(net.counters().foreign_frames, 0u) << "the kernel filters keep NMT, SYNC and RPDOs out";
+  EXPECT_EQ(master.counters().tx_queue_full, 0u);
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  kill(cd, SIGINT);
+  waitpid(cd, nullptr, 0);
+  const std::string log = slurp(dump);
+  EXPECT_NE(log.find("vcan0 000#8201"), std::string::npos) << "NMT reset communication of node 1";
+  EXPECT_NE(log.find("vcan0 701#00"), std::string::npos) << "boot-up of node 1";
+  EXPECT_NE(log.find("vcan0 601#2F606000"), std::string::npos) << "SDO write 0x6060 (modes of operation)";
+  EXPECT_NE(log.find("vcan0 080#"), std::string::npos) << "SYNC";
+  EXPECT_NE(log.find("vcan0 181#"), std::string::npos) << "TPDO1 of node 1";
+  std::printf("candump recorded %zu lines\n", static_cast<std::size_t>(std::count(log.begin(), log.end(), '\n')));
+}
+
+TEST(SocketCan, TheControllerAndTheVirtualBenchRunAnInsertionOnVcan0) {
+  std::string why;
+  if (!have_vcan(why)) GTEST_SKIP() << why;
+  const std::string apps = env("PBN_APPS", ""), cfg = env("PBN_VCAN_CONFIG", "");
+  if (apps.empty() || cfg.empty()) GTEST_SKIP() << "PBN_APPS and PBN_VCAN_CONFIG not set";
+  const pid_t cd = spawn({env("PBN_CANDUMP", "/usr/bin/candump"), "-L", "vcan0"}, "/tmp/pbn-candump-run.log");
+  const pid_t vb = spawn({apps + "/pbn-virtual-bench", "--config", cfg, "--out", "/tmp"}, "/tmp/pbn-vb.log");
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  const pid_t ctl = spawn({apps + "/pbn-controller", "--config", cfg, "--auto-start", "--stop-depth-mm", "2", "--lcm-url", "", "--out", "/tmp"},
+                          "/tmp/pbn-ctl.log");
+  int status = 0;
+  waitpid(ctl, &status, 0);
+  int vb_status = 0;
+  waitpid(vb, &vb_status, 0);
+  kill(cd, SIGINT);
+  waitpid(cd, nullptr, 0);
+  std::printf("%s\n", slurp("/tmp/pbn-ctl.log").c_str());
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 0) << slurp("/tmp/pbn-ctl.log");
+  EXPECT_EQ(WEXITSTATUS(vb_status), 0) << slurp("/tmp/pbn-vb.log");
+  const std::string m = slurp("/tmp/virtual_bench_metrics.json");
+  EXPECT_NE(m.find("\"drives_stopped\": true"), std::string::npos) << m;
+  const std::string log = slurp("/tmp/pbn-candump-run.log");
+  EXPECT_NE(log.find("vcan0 201#"), std::string::npos) << "RPDO1 targets of node 1";
+  std::printf("candump recorded %zu lines of the insertion\n", static_cast<std::size_t>(std::count(log.begin(), log.end(), '\n')));
+}
