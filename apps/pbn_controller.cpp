@@ -136,6 +136,7 @@ int main(int argc, char** argv) {
     bus = pbn::can::open_bus(cfg.bus);
     rx = std::make_unique<pbn::interrogator::Receiver>(cfg.interrogator);
     pub = std::make_unique<pbn::TelemetryPublisher>(ring, cfg.lcm.url, log, !quiet);
+    if (!out.empty()) pub->write_csv(out);
     bench.configure(cfg, *bus, *rx, ring);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "pbn-controller: %s\n", e.what());

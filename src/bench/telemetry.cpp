@@ -3,6 +3,7 @@
 #include <lcm/lcm-cpp.hpp>
 
 #include <chrono>
+#include <fstream>
 #include <cstdio>
 #include <mutex>
 #include <stdexcept>
@@ -26,6 +27,7 @@ struct TelemetryPublisher::Impl {
   bool echo = false;
   std::mutex cmd_mutex;  // between the LCM handler and take_command(), both non-real-time
   std::string command;
+  std::unique_ptr<std::ofstream> shape_csv, decisions_csv;
 
   void on_command(const lcm::ReceiveBuffer*, const std::string&, const pbn::command_t* m) {
     std::lock_guard<std::mutex> g(cmd_mutex);
@@ -66,6 +68,15 @@ std::string TelemetryPublisher::take_command() {
   std::string c;
   c.swap(impl_->command);
   return c;
+}
+
+void TelemetryPublisher::write_csv(const std::string& dir) {
+  impl_->shape_csv = std::make_unique<std::ofstream>(dir + "/controller_shape.csv");
+  impl_->decisions_csv = std::make_unique<std::ofstream>(dir + "/controller_decisions.csv");
+  if (!*impl_->shape_csv || !*impl_->decisions_csv) throw std::runtime_error("--out " + dir + ": cannot write the CSV files");
+  *impl_->shape_csv << "t_s,state,depth_mm,recon_x_mm,recon_y_mm,recon_z_mm,e_pos_mm,c1_per_m,c2_per_m\n";
+  *impl_->decisions_csv << "t_s,state,kind,cycle,tick,cd1_per_m,cd2_per_m,c1_per_m,c2_per_m,u1_per_m,u2_per_m,od1_mm,od2_mm,od3_mm,od4_mm,"
+                           "l1_mm,l2_mm,l3_mm,l4_mm,saturated\n";
 }
 
 void TelemetryPublisher::start() {
@@ -120,6 +131,10 @@ void TelemetryPublisher::start() {
             for (int k = 0; k < r.shape.n; ++k)
               for (int i = 0; i < 3; ++i) m.points_m[static_cast<std::size_t>(k)][static_cast<std::size_t>(i)] = r.shape.pts[k][i];
             I.publish(channel::kShape, m);
+            if (I.shape_csv)
+              *I.shape_csv << r.t_s << ',' << r.state << ',' << 1e3 * m.tip_depth_m << ',' << 1e3 * m.tip_position_m[0] << ','
+                           << 1e3 * m.tip_position_m[1] << ',' << 1e3 * m.tip_position_m[2] << ',' << 1e3 * m.e_pos_m << ','
+                           << m.tip_curvature_per_m[0] << ',' << m.tip_curvature_per_m[1] << '\n';
             break;
           }
           case TelemetryRecord::kController: {
@@ -151,6 +166,15 @@ void TelemetryPublisher::start() {
             m.advance_to_m = c.adv_to;
             m.saturated = c.saturated;
             I.publish(channel::kController, m);
+            if (I.decisions_csv) {
+              static const char* kinds[] = {"start", "guide", "command", "observe", "advance"};
+              std::ofstream& o = *I.decisions_csv;
+              o << r.t_s << ',' << r.state << ',' << (c.kind >= 0 && c.kind <= 4 ? kinds[c.kind] : "?") << ',' << c.cycle << ',' << c.tick << ','
+                << c.cd[0] << ',' << c.cd[1] << ',' << c.c_meas[0] << ',' << c.c_meas[1] << ',' << c.u[0] << ',' << c.u[1];
+              for (int i = 0; i < 4; ++i) o << ',' << 1e3 * c.od[i];
+              for (int i = 0; i < 4; ++i) o << ',' << 1e3 * c.l_set[i];
+              o << ',' << (c.saturated ? 1 : 0) << '\n';
+            }
             break;
           }
           case TelemetryRecord::kDrives: {

@@ -102,6 +102,9 @@ class TelemetryPublisher {
   /// events on stderr. Throws std::runtime_error naming the URL or file that failed.
   TelemetryPublisher(TelemetryRing& ring, const std::string& url, const std::string& log_file, bool echo_events);
   ~TelemetryPublisher();
+  /// Also write DIR/controller_shape.csv (reconstructed tip) and DIR/controller_decisions.csv
+  /// (every PBN_CONTROLLER record) for plots. Before start().
+  void write_csv(const std::string& dir);
   void start();
   /// Drains what is left (until a kEnd record) and stops.
   void stop();
