@@ -45,12 +45,14 @@ TEST(LatencyHistogram, QuantilesAreBinUpperEdgesAndTheMaxIsExact) {
   LatencyHistogram h;
   for (int i = 0; i < 990; ++i) h.add(10'500);  // 10.5 us
   for (int i = 0; i < 9; ++i) h.add(40'200);
-  h.add(2'500'000);  // 2.5 ms: the overflow bin
+  h.add(2'550'000);  // 2.55 ms: a 100 us bin
   EXPECT_EQ(h.count(), 1000u);
   EXPECT_EQ(h.quantile(0.5), 11'000);
   EXPECT_EQ(h.quantile(0.99), 11'000);
   EXPECT_EQ(h.quantile(0.999), 41'000);
-  EXPECT_EQ(h.quantile(1.0), 2'500'000);
+  EXPECT_EQ(h.quantile(1.0), 2'550'000);
+  EXPECT_EQ(h.bins()[LatencyHistogram::kFineBins + 15], 1u);
+  h.add(500'000'000);  // half a second: the overflow bin
   EXPECT_EQ(h.bins()[LatencyHistogram::kBins], 1u);
 }
 

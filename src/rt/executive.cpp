@@ -17,7 +17,8 @@ namespace pbn::rt {
 
 void LatencyHistogram::add(std::int64_t ns) noexcept {
   if (ns < 0) ns = 0;
-  const std::int64_t bin = ns / 1000;
+  std::int64_t bin = ns / 1000;
+  if (bin >= kFineBins) bin = kFineBins + (ns - 1'000'000) / 100'000;
   ++bins_[static_cast<std::size_t>(bin < kBins ? bin : kBins)];
   ++count_;
   sum_ += ns;
@@ -31,7 +32,11 @@ std::int64_t LatencyHistogram::quantile(double q) const noexcept {
   std::uint64_t acc = 0;
   for (int i = 0; i <= kBins; ++i) {
     acc += bins_[static_cast<std::size_t>(i)];
-    if (acc >= rank && acc > 0) return i < kBins ? std::min<std::int64_t>((i + 1) * 1000LL, max_) : max_;
+    if (acc >= rank && acc > 0) {
+      if (i >= kBins) return max_;
+      const std::int64_t edge = i < kFineBins ? (i + 1) * 1000LL : 1'000'000LL + (i - kFineBins + 1) * 100'000LL;
+      return std::min(edge, max_);
+    }
   }
   return max_;
 }

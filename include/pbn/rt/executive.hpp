@@ -16,14 +16,16 @@
 
 namespace pbn::rt {
 
-/// Wake-up latency histogram: 1 us bins up to 1 ms, then one overflow bin; the max is exact.
+/// Wake-up latency histogram: 1 us bins up to 1 ms, 100 us bins up to 100 ms, then one
+/// overflow bin; the max is exact.
 class LatencyHistogram {
  public:
-  static constexpr int kBins = 1000;
+  static constexpr int kFineBins = 1000, kCoarseBins = 990;
+  static constexpr int kBins = kFineBins + kCoarseBins;
   void add(std::int64_t ns) noexcept;
   void reset() noexcept { *this = LatencyHistogram{}; }
   std::uint64_t count() const noexcept { return count_; }
-  /// The q-quantile [ns] (bin upper edge; the exact max for q = 1).
+  /// The q-quantile [ns] (the bin's upper edge, at most the max; the exact max for q = 1).
   std::int64_t quantile(double q) const noexcept;
   std::int64_t max_ns() const noexcept { return max_; }
   double mean_ns() const noexcept { return count_ ? static_cast<double>(sum_) / static_cast<double>(count_) : 0.0; }
