@@ -43,6 +43,7 @@ BENCHMARK(BM_Se3Log);
 void BM_Se3Exp(benchmark::State& state) {
   const auto poses = random_poses(1024);
   std::vector<se3::Vector6d> twists;
+  twists.reserve(poses.size());
   for (const auto& X : poses) twists.push_back(se3::log(X));
   std::size_t i = 0;
   for (auto _ : state) benchmark::DoNotOptimize(se3::exp(twists[i++ & 1023]));
@@ -54,6 +55,7 @@ std::vector<Eigen::Vector3d> tips_near_path(const ReferencePath& path) {
   std::mt19937_64 rng(2);
   std::uniform_real_distribution<double> s(0.0, path.length_m()), off(-2e-3, 2e-3);
   std::vector<Eigen::Vector3d> out;
+  out.reserve(1024);
   for (int i = 0; i < 1024; ++i) out.push_back(path.at(s(rng)) + Eigen::Vector3d(off(rng), off(rng), off(rng)));
   return out;
 }
@@ -79,6 +81,7 @@ std::vector<ptf::Curvature> random_demands() {
   std::mt19937_64 rng(3);
   std::uniform_real_distribution<double> u(-150.0, 150.0);
   std::vector<ptf::Curvature> out;
+  out.reserve(1024);
   for (int i = 0; i < 1024; ++i) out.emplace_back(u(rng), u(rng));
   return out;
 }

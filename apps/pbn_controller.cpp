@@ -63,14 +63,14 @@ std::string metrics_json(const pbn::BenchMetrics& m, const pbn::BenchController&
                 m.saturated_ticks, m.holds, m.guard_rejections, m.stopped_by_rule ? "true" : "false", m.fault_t_s, m.safe_t_s,
                 c.state() == pbn::BenchState::kFault ? c.fault_message() : "", m.e_samples, static_cast<unsigned long long>(rc.datagrams),
                 static_cast<unsigned long long>(rc.accepted), static_cast<unsigned long long>(rc.invalid),
-                static_cast<unsigned long long>(rc.wrong_source), static_cast<unsigned long long>(rc.lost), static_cast<unsigned long long>(rc.stale),
-                static_cast<unsigned long long>(rc.duplicates), epoch, scale);
+                static_cast<unsigned long long>(rc.wrong_source), static_cast<unsigned long long>(rc.lost),
+                static_cast<unsigned long long>(rc.stale), static_cast<unsigned long long>(rc.duplicates), epoch, scale);
   return buf;
 }
 
 }  // namespace
 
-int main(int argc, char** argv) {
+static int run(int argc, char** argv) {
   std::string config, log, out, lcm_url, replay;
   bool auto_start = false, quiet = false, url_given = false;
   double stop_depth_mm = -1.0;
@@ -83,13 +83,20 @@ int main(int argc, char** argv) {
       }
       return argv[++i];
     };
-    if (a == "--config") config = next();
-    else if (a == "--log") log = next();
-    else if (a == "--out") out = next();
-    else if (a == "--replay") replay = next();
-    else if (a == "--lcm-url") lcm_url = next(), url_given = true;
-    else if (a == "--auto-start") auto_start = true;
-    else if (a == "--quiet") quiet = true;
+    if (a == "--config")
+      config = next();
+    else if (a == "--log")
+      log = next();
+    else if (a == "--out")
+      out = next();
+    else if (a == "--replay")
+      replay = next();
+    else if (a == "--lcm-url")
+      lcm_url = next(), url_given = true;
+    else if (a == "--auto-start")
+      auto_start = true;
+    else if (a == "--quiet")
+      quiet = true;
     else if (a == "--stop-depth-mm") {
       try {
         stop_depth_mm = std::stod(next());
@@ -169,8 +176,8 @@ int main(int argc, char** argv) {
   });
   if (!quiet) {
     std::fprintf(stderr, "pbn-controller: %s, bus %s, interrogator udp %s:%d (from %s), LCM %s, %.0f Hz (x%.1f time scale)\n",
-                 cfg.file.c_str(), bus->describe().c_str(), cfg.interrogator.bind_host.c_str(), rx->port(), cfg.interrogator.source_host.c_str(),
-                 cfg.lcm.url.empty() ? "off" : cfg.lcm.url.c_str(), cfg.executive.rate_hz, scale);
+                 cfg.file.c_str(), bus->describe().c_str(), cfg.interrogator.bind_host.c_str(), rx->port(),
+                 cfg.interrogator.source_host.c_str(), cfg.lcm.url.empty() ? "off" : cfg.lcm.url.c_str(), cfg.executive.rate_hz, scale);
     for (const std::string& w : exec.setup().warnings) std::fprintf(stderr, "pbn-controller: warning: %s\n", w.c_str());
   }
   // The non-real-time side: commands, the tare's completion, signals.
@@ -192,8 +199,10 @@ int main(int argc, char** argv) {
           buf[n] = '\0';
           for (char* s = std::strtok(buf, "\r\n "); s; s = std::strtok(nullptr, "\r\n ")) {
             const pbn::BenchCommand cmd = pbn::parse_command(s);
-            if (cmd == pbn::BenchCommand::kNone) std::fprintf(stderr, "pbn-controller: unknown command '%s' (start, pause, resume, abort)\n", s);
-            else bench.command(cmd);
+            if (cmd == pbn::BenchCommand::kNone)
+              std::fprintf(stderr, "pbn-controller: unknown command '%s' (start, pause, resume, abort)\n", s);
+            else
+              bench.command(cmd);
           }
         }
       }
@@ -210,14 +219,25 @@ int main(int argc, char** argv) {
   }
   if (!quiet) {
     std::fprintf(stderr, "pbn-controller: %s (exit %d)%s%s\n", pbn::to_string(bench.state()), code,
-                 bench.state() == pbn::BenchState::kFault ? ": " : "", bench.state() == pbn::BenchState::kFault ? bench.fault_message() : "");
-    std::fprintf(stderr,
-                 "pbn-controller: loop %llu cycles, %llu overruns, wake-up latency median %.1f us, p99 %.1f us, p99.9 %.1f us, max %.1f us; "
-                 "telemetry %llu published, %llu dropped\n",
-                 static_cast<unsigned long long>(st.cycles), static_cast<unsigned long long>(st.overruns), st.latency.quantile(0.5) * 1e-3,
-                 st.latency.quantile(0.99) * 1e-3, st.latency.quantile(0.999) * 1e-3, st.latency.max_ns() * 1e-3,
-                 static_cast<unsigned long long>(pub->published()), static_cast<unsigned long long>(ring.dropped()));
+                 bench.state() == pbn::BenchState::kFault ? ": " : "",
+                 bench.state() == pbn::BenchState::kFault ? bench.fault_message() : "");
+    std::fprintf(
+        stderr,
+        "pbn-controller: loop %llu cycles, %llu overruns, wake-up latency median %.1f us, p99 %.1f us, p99.9 %.1f us, max %.1f us; "
+        "telemetry %llu published, %llu dropped\n",
+        static_cast<unsigned long long>(st.cycles), static_cast<unsigned long long>(st.overruns), st.latency.quantile(0.5) * 1e-3,
+        st.latency.quantile(0.99) * 1e-3, st.latency.quantile(0.999) * 1e-3, st.latency.max_ns() * 1e-3,
+        static_cast<unsigned long long>(pub->published()), static_cast<unsigned long long>(ring.dropped()));
     std::printf("%s", mj.c_str());
   }
   return code;
+}
+
+int main(int argc, char** argv) {
+  try {
+    return run(argc, argv);
+  } catch (const std::exception& e) {  // nothing that reaches here moved a drive: setup failed
+    std::fprintf(stderr, "pbn-controller: %s\n", e.what());
+    return pbn::exit_code::kError;
+  }
 }

@@ -77,7 +77,7 @@ int main(int argc, char** argv) {
           SyntheticInsertionConfig cfg;
           cfg.noise.wavelength_noise_pm = noise_pm;
           cfg.sensor.wavelength_noise_pm = std::max(noise_pm, 0.1);
-          cfg.seed = static_cast<std::uint64_t>(k + 1);
+          cfg.seed = static_cast<std::uint64_t>(k) + 1;
           const SyntheticInsertionResult r = run_synthetic_insertion(shape, cfg);
           pos[static_cast<std::size_t>(k)] = r.tip_error_m * 1e3;
           curv[static_cast<std::size_t>(k)] = r.tip_curvature_error_per_m;
@@ -85,8 +85,8 @@ int main(int argc, char** argv) {
       });
     for (auto& t : pool) t.join();
     const Stats p = stats(pos), c = stats(curv);
-    std::printf("%-8s %6.3f %6.3f %6.3f %6.3f   %6.3f %6.3f %6.3f %6.3f\n", shape.name, p.mean, p.std, p.p95, p.max,
-                c.mean, c.std, c.p95, c.max);
+    std::printf("%-8s %6.3f %6.3f %6.3f %6.3f   %6.3f %6.3f %6.3f %6.3f\n", shape.name, p.mean, p.std, p.p95, p.max, c.mean, c.std, c.p95,
+                c.max);
   }
   return 0;
 }

@@ -74,11 +74,16 @@ Args parse(int argc, char** argv) {
     if (k == "-h" || k == "--help") usage("");
     if (i + 1 >= argc) usage("missing value after " + k);
     const char* v = argv[++i];
-    if (k == "--out") a.out = v;
-    else if (k == "--seed") a.seed = parse_int("--seed", v, 0, 1L << 40);
-    else if (k == "--seeds") a.seeds = static_cast<int>(parse_int("--seeds", v, 1, 100000));
-    else if (k == "--evaluations") a.evaluations = static_cast<int>(parse_int("--evaluations", v, 1, 100000));
-    else usage("unknown option " + k);
+    if (k == "--out")
+      a.out = v;
+    else if (k == "--seed")
+      a.seed = parse_int("--seed", v, 0, 1L << 40);
+    else if (k == "--seeds")
+      a.seeds = static_cast<int>(parse_int("--seeds", v, 1, 100000));
+    else if (k == "--evaluations")
+      a.evaluations = static_cast<int>(parse_int("--evaluations", v, 1, 100000));
+    else
+      usage("unknown option " + k);
   }
   if ((a.cmd == "run" || a.cmd == "montecarlo" || a.cmd == "tune") && a.out.empty()) usage(a.cmd + " needs --out");
   return a;
@@ -106,14 +111,14 @@ double mm(double v) { return units::m_to_mm(v); }
 void print_run(const char* label, const SimMetrics& m, bool target) {
   if (target)
     std::printf("%-10s target %.3f mm (true %.3f)  %d cycles  %.1f s simulated  violations %d\n", label, mm(m.target_m),
-                mm(m.true_target_m), m.cycles, m.duration_s,
-                m.permissibility_violations + m.offset_violations + m.reachability_violations);
+                mm(m.true_target_m), m.cycles, m.duration_s, m.permissibility_violations + m.offset_violations + m.reachability_violations);
   else
-    std::printf("%-10s mean %.3f std %.3f max %.3f target %.3f mm | true mean %.3f max %.3f target %.3f | settle %s | "
-                "%d cycles %.1f s | violations %d\n",
-                label, mm(m.mean_m), mm(m.std_m), mm(m.max_m), mm(m.target_m), mm(m.true_mean_m), mm(m.true_max_m),
-                mm(m.true_target_m), m.settle_depth_m < 0 ? "never" : (std::to_string(mm(m.settle_depth_m)).substr(0, 5) + " mm").c_str(),
-                m.cycles, m.duration_s, m.permissibility_violations + m.offset_violations + m.reachability_violations);
+    std::printf(
+        "%-10s mean %.3f std %.3f max %.3f target %.3f mm | true mean %.3f max %.3f target %.3f | settle %s | "
+        "%d cycles %.1f s | violations %d\n",
+        label, mm(m.mean_m), mm(m.std_m), mm(m.max_m), mm(m.target_m), mm(m.true_mean_m), mm(m.true_max_m), mm(m.true_target_m),
+        m.settle_depth_m < 0 ? "never" : (std::to_string(mm(m.settle_depth_m)).substr(0, 5) + " mm").c_str(), m.cycles, m.duration_s,
+        m.permissibility_violations + m.offset_violations + m.reachability_violations);
 }
 
 int cmd_run(const Args& a) {
@@ -182,23 +187,27 @@ int cmd_paper(const Args& a) {
   } rows[] = {{"NLGL-LADRC", {0.17, 0.11, 0.42, 0.16}}, {"NLGL-NADRC", {0.26, 0.13, 0.54, 0.32}}};
   std::printf("Section V: Table II path, 1.5 mm / 1.5 mm start, Table IV parameters, %d seeds, 2 pm FBG noise\n", a.seeds);
   std::printf("(pbn: reconstructed tip, as Table III; the true tip in brackets)\n\n");
-  std::printf("%-11s %-6s %16s %16s %16s %16s %10s %9s\n", "", "", "mean [mm]", "std [mm]", "max [mm]", "target [mm]",
-              "settle", "time [s]");
+  std::printf("%-11s %-6s %16s %16s %16s %16s %10s %9s\n", "", "", "mean [mm]", "std [mm]", "max [mm]", "target [mm]", "settle",
+              "time [s]");
   std::string json = "{\n  \"seeds\": " + std::to_string(a.seeds) + ",\n  \"controllers\": {\n";
   make_dir(out);
   for (int k = 0; k < 2; ++k) {
     const Scenario sc = paper_scenario(k == 1);
     Progress prog;
     const MonteCarloResult mc = run_montecarlo(sc, a.seeds, 1, 0, std::ref(prog));
-    const double pm[4] = {summary_mean(mc, "mean_mm"), summary_mean(mc, "std_mm"), summary_mean(mc, "max_mm"), summary_mean(mc, "target_mm")};
-    const double tm[4] = {summary_mean(mc, "true_mean_mm"), std::nan(""), summary_mean(mc, "true_max_mm"), summary_mean(mc, "true_target_mm")};
+    const double pm[4] = {summary_mean(mc, "mean_mm"), summary_mean(mc, "std_mm"), summary_mean(mc, "max_mm"),
+                          summary_mean(mc, "target_mm")};
+    const double tm[4] = {summary_mean(mc, "true_mean_mm"), std::nan(""), summary_mean(mc, "true_max_mm"),
+                          summary_mean(mc, "true_target_mm")};
     std::printf("%-11s %-6s", rows[k].name, "paper");
     for (double v : rows[k].paper) std::printf(" %16.2f", v);
     std::printf("\n%-11s %-6s", "", "pbn");
     for (int i = 0; i < 4; ++i) {
       char buf[32];
-      if (std::isfinite(tm[i])) std::snprintf(buf, sizeof buf, "%.3f (%.3f)", pm[i], tm[i]);
-      else std::snprintf(buf, sizeof buf, "%.3f", pm[i]);
+      if (std::isfinite(tm[i]))
+        std::snprintf(buf, sizeof buf, "%.3f (%.3f)", pm[i], tm[i]);
+      else
+        std::snprintf(buf, sizeof buf, "%.3f", pm[i]);
       std::printf(" %16s", buf);
     }
     std::printf(" %7.1f mm %9.1f\n", summary_mean(mc, "settle_depth_mm"), summary_mean(mc, "duration_s"));
@@ -222,7 +231,8 @@ int cmd_montecarlo(const Args& a) {
   write_file(a.out + "/summary.json", montecarlo_json(mc, sc.target.enabled));
   std::printf("%s: %d seeds\n", a.scenario.c_str(), a.seeds);
   for (const MetricSummary& s : mc.summary)
-    if (std::isfinite(s.mean)) std::printf("  %-18s mean %8.3f  std %8.3f  min %8.3f  max %8.3f\n", s.name.c_str(), s.mean, s.std, s.min, s.max);
+    if (std::isfinite(s.mean))
+      std::printf("  %-18s mean %8.3f  std %8.3f  min %8.3f  max %8.3f\n", s.name.c_str(), s.mean, s.std, s.min, s.max);
   std::printf("wrote %s/summary.json\n", a.out.c_str());
   if (mc.physics_failures > 0) {
     std::fprintf(stderr, "pbn-sim: %d runs broke their physics checks\n", mc.physics_failures);
@@ -234,8 +244,8 @@ int cmd_montecarlo(const Args& a) {
 int cmd_tune(const Args& a) {
   const Scenario sc = load_scenario(a.scenario);
   const int seeds = std::min(a.seeds, 8);
-  std::printf("tuning %s over %d seeds, at most %d evaluations (cost: mean of true mean + max error [mm])\n",
-              a.scenario.c_str(), seeds, a.evaluations);
+  std::printf("tuning %s over %d seeds, at most %d evaluations (cost: mean of true mean + max error [mm])\n", a.scenario.c_str(), seeds,
+              a.evaluations);
   const bool tty = ::isatty(2) != 0;
   const TuneResult r = tune(sc, seeds, a.evaluations, [&](int k, double c) {
     if (tty) std::fprintf(stderr, "\r  evaluation %3d  cost %8.3f mm", k, c);

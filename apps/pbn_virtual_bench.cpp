@@ -56,17 +56,28 @@ int main(int argc, char** argv) {
         if (i + 1 >= argc) throw std::runtime_error(a + " needs a value");
         return argv[++i];
       };
-      if (a == "--config") config = next();
-      else if (a == "--out") out = next();
-      else if (a == "--fault") faults.push_back(pbn::parse_virtual_fault(next()));
-      else if (a == "--loss") imp.loss = probability(a, next());
-      else if (a == "--reorder") imp.reorder = probability(a, next());
-      else if (a == "--duplicate") imp.duplicate = probability(a, next());
-      else if (a == "--malformed") imp.malformed = probability(a, next());
-      else if (a == "--seed") imp.seed = std::stoull(next());
-      else if (a == "--max-s") max_s = std::stod(next());
-      else if (a == "--quiet") quiet = true;
-      else throw std::runtime_error("unknown argument " + a);
+      if (a == "--config")
+        config = next();
+      else if (a == "--out")
+        out = next();
+      else if (a == "--fault")
+        faults.push_back(pbn::parse_virtual_fault(next()));
+      else if (a == "--loss")
+        imp.loss = probability(a, next());
+      else if (a == "--reorder")
+        imp.reorder = probability(a, next());
+      else if (a == "--duplicate")
+        imp.duplicate = probability(a, next());
+      else if (a == "--malformed")
+        imp.malformed = probability(a, next());
+      else if (a == "--seed")
+        imp.seed = std::stoull(next());
+      else if (a == "--max-s")
+        max_s = std::stod(next());
+      else if (a == "--quiet")
+        quiet = true;
+      else
+        throw std::runtime_error("unknown argument " + a);
     }
     if (config.empty()) throw std::runtime_error("--config FILE is required");
   } catch (const std::exception& e) {
@@ -102,8 +113,8 @@ int main(int argc, char** argv) {
     return vb->controller_silence_s(t) <= 1.0;
   });
   if (!quiet)
-    std::fprintf(stderr, "pbn-virtual-bench: 4 EPOS4 nodes on %s, interrogator to %s at %.0f Hz, x%.1f time scale\n", bus->describe().c_str(),
-                 cfg.virtual_bench.interrogator_target.c_str(), cfg.scenario.run.sample_hz, cfg.time_scale);
+    std::fprintf(stderr, "pbn-virtual-bench: 4 EPOS4 nodes on %s, interrogator to %s at %.0f Hz, x%.1f time scale\n",
+                 bus->describe().c_str(), cfg.virtual_bench.interrogator_target.c_str(), cfg.scenario.run.sample_hz, cfg.time_scale);
   exec.join();
   std::string js = vb->metrics_json(t);
   char extra[96];
@@ -114,8 +125,8 @@ int main(int argc, char** argv) {
     std::ofstream csv(out + "/truth.csv");
     csv << "t_s,depth_mm,tip_x_mm,tip_y_mm,tip_z_mm,e_pos_true_mm\n";
     for (const pbn::TruthRow& r : vb->truth())
-      csv << r.t_s << ',' << m_to_mm(r.depth_m) << ',' << m_to_mm(r.tip_m.x()) << ',' << m_to_mm(r.tip_m.y()) << ',' << m_to_mm(r.tip_m.z()) << ','
-          << m_to_mm(r.e_pos_m) << '\n';
+      csv << r.t_s << ',' << m_to_mm(r.depth_m) << ',' << m_to_mm(r.tip_m.x()) << ',' << m_to_mm(r.tip_m.y()) << ',' << m_to_mm(r.tip_m.z())
+          << ',' << m_to_mm(r.e_pos_m) << '\n';
     std::ofstream ref(out + "/reference.csv");
     ref << "x_mm,y_mm,z_mm\n";
     for (std::size_t i = 0; i < vb->path().size(); ++i)

@@ -50,7 +50,8 @@ TEST(Adrc, LinearObserverEstimatesAConstantDisturbance) {
   a.configure(paper::table4_ladrc().adrc);
   ptf::Curvature c(1.0, -2.0);
   a.reset(ptf::Curvature::Zero());
-  run_observer(a, [](int) { return ptf::Curvature(0.5, 0.5); }, 0.8, 1.0, 600, c);
+  run_observer(
+      a, [](int) { return ptf::Curvature(0.5, 0.5); }, 0.8, 1.0, 600, c);
   EXPECT_NEAR(a.zeta2().x(), 0.8, 1e-3);
   EXPECT_NEAR(a.zeta2().y(), 0.8, 1e-3);
   EXPECT_NEAR(a.zeta1().x(), c.x(), 0.05);
@@ -64,7 +65,8 @@ TEST(Adrc, NonlinearObserverEstimatesAConstantDisturbanceInBothZeta2Readings) {
     a.configure(cfg);
     ptf::Curvature c(0.0, 0.0);
     a.reset(c);
-    run_observer(a, [](int) { return ptf::Curvature::Zero(); }, 0.3, 1.0, 3000, c);
+    run_observer(
+        a, [](int) { return ptf::Curvature::Zero(); }, 0.3, 1.0, 3000, c);
     EXPECT_NEAR(a.zeta2().x(), 0.3, 5e-3) << static_cast<int>(mode);
   }
 }
@@ -77,7 +79,7 @@ TEST(Adrc, ControlLawCancelsTheEstimatedDisturbance) {
   a.reset(ptf::Curvature(1.0, 1.0));
   const AdrcOutput out = a.control(ptf::Curvature(3.0, 1.0));
   EXPECT_DOUBLE_EQ(out.e_kappa.x(), 2.0);
-  EXPECT_DOUBLE_EQ(out.u0.x(), 2.48 * 2.0);  // eq. (8)
+  EXPECT_DOUBLE_EQ(out.u0.x(), 2.48 * 2.0);       // eq. (8)
   EXPECT_DOUBLE_EQ(out.u.x(), 2.48 * 2.0 / 2.0);  // eq. (7) with zeta2 = 0
   EXPECT_DOUBLE_EQ(out.u.y(), 0.0);
 }

@@ -24,8 +24,8 @@ struct InProcessBench {
   long cycles = 0;
   bool count = false;
 
-  InProcessBench(int port, std::vector<VirtualFault> faults = {}) {
-    cfg = load_bench_config(std::string(PBN_SOURCE_DIR) + "/config/virtual-bench.toml");
+  explicit InProcessBench(int port, std::vector<VirtualFault> faults = {})
+      : cfg(load_bench_config(std::string(PBN_SOURCE_DIR) + "/config/virtual-bench.toml")) {
     cfg.interrogator.port = port + 2;
     cfg.virtual_bench.interrogator_target = "127.0.0.1:" + std::to_string(port + 2);
     ctl_bus = std::make_unique<can::UdpBus>(port, "127.0.0.1", port + 1);

@@ -111,9 +111,9 @@ struct Rig {
   MasterConfig mc;
   std::array<DriveConfig, kSegments> dc{};
   double t = 0.0, next_sync = 0.0;
-  explicit Rig(int port, bool csp_hw = true, Mode mode = Mode::kCyclicSynchronousPosition) {
-    master_bus = std::make_unique<can::UdpBus>(port, "127.0.0.1", port + 1);
-    drive_bus = std::make_unique<can::UdpBus>(port + 1, "127.0.0.1", port);
+  explicit Rig(int port, bool csp_hw = true, Mode mode = Mode::kCyclicSynchronousPosition)
+      : master_bus(std::make_unique<can::UdpBus>(port, "127.0.0.1", port + 1)),
+        drive_bus(std::make_unique<can::UdpBus>(port + 1, "127.0.0.1", port)) {
     for (int i = 0; i < kSegments; ++i) {
       SimulatedDriveConfig s;
       s.node_id = i + 1;

@@ -24,7 +24,9 @@ InterrogatorSample sample4x32(std::uint64_t n) {
     for (int k = 0; k < 32; ++k) s.add_peak(c, 1513.0 + 2.4 * k + 0.001 * c);
   return s;
 }
-std::size_t encode(const InterrogatorSample& s, std::uint32_t seq, std::uint8_t* buf) { return encode_datagram(s, seq, 0, buf, kMaxDatagramBytes); }
+std::size_t encode(const InterrogatorSample& s, std::uint32_t seq, std::uint8_t* buf) {
+  return encode_datagram(s, seq, 0, buf, kMaxDatagramBytes);
+}
 // Re-seals a modified datagram with a correct CRC (to reach the checks behind the CRC).
 void reseal(std::uint8_t* b, std::size_t n) {
   const std::uint32_t c = crc32(b, n - 4);
@@ -65,14 +67,16 @@ TEST(Datagram, EveryKindOfBadDatagramIsRefusedWithItsReason) {
     if (seal) reseal(c, m);
     EXPECT_EQ(decode_datagram(c, m, lim, out, h), want) << to_string(want);
   };
-  check(DatagramError::kTooShort, [](std::uint8_t*, std::size_t& m) { m = 20; }, false);
+  check(
+      DatagramError::kTooShort, [](std::uint8_t*, std::size_t& m) { m = 20; }, false);
   check(DatagramError::kBadMagic, [](std::uint8_t* c, std::size_t&) { c[0] = 'X'; });
   check(DatagramError::kBadVersion, [](std::uint8_t* c, std::size_t&) { c[4] = 2; });
   check(DatagramError::kBadHeaderLength, [](std::uint8_t* c, std::size_t&) { c[6] = 40; });
   check(DatagramError::kBadChannelCount, [](std::uint8_t* c, std::size_t&) { c[5] = 3; });
   check(DatagramError::kTooManyPeaks, [](std::uint8_t* c, std::size_t&) { c[32] = 200; });
   check(DatagramError::kLengthMismatch, [](std::uint8_t* c, std::size_t&) { c[32] = 31; });
-  check(DatagramError::kBadCrc, [](std::uint8_t* c, std::size_t&) { c[100] ^= 1; }, false);
+  check(
+      DatagramError::kBadCrc, [](std::uint8_t* c, std::size_t&) { c[100] ^= 1; }, false);
   check(DatagramError::kUnknownFlags, [](std::uint8_t* c, std::size_t&) { c[14] = 1; });
   check(DatagramError::kInterrogatorError, [](std::uint8_t* c, std::size_t&) { c[12] = 1; });
   check(DatagramError::kChannelStatus, [](std::uint8_t* c, std::size_t&) { c[34] = 1; });

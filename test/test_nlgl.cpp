@@ -58,8 +58,7 @@ TEST(Nlgl, FollowingTheDesiredCurvatureTurnsTheTangentToTheDesiredOne) {
   Nlgl g;
   g.configure_target_mode(kCfg);
   const Eigen::Matrix4d X = ptf::make_pose({0.001, 0, 0}, {0.1, 0.2, 1.0}, {1, 0, 0});
-  const Eigen::Vector3d target =
-      X.block<3, 1>(0, 3) + 0.008 * X.block<3, 1>(0, 0).normalized() - 0.003 * X.block<3, 1>(0, 1);
+  const Eigen::Vector3d target = X.block<3, 1>(0, 3) + 0.008 * X.block<3, 1>(0, 0).normalized() - 0.003 * X.block<3, 1>(0, 1);
   const GuidanceResult r = g.step_to_target(X, target);
   const Eigen::Matrix4d Y = ptf::advance(X, r.cd, kCfg.step_m);
   const Eigen::Vector3d Td = (target - X.block<3, 1>(0, 3)).normalized();
@@ -73,7 +72,7 @@ TEST(Nlgl, TheArcLawCommandsTheCircleThroughThePseudoTarget) {
   cfg.law = GuidanceLaw::kArc;
   Nlgl g;
   g.configure_target_mode(cfg);
-  const double k = 20.0, phi = 0.3;  // arc angle
+  const double k = 20.0, phi = 0.3;                                                  // arc angle
   const Eigen::Vector3d on_circle(std::sin(phi) / k, (1 - std::cos(phi)) / k, 0.0);  // body x = T, y = N1
   const GuidanceResult r = g.step_to_target(Eigen::Matrix4d::Identity(), on_circle);
   EXPECT_NEAR(r.cd.x(), k, 1e-9);

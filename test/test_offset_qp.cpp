@@ -31,8 +31,8 @@ TEST(OffsetQp, ExactAndNloptAgreeTo1e9Over10000RandomDemands) {
     ASSERT_TRUE(a.ok() && b.ok());
     ASSERT_EQ(a.saturated, b.saturated) << t.transpose();
     worst = std::max(worst, (a.o - b.o).cwiseAbs().maxCoeff());
-    ASSERT_LT((a.o - b.o).cwiseAbs().maxCoeff(), 1e-9) << "k " << k << " target " << t.transpose() << "\nexact "
-                                                       << a.o.transpose() << "\nnlopt " << b.o.transpose();
+    ASSERT_LT((a.o - b.o).cwiseAbs().maxCoeff(), 1e-9)
+        << "k " << k << " target " << t.transpose() << "\nexact " << a.o.transpose() << "\nnlopt " << b.o.transpose();
     saturated += a.saturated;
   }
   EXPECT_GT(saturated, 2000);

@@ -71,7 +71,7 @@ TEST(Permissibility, ADiagonalPairAheadOfTheOthersMustNotBeDrivenForward) {
   const Offsets s(0.010, 0.002, 0.008, 0.0);  // segments 1 and 3 (a diagonal pair) both ahead
   Offsets v = Offsets::Zero();
   EXPECT_TRUE(check_permissibility(m, s, v).ok());  // the configuration itself is allowed
-  v(2) = 5.5e-3;  // drive segment 3 forward
+  v(2) = 5.5e-3;                                    // drive segment 3 forward
   const PermissibilityCheck c = check_permissibility(m, s, v);
   EXPECT_EQ(c.verdict, Permissibility::kDiagonalPair);
   EXPECT_EQ(c.segment, 2);

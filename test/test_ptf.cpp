@@ -35,8 +35,8 @@ Eigen::Matrix4d integrate_eq1(const Eigen::Matrix4d& X0, const ptf::Curvature& c
 
 TEST(Ptf, AdvanceIsTheExactSolutionOfEquation1) {
   const Eigen::Matrix4d X0 = ptf::make_pose({0.01, -0.02, 0.0}, {0.2, 0.1, 1.0}, {1.0, 0.0, 0.0});
-  for (const ptf::Curvature& c : {ptf::Curvature(6.67, 0.0), ptf::Curvature(-3.0, 4.0), ptf::Curvature(0.0, 0.0),
-                                 ptf::Curvature(50.0, -20.0)}) {
+  for (const ptf::Curvature& c :
+       {ptf::Curvature(6.67, 0.0), ptf::Curvature(-3.0, 4.0), ptf::Curvature(0.0, 0.0), ptf::Curvature(50.0, -20.0)}) {
     const Eigen::Matrix4d exact = ptf::advance(X0, c, 0.055);
     EXPECT_LT(test::max_abs_diff(exact, integrate_eq1(X0, c, 0.055, 4000)), 1e-11) << c.transpose();
   }
@@ -64,10 +64,10 @@ TEST(Ptf, ManySmallStepsCompose) {
 
 TEST(Ptf, PositiveKappa1BendsTheTangentTowardN1) {
   const Eigen::Matrix4d X = ptf::advance(Eigen::Matrix4d::Identity(), {10.0, 0.0}, 0.01);
-  EXPECT_GT(X(1, 0), 0.0);                  // T gained a component along the initial N1 (body y)
-  EXPECT_NEAR(X(2, 0), 0.0, 1e-15);         // and none along N2
+  EXPECT_GT(X(1, 0), 0.0);           // T gained a component along the initial N1 (body y)
+  EXPECT_NEAR(X(2, 0), 0.0, 1e-15);  // and none along N2
   const Eigen::Matrix4d Y = ptf::advance(Eigen::Matrix4d::Identity(), {0.0, 10.0}, 0.01);
-  EXPECT_GT(Y(2, 0), 0.0);                  // positive kappa2 bends toward N2
+  EXPECT_GT(Y(2, 0), 0.0);  // positive kappa2 bends toward N2
 }
 
 TEST(Ptf, ZeroCurvatureIsAStraightLineWithoutTorsion) {

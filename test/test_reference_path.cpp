@@ -15,8 +15,7 @@ namespace {
 // Independent composition of planar arcs: each arc rotates the whole frame about its binormal
 // T x b by kappa L (parallel transport along a circle), and moves the point by the chord.
 Eigen::Vector3d compose_arcs(const std::vector<PathSection>& secs) {
-  Eigen::Vector3d p = Eigen::Vector3d::Zero(), T = Eigen::Vector3d::UnitZ(), N1 = Eigen::Vector3d::UnitX(),
-                  N2 = Eigen::Vector3d::UnitY();
+  Eigen::Vector3d p = Eigen::Vector3d::Zero(), T = Eigen::Vector3d::UnitZ(), N1 = Eigen::Vector3d::UnitX(), N2 = Eigen::Vector3d::UnitY();
   for (const PathSection& s : secs) {
     const double k = s.curvature_per_m, L = s.length_m;
     if (k == 0.0) {

@@ -17,9 +17,9 @@ constexpr double kPi = 3.14159265358979323846;
 double draw_angle(std::mt19937_64& rng, int k) {
   std::uniform_real_distribution<double> u(0.0, 1.0);
   switch (k % 4) {
-    case 0: return u(rng) * kPi * 0.999;                  // generic
-    case 1: return std::pow(10.0, -12.0 + 9.0 * u(rng));  // 1e-12 .. 1e-3
-    case 2: return kPi - std::pow(10.0, -9.0 + 7.0 * u(rng));  // pi - 1e-9 .. pi - 1e-2
+    case 0: return u(rng) * kPi * 0.999;                              // generic
+    case 1: return std::pow(10.0, -12.0 + 9.0 * u(rng));              // 1e-12 .. 1e-3
+    case 2: return kPi - std::pow(10.0, -9.0 + 7.0 * u(rng));         // pi - 1e-9 .. pi - 1e-2
     default: return k % 8 == 3 ? 0.0 : 1e-3 * (1.0 + u(rng) * 1e-3);  // exactly 0, the series boundary
   }
 }
@@ -69,8 +69,8 @@ TEST(Se3, ExpMatchesTheMatrixExponentialSeries) {
 }
 
 TEST(Se3, LogAtExactlyPiReturnsAValidLogarithm) {
-  for (const Eigen::Vector3d& axis : {Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(0, 1, 1).normalized(),
-                                      Eigen::Vector3d(-1, 2, 3).normalized()}) {
+  for (const Eigen::Vector3d& axis :
+       {Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(0, 1, 1).normalized(), Eigen::Vector3d(-1, 2, 3).normalized()}) {
     Eigen::Matrix4d X = Eigen::Matrix4d::Identity();
     X.topLeftCorner<3, 3>() = Eigen::AngleAxisd(kPi, axis).toRotationMatrix();
     X.topRightCorner<3, 1>() << 0.1, -0.2, 0.3;
@@ -80,9 +80,7 @@ TEST(Se3, LogAtExactlyPiReturnsAValidLogarithm) {
   }
 }
 
-TEST(Se3, LogOfTheIdentityIsZero) {
-  EXPECT_LT(se3::log(Eigen::Matrix4d::Identity()).cwiseAbs().maxCoeff(), 1e-300);
-}
+TEST(Se3, LogOfTheIdentityIsZero) { EXPECT_LT(se3::log(Eigen::Matrix4d::Identity()).cwiseAbs().maxCoeff(), 1e-300); }
 
 TEST(Se3, SlightlyNonOrthogonalInputIsProjectedInsteadOfGivingNaN) {
   // A rotation near pi perturbed by 1e-7: acos-based logs return NaN on such input.

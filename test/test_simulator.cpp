@@ -118,7 +118,8 @@ TEST(Simulator, ACalibrationFileFromARunReplacesTheTare) {
   EXPECT_TRUE(stale.metrics.physics_ok());
   EXPECT_GT(stale.metrics.true_mean_m, 1e-3);
   // A bad file is refused at load, naming the key.
-  std::ofstream(::testing::TempDir() + "/bad_ref.toml") << "[path]\nsections = [ { length_mm = 50.0 } ]\n[sensor]\nreference_file = \"nope.csv\"\n";
+  std::ofstream(::testing::TempDir() + "/bad_ref.toml")
+      << "[path]\nsections = [ { length_mm = 50.0 } ]\n[sensor]\nreference_file = \"nope.csv\"\n";
   try {
     load_scenario(::testing::TempDir() + "/bad_ref.toml");
     FAIL();
@@ -138,8 +139,8 @@ TEST(Simulator, TheBenchsFeedbackReconstructedCurvatureAlsoRuns) {
 TEST(Simulator, OutputsCarryTheDocumentedKeysAndColumns) {
   const SimResult r = simulate(default_scenario(), true);
   const std::string json = metrics_json(r.metrics, false);
-  for (const char* k : {"mean_mm", "std_mm", "max_mm", "target_mm", "true_mean_mm", "true_max_mm", "true_target_mm",
-                        "duration_s", "cycles", "depth_mm", "max_offset_mm", "permissibility_violations", "settle_depth_mm"})
+  for (const char* k : {"mean_mm", "std_mm", "max_mm", "target_mm", "true_mean_mm", "true_max_mm", "true_target_mm", "duration_s", "cycles",
+                        "depth_mm", "max_offset_mm", "permissibility_violations", "settle_depth_mm"})
     EXPECT_NE(json.find(std::string("\"") + k + "\""), std::string::npos) << k;
   const std::string csv = trajectory_csv(r.trajectory);
   const std::string header = csv.substr(0, csv.find('\n'));

@@ -109,8 +109,9 @@ TEST(SocketCan, TheControllerAndTheVirtualBenchRunAnInsertionOnVcan0) {
   const pid_t cd = spawn({env("PBN_CANDUMP", "/usr/bin/candump"), "-L", "vcan0"}, "/tmp/pbn-candump-run.log");
   const pid_t vb = spawn({apps + "/pbn-virtual-bench", "--config", cfg, "--out", "/tmp"}, "/tmp/pbn-vb.log");
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
-  const pid_t ctl = spawn({apps + "/pbn-controller", "--config", cfg, "--auto-start", "--stop-depth-mm", "2", "--lcm-url", "", "--out", "/tmp"},
-                          "/tmp/pbn-ctl.log");
+  const pid_t ctl =
+      spawn({apps + "/pbn-controller", "--config", cfg, "--auto-start", "--stop-depth-mm", "2", "--lcm-url", "", "--out", "/tmp"},
+            "/tmp/pbn-ctl.log");
   int status = 0;
   waitpid(ctl, &status, 0);
   int vb_status = 0;

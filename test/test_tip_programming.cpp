@@ -25,7 +25,6 @@ struct Fixture {
   }
 };
 
-
 // Dense re-check of a finished program, independent of the planner's own verification.
 void expect_permissible_throughout(const Fixture& f, const TipProgram& p) {
   const double lead = p.start_m.maxCoeff();
@@ -136,8 +135,8 @@ TEST(TipProgramming, EveryQpSolutionIsReachedPermissiblyFromEveryReachableConfig
     const Offsets s = Offsets::Constant(lead(rng) - o_now.maxCoeff()) + o_now;
     const Offsets od = f.qp.solve({u(rng), u(rng)}).o;
     const TipProgram p = f.prog.plan(s, od, 5 * kMm);
-    ASSERT_TRUE(p.ok()) << "k " << k << ": " << to_string(p.violation.verdict) << " at t = " << p.violation_time_s
-                        << "\ns  " << s.transpose() << "\nod " << od.transpose();
+    ASSERT_TRUE(p.ok()) << "k " << k << ": " << to_string(p.violation.verdict) << " at t = " << p.violation_time_s << "\ns  "
+                        << s.transpose() << "\nod " << od.transpose();
     ASSERT_LT((relative_offsets(p.end_m) - od).cwiseAbs().maxCoeff(), 1e-11);
     ASSERT_NEAR(p.end_m.maxCoeff(), s.maxCoeff(), 1e-15);
     branches.insert(p.branch);
@@ -148,7 +147,7 @@ TEST(TipProgramming, EveryQpSolutionIsReachedPermissiblyFromEveryReachableConfig
 
 TEST(TipProgramming, DrivingADiagonalPairFurtherAheadIsRefused) {
   Fixture f;
-  const Offsets s(10 * kMm, 0.0, 8 * kMm, 0.0);  // 1 and 3 (a diagonal pair) ahead of 2 and 4
+  const Offsets s(10 * kMm, 0.0, 8 * kMm, 0.0);    // 1 and 3 (a diagonal pair) ahead of 2 and 4
   const Offsets od(10 * kMm, 0.0, 10 * kMm, 0.0);  // would drive 3 forward while they lead
   const TipProgram p = f.prog.plan(s, od, 5 * kMm);
   EXPECT_EQ(p.status, PlanStatus::kNotPermissible);
@@ -204,7 +203,7 @@ TEST(OffsetDiscrepancy, SegmentsOnTheInsideOfABendNeedLessInsertion) {
   const double delta = 0.75e-3 * std::sqrt(0.5);
   const Offsets corr = d.correction_m();
   EXPECT_NEAR(corr(0), delta * 3.14159265358979 / 2.0, 1e-12);  // an arc of length L (1 - kappa delta)
-  EXPECT_NEAR(corr(1), -corr(0), 1e-12);                          // segment 2 at 135 deg: outside
+  EXPECT_NEAR(corr(1), -corr(0), 1e-12);                        // segment 2 at 135 deg: outside
   const Offsets s(0.05, 0.05, 0.05, 0.05);
   EXPECT_LT((d.distal_from_insertion(d.insertion_from_distal(s)) - s).norm(), 1e-15);
   EXPECT_LT(d.insertion_from_distal(s)(0), s(0));

@@ -25,14 +25,16 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
   BenchConfig c;
   c.file = name;
   std::string scen;
-  if (!r.string(&root, "", "scenario", scen, {})) r.fail(nullptr, "'scenario' (the scenario file with the controller, path and sensor) is required");
+  if (!r.string(&root, "", "scenario", scen, {}))
+    r.fail(nullptr, "'scenario' (the scenario file with the controller, path and sensor) is required");
   const std::string scen_path = scen.empty() || scen[0] == '/' ? scen : base_dir + "/" + scen;
   c.scenario = load_scenario(scen_path);
   if (c.scenario.target.enabled) r.fail(root.get("scenario"), "scenario: the bench follows a [path]; target mode is simulator-only");
   r.number(&root, "", "time_scale", c.time_scale, 1.0, 20.0);
   // The simulator's virtual FBG at the tip has no bench counterpart: the model-corrected estimate
   // (PotentialCurvatureEstimator) stands in for "potential" (docs/bench.md).
-  if (c.scenario.run.curvature_feedback == CurvatureFeedback::kPotential) c.scenario.run.curvature_feedback = CurvatureFeedback::kModelCorrected;
+  if (c.scenario.run.curvature_feedback == CurvatureFeedback::kPotential)
+    c.scenario.run.curvature_feedback = CurvatureFeedback::kModelCorrected;
   double v = 0.0;
 
   if (const toml::table* e = r.table("executive", {"rate_hz", "priority", "cpu", "lock_memory"})) {
@@ -41,9 +43,10 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
     if (r.number(e, "executive", "cpu", v, -1.0, 1023.0)) c.executive.cpu = static_cast<int>(v);
     r.boolean(e, "executive", "lock_memory", c.executive.lock_memory);
   }
-  if (const toml::table* t = r.table("can", {"bus", "virtual_bus", "cycle_hz", "master_node_id", "master_heartbeat_ms", "drive_heartbeat_ms",
-                                             "heartbeat_loss_factor", "consumer_timeout_ms", "boot_timeout_s", "boot_attempts",
-                                             "sdo_timeout_ms", "sdo_attempts", "enable_timeout_s", "feedback_timeout_cycles"})) {
+  if (const toml::table* t =
+          r.table("can", {"bus", "virtual_bus", "cycle_hz", "master_node_id", "master_heartbeat_ms", "drive_heartbeat_ms",
+                          "heartbeat_loss_factor", "consumer_timeout_ms", "boot_timeout_s", "boot_attempts", "sdo_timeout_ms",
+                          "sdo_attempts", "enable_timeout_s", "feedback_timeout_cycles"})) {
     r.string(t, "can", "bus", c.bus, {});
     r.string(t, "can", "virtual_bus", c.virtual_bus, {});
     r.number(t, "can", "cycle_hz", c.can_cycle_hz, 10.0, 1000.0);
@@ -61,13 +64,14 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
   }
   c.master.sync_period_s = 1.0 / c.can_cycle_hz;
   if (c.time_scale != 1.0 && c.bus.rfind("socketcan:", 0) == 0)
-    r.fail(root.get("time_scale"), "time_scale must be 1 on a real CAN bus (can.bus = \"" + c.bus + "\"); it speeds up the virtual bench only");
+    r.fail(root.get("time_scale"),
+           "time_scale must be 1 on a real CAN bus (can.bus = \"" + c.bus + "\"); it speeds up the virtual bench only");
 
   canopen::DriveConfig d;
   std::array<int, kSegments> ids{{1, 2, 3, 4}};
-  if (const toml::table* t = r.table("drives", {"node_ids", "mode", "encoder_counts_per_turn", "gear_ratio", "lead_mm", "min_position_mm",
-                                                "max_position_mm", "max_speed_mm_s", "acceleration_mm_s2", "quick_stop_deceleration_mm_s2",
-                                                "following_window_mm"})) {
+  if (const toml::table* t =
+          r.table("drives", {"node_ids", "mode", "encoder_counts_per_turn", "gear_ratio", "lead_mm", "min_position_mm", "max_position_mm",
+                             "max_speed_mm_s", "acceleration_mm_s2", "quick_stop_deceleration_mm_s2", "following_window_mm"})) {
     double n[kSegments];
     if (r.numbers(t, "drives", "node_ids", n, kSegments, 1.0, 127.0))
       for (int i = 0; i < kSegments; ++i) ids[static_cast<std::size_t>(i)] = static_cast<int>(n[i]);
@@ -123,8 +127,8 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
     r.number(t, "lcm", "drives_hz", c.lcm.drives_hz, 0.0, 1000.0);
     r.number(t, "lcm", "stats_hz", c.lcm.stats_hz, 0.0, 100.0);
   }
-  if (const toml::table* t = r.table("safety", {"speed_margin", "offset_tolerance_mm", "position_tolerance_mm", "settle_timeout_s",
-                                                "safe_state_timeout_s"})) {
+  if (const toml::table* t =
+          r.table("safety", {"speed_margin", "offset_tolerance_mm", "position_tolerance_mm", "settle_timeout_s", "safe_state_timeout_s"})) {
     r.number(t, "safety", "speed_margin", c.safety.speed_margin, 1.0, 2.0);
     if (r.number(t, "safety", "offset_tolerance_mm", v, 0.0, 1.0)) c.safety.offset_tolerance_m = mm_to_m(v);
     if (r.number(t, "safety", "position_tolerance_mm", v, 0.0, 1.0, true)) c.safety.position_tolerance_m = mm_to_m(v);
@@ -143,7 +147,7 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
   if (c.executive.rate_hz < c.can_cycle_hz) r.fail(root.get("can"), "can.cycle_hz must not exceed executive.rate_hz");
   if (c.executive.rate_hz * c.time_scale > 20000.0)
     r.fail(root.get("time_scale"), "executive.rate_hz x time_scale = " + Reader::fmt(c.executive.rate_hz * c.time_scale) +
-                                        " wake-ups per second is out of range: allowed up to 20000");
+                                       " wake-ups per second is out of range: allowed up to 20000");
   // Every drive's own checks (node ids, limits, heartbeat times), located at their table.
   try {
     canopen::DriveLink probe;
@@ -151,7 +155,8 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
     for (int i = 0; i < kSegments; ++i)
       for (int j = 0; j < i; ++j)
         if (ids[static_cast<std::size_t>(i)] == ids[static_cast<std::size_t>(j)])
-          throw std::invalid_argument("drives.node_ids: node " + std::to_string(ids[static_cast<std::size_t>(i)]) + " is used by two segments");
+          throw std::invalid_argument("drives.node_ids: node " + std::to_string(ids[static_cast<std::size_t>(i)]) +
+                                      " is used by two segments");
   } catch (const std::invalid_argument& e) {
     const std::string msg = e.what();
     r.fail(root.get(msg.rfind("can.", 0) == 0 ? "can" : "drives"), msg);

@@ -262,8 +262,10 @@ void BenchController::push_stats(double t) noexcept {
   std::int64_t over = 0;
   for (int i = 0; i <= rt::LatencyHistogram::kBins; ++i) {
     const auto v = static_cast<std::int64_t>(x.latency.bins()[static_cast<std::size_t>(i)]);
-    if (i < 200) s.bins[i] = v;
-    else over += v;
+    if (i < 200)
+      s.bins[i] = v;
+    else
+      over += v;
   }
   s.bins[200] = over;
   const interrogator::ReceiverCounters& rc = rx_->counters();
@@ -307,7 +309,9 @@ void BenchController::start_cycle(double t) noexcept {
       ptf::advance(F, cd_reach_, adv_len_ / n);
       const NoGoHit h = zones_.check_capsule(a, F.p, zones_.capsule_radius_m());
       if (h.hit) {
-        fault(t, "no-go-predicted", "the next advance (%.2f mm with c^d = (%.2f, %.2f) 1/m) would bring the needle within %.2f mm of no-go zone %d (\"%s\"); stopped before it",
+        fault(t, "no-go-predicted",
+              "the next advance (%.2f mm with c^d = (%.2f, %.2f) 1/m) would bring the needle within %.2f mm of no-go zone %d (\"%s\"); "
+              "stopped before it",
               units::m_to_mm(adv_len_), cd_.x(), cd_.y(), units::m_to_mm(zones_.capsule_radius_m()), h.zone,
               zones_.zones()[static_cast<std::size_t>(h.zone)].name.c_str());
         return;
@@ -332,7 +336,8 @@ ptf::Curvature BenchController::feedback() const noexcept {
 void BenchController::start_tick(double t) noexcept {
   const RunConfig& run = cfg_.scenario.run;
   c_meas_ = feedback();
-  const bool converged = ticks_ > 0 && remaining_ <= 1e-12 && t_prog_ >= run.llc_min_s - 1e-12 && (cd_reach_ - c_meas_).norm() < run.llc_tolerance_per_m;
+  const bool converged =
+      ticks_ > 0 && remaining_ <= 1e-12 && t_prog_ >= run.llc_min_s - 1e-12 && (cd_reach_ - c_meas_).norm() < run.llc_tolerance_per_m;
   if (converged || t_prog_ >= run.max_programming_s - 1e-12) {
     metrics_.llc_ticks += ticks_;
     metrics_.programming_s += t_prog_;
@@ -415,8 +420,8 @@ bool BenchController::guard(double t, const Offsets& p, const Offsets& v, const 
     std::snprintf(detail, kDetail, "max offset %.4f mm > o_max %.4f mm", units::m_to_mm(o.maxCoeff()), units::m_to_mm(o_max));
   }
   if (why == nullptr) {
-    const double vmax = std::max(cfg_.scenario.controller.programming.nu_s_mps, cfg_.scenario.controller.programming.nu_all_mps) *
-                        cfg_.safety.speed_margin;
+    const double vmax =
+        std::max(cfg_.scenario.controller.programming.nu_s_mps, cfg_.scenario.controller.programming.nu_all_mps) * cfg_.safety.speed_margin;
     const double step = (p - s_sent_).cwiseAbs().maxCoeff(), elapsed = std::max(t - sent_t_, 0.0);
     if (step > vmax * elapsed + 1e-9) {
       why = "speed limit";
@@ -495,8 +500,8 @@ bool BenchController::cycle(double t) noexcept {
     } else if (state_ != BenchState::kConnect) {
       const double silent = have_sample_ ? t - last_sample_t_ : t - t_state_;
       if (silent > cfg_.watchdog.silence_fault_s)
-        fault(t, "interrogator-silent", "no valid interrogator sample for %.2f s (limit %.2f s; %llu invalid, %llu from other sources)", silent,
-              cfg_.watchdog.silence_fault_s, static_cast<unsigned long long>(rx_->counters().invalid),
+        fault(t, "interrogator-silent", "no valid interrogator sample for %.2f s (limit %.2f s; %llu invalid, %llu from other sources)",
+              silent, cfg_.watchdog.silence_fault_s, static_cast<unsigned long long>(rx_->counters().invalid),
               static_cast<unsigned long long>(rx_->counters().wrong_source));
     }
     if (cmd == BenchCommand::kAbort && state_ != BenchState::kFault) {
@@ -539,20 +544,21 @@ bool BenchController::cycle(double t) noexcept {
           int k = 0;
           for (int f = 0; f < sc.fibers; ++f)
             for (int g = 0; g < sc.gratings; ++g)
-              for (int c = 0; c < sc.cores; ++c) r->reference.nm[k++] = ref.nm[static_cast<std::size_t>(f)][static_cast<std::size_t>(c)][static_cast<std::size_t>(g)];
+              for (int c = 0; c < sc.cores; ++c)
+                r->reference.nm[k++] = ref.nm[static_cast<std::size_t>(f)][static_cast<std::size_t>(c)][static_cast<std::size_t>(g)];
           ring_->commit();
         }
         s_cmd_ = s_sent_ = actual_distal();
         sent_t_ = t;
         ctl_.reset(pipe_.estimate().tip_curvature);
-        event(t, 0, "tared", ts == 3 ? "references from %d samples of the straight needle" : "references loaded (%d)", ts == 3 ? tare_count_ : 0);
+        event(t, 0, "tared", ts == 3 ? "references from %d samples of the straight needle" : "references loaded (%d)",
+              ts == 3 ? tare_count_ : 0);
         enter(BenchState::kReady, t);
       }
       break;
     }
     case BenchState::kReady:
       if ((cmd == BenchCommand::kStart || auto_start_) && fresh) {
-        t_begin_ = t_begin_;  // run time counts from begin()
         push_controller(t, kKindStart);
         start_cycle(t);
       }
@@ -565,8 +571,8 @@ bool BenchController::cycle(double t) noexcept {
         held_from_ = state_;
         hold_t0_ = t;
         ++metrics_.holds;
-        event(t, 1, paused_ ? "paused" : "interrogator-stale", paused_ ? "operator pause; holding" : "no valid interrogator sample for %.0f ms; holding",
-              (t - last_sample_t_) * 1e3);
+        event(t, 1, paused_ ? "paused" : "interrogator-stale",
+              paused_ ? "operator pause; holding" : "no valid interrogator sample for %.0f ms; holding", (t - last_sample_t_) * 1e3);
         enter(BenchState::kHolding, t);
         break;
       }
@@ -620,9 +626,14 @@ bool BenchController::cycle(double t) noexcept {
       if (all) {
         metrics_.safe_t_s = t - t_begin_;
         metrics_.duration_s = metrics_.duration_s > 0 ? metrics_.duration_s : t - t_begin_;
-        const int code = state_ == BenchState::kDone ? exit_code::kDone : state_ == BenchState::kAborted ? exit_code::kAborted : exit_code::kFaultSafe;
-        event(t, state_ == BenchState::kFault ? 2 : 0, "safe-state", "every drive stopped and holding %.0f ms after the %s", (t - t_state_) * 1e3,
-              state_ == BenchState::kDone ? "end" : state_ == BenchState::kAborted ? "abort" : "fault");
+        const int code = state_ == BenchState::kDone      ? exit_code::kDone
+                         : state_ == BenchState::kAborted ? exit_code::kAborted
+                                                          : exit_code::kFaultSafe;
+        event(t, state_ == BenchState::kFault ? 2 : 0, "safe-state", "every drive stopped and holding %.0f ms after the %s",
+              (t - t_state_) * 1e3,
+              state_ == BenchState::kDone      ? "end"
+              : state_ == BenchState::kAborted ? "abort"
+                                               : "fault");
         exit_code_.store(code, std::memory_order_release);
         if (claim(TelemetryRecord::kEnd, t) != nullptr) ring_->commit();
         return false;

@@ -16,6 +16,40 @@
 #include "pbn/sensing/potential_estimator.hpp"
 
 namespace pbn {
+namespace {
+
+// LCM's generated decoders size their arrays from counts in the data before checking them
+// against the buffer: a hostile count throws std::length_error or allocates gigabytes. The counts
+// are peeked (LCM is big-endian, after the 8-byte fingerprint) and bounded first, and any
+// exception is a failed decode.
+std::int64_t peek(const lcm::LogEvent& ev, int offset, int bytes) {
+  if (offset < 0 || offset + bytes > ev.datalen) return -1;
+  const auto* p = static_cast<const std::uint8_t*>(ev.data) + offset;
+  std::uint64_t u = 0;
+  for (int i = 0; i < bytes; ++i) u = (u << 8) | p[i];
+  const std::uint64_t sign = std::uint64_t{1} << (8 * bytes - 1);
+  return (u & sign) ? static_cast<std::int64_t>(u) - static_cast<std::int64_t>(sign << 1) : static_cast<std::int64_t>(u);
+}
+template <typename M>
+bool decode(const lcm::LogEvent& ev, M& m) {
+  try {
+    return m.decode(ev.data, 0, ev.datalen) >= 0;
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+bool plausible_peaks(const lcm::LogEvent& ev) {
+  const std::int64_t channels = peek(ev, 8 + 24, 2);  // after utime, t_s, sample_number
+  if (channels < 0 || channels > kMaxChannels) return false;
+  const std::int64_t peaks = peek(ev, 8 + 26 + 2 * static_cast<int>(channels), 4);
+  return peaks >= 0 && peaks <= static_cast<std::int64_t>(kMaxChannels) * kMaxPeaksPerChannel;
+}
+bool plausible_reference(const lcm::LogEvent& ev) {
+  const std::int64_t values = peek(ev, 8 + 8 + 6, 4);  // after utime, fibers, gratings, cores
+  return values >= 0 && values <= static_cast<std::int64_t>(kMaxFibers) * kMaxGratings * kMaxCores;
+}
+
+}  // namespace
 
 ReplayReport replay_log(const BenchConfig& cfg, const std::string& file) {
   lcm::LogFile log(file, "r");
@@ -36,7 +70,8 @@ ReplayReport replay_log(const BenchConfig& cfg, const std::string& file) {
     ++R.events;
     if (ev->channel == channel::kReference) {
       pbn::fbg_reference_t m;
-      if (m.decode(ev->data, 0, ev->datalen) < 0 || m.fibers != sc.sensor.fibers || m.gratings != sc.sensor.gratings || m.cores != sc.sensor.cores) {
+      if (!plausible_reference(*ev) || !decode(*ev, m) || m.fibers != sc.sensor.fibers || m.gratings != sc.sensor.gratings ||
+          m.cores != sc.sensor.cores || m.num_values != m.fibers * m.gratings * m.cores) {
         ++R.undecodable;
         continue;
       }
@@ -44,14 +79,24 @@ ReplayReport replay_log(const BenchConfig& cfg, const std::string& file) {
       int k = 0;
       for (int f = 0; f < m.fibers; ++f)
         for (int g = 0; g < m.gratings; ++g)
-          for (int c = 0; c < m.cores; ++c) ref.nm[static_cast<std::size_t>(f)][static_cast<std::size_t>(c)][static_cast<std::size_t>(g)] = m.wavelength_nm[static_cast<std::size_t>(k++)];
+          for (int c = 0; c < m.cores; ++c)
+            ref.nm[static_cast<std::size_t>(f)][static_cast<std::size_t>(c)][static_cast<std::size_t>(g)] =
+                m.wavelength_nm[static_cast<std::size_t>(k++)];
       pipe->set_reference(ref);
       pipe->reset();
       est.reset();
       ctl->reset(pipe->estimate().tip_curvature);
     } else if (ev->channel == channel::kPeaks) {
       pbn::fbg_peaks_t m;
-      if (m.decode(ev->data, 0, ev->datalen) < 0 || m.num_channels > kMaxChannels) {
+      // A log is input from outside: the counts must describe the wavelength array exactly.
+      bool ok = plausible_peaks(*ev) && decode(*ev, m) && m.num_channels >= 0 && m.num_channels <= kMaxChannels;
+      long total = 0;
+      for (int c = 0; ok && c < m.num_channels; ++c) {
+        const int k = m.peak_count[static_cast<std::size_t>(c)];
+        ok = k >= 0 && k <= kMaxPeaksPerChannel;
+        total += k;
+      }
+      if (!ok || total != m.num_peaks) {
         ++R.undecodable;
         continue;
       }
@@ -60,7 +105,8 @@ ReplayReport replay_log(const BenchConfig& cfg, const std::string& file) {
       sample.sequence = static_cast<std::uint64_t>(m.sample_number);
       int k = 0;
       for (int c = 0; c < m.num_channels; ++c)
-        for (int i = 0; i < m.peak_count[static_cast<std::size_t>(c)]; ++i) sample.add_peak(c, m.wavelength_nm[static_cast<std::size_t>(k++)]);
+        for (int i = 0; i < m.peak_count[static_cast<std::size_t>(c)]; ++i)
+          sample.add_peak(c, m.wavelength_nm[static_cast<std::size_t>(k++)]);
       Offsets d;
       for (int i = 0; i < 4; ++i) d(i) = m.segment_tip_depth_m[i];
       const ShapeEstimate& e = pipe->update(sample, d, m.t_s);
@@ -68,7 +114,7 @@ ReplayReport replay_log(const BenchConfig& cfg, const std::string& file) {
       ++R.samples;
     } else if (ev->channel == channel::kController) {
       pbn::controller_state_t m;
-      if (m.decode(ev->data, 0, ev->datalen) < 0) {
+      if (!decode(*ev, m)) {
         ++R.undecodable;
         continue;
       }
@@ -109,7 +155,8 @@ ReplayReport replay_log(const BenchConfig& cfg, const std::string& file) {
     }
   }
   constexpr double kTol = 1e-9;
-  R.reproduced = R.guides > 0 && R.undecodable == 0 && R.max_cd_diff <= kTol && R.max_c_diff <= kTol && R.max_od_diff <= kTol && R.max_zeta_diff <= kTol;
+  R.reproduced = R.guides > 0 && R.undecodable == 0 && R.max_cd_diff <= kTol && R.max_c_diff <= kTol && R.max_od_diff <= kTol &&
+                 R.max_zeta_diff <= kTol;
   char buf[768];
   std::snprintf(buf, sizeof buf,
                 "replay %s: %ld events, %ld interrogator samples, %ld guidance steps, %ld commands, %ld observer updates, %ld advances\n"

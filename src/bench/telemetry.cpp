@@ -169,8 +169,8 @@ void TelemetryPublisher::start() {
             if (I.decisions_csv) {
               static const char* kinds[] = {"start", "guide", "command", "observe", "advance"};
               std::ofstream& o = *I.decisions_csv;
-              o << r.t_s << ',' << r.state << ',' << (c.kind >= 0 && c.kind <= 4 ? kinds[c.kind] : "?") << ',' << c.cycle << ',' << c.tick << ','
-                << c.cd[0] << ',' << c.cd[1] << ',' << c.c_meas[0] << ',' << c.c_meas[1] << ',' << c.u[0] << ',' << c.u[1];
+              o << r.t_s << ',' << r.state << ',' << (c.kind >= 0 && c.kind <= 4 ? kinds[c.kind] : "?") << ',' << c.cycle << ',' << c.tick
+                << ',' << c.cd[0] << ',' << c.cd[1] << ',' << c.c_meas[0] << ',' << c.c_meas[1] << ',' << c.u[0] << ',' << c.u[1];
               for (int i = 0; i < 4; ++i) o << ',' << 1e3 * c.od[i];
               for (int i = 0; i < 4; ++i) o << ',' << 1e3 * c.l_set[i];
               o << ',' << (c.saturated ? 1 : 0) << '\n';
@@ -212,7 +212,10 @@ void TelemetryPublisher::start() {
             m.text = r.event.text;
             I.publish(channel::kEvent, m);
             if (I.echo)
-              std::fprintf(stderr, "[%9.3f s] %-7s %-22s %s\n", r.t_s, m.severity == 2 ? "FAULT" : m.severity == 1 ? "warning" : "info",
+              std::fprintf(stderr, "[%9.3f s] %-7s %-22s %s\n", r.t_s,
+                           m.severity == 2   ? "FAULT"
+                           : m.severity == 1 ? "warning"
+                                             : "info",
                            m.code.c_str(), m.text.c_str());
             break;
           }

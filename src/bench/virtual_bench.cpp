@@ -31,9 +31,12 @@ VirtualFault parse_virtual_fault(const std::string& spec) {
   while (std::getline(head, part, ':')) f.args.push_back(part);
   const std::string trig = spec.substr(at + 1);
   try {
-    if (trig.rfind("t=", 0) == 0) f.at_t = std::stod(trig.substr(2));
-    else if (trig.rfind("depth=", 0) == 0) f.at_depth_m = units::mm_to_m(std::stod(trig.substr(6)));
-    else throw std::invalid_argument("trigger");
+    if (trig.rfind("t=", 0) == 0)
+      f.at_t = std::stod(trig.substr(2));
+    else if (trig.rfind("depth=", 0) == 0)
+      f.at_depth_m = units::mm_to_m(std::stod(trig.substr(6)));
+    else
+      throw std::invalid_argument("trigger");
     if (f.kind == "drive-fault" || f.kind == "heartbeat-loss") {
       const int seg = f.args.empty() ? 0 : std::stoi(f.args[0]);
       if (seg < 1 || seg > kSegments) throw std::invalid_argument("segment");
@@ -76,7 +79,13 @@ class VirtualBench::Gate final : public can::Bus {
 };
 
 VirtualBench::VirtualBench(const BenchConfig& cfg, can::Bus& bus, const Impairments& imp, std::vector<VirtualFault> faults)
-    : cfg_(cfg), gate_(new Gate(bus)), raw_(bus), imp_(imp), faults_(std::move(faults)), path_(cfg.scenario.build_path()), net_rng_(imp.seed) {
+    : cfg_(cfg),
+      gate_(new Gate(bus)),
+      raw_(bus),
+      imp_(imp),
+      faults_(std::move(faults)),
+      path_(cfg.scenario.build_path()),
+      net_rng_(imp.seed) {
   const Scenario& sc = cfg_.scenario;
   const std::string& tgt = cfg_.virtual_bench.interrogator_target;
   const auto colon = tgt.rfind(':');
@@ -246,15 +255,16 @@ std::string VirtualBench::metrics_json(double t) const {
   unsigned following = 0;
   for (const auto& d : drives_) following += d.following_error_faults();
   char js[1600];
-  std::snprintf(js, sizeof js,
-                "{\n  \"true_mean_mm\": %.6f,\n  \"true_std_mm\": %.6f,\n  \"true_max_mm\": %.6f,\n  \"true_target_mm\": %.6f,\n"
-                "  \"true_goal_distance_mm\": %.6f,\n  \"depth_mm\": %.4f,\n  \"duration_s\": %.3f,\n  \"datagrams_sent\": %ld,\n"
-                "  \"datagrams_dropped\": %ld,\n  \"datagrams_duplicated\": %ld,\n  \"datagrams_reordered\": %ld,\n  \"datagrams_corrupted\": %ld,\n"
-                "  \"drives_stopped\": %s,\n  \"drive_states\": \"%s\",\n  \"first_fault_t_s\": %.4f,\n  \"permissibility_violation_20um\": %s,\n"
-                "  \"following_error_faults\": %u\n}\n",
-                m_to_mm(mean), m_to_mm(sd), m_to_mm(mx), m_to_mm(path_.closest_point(tip).distance_m), m_to_mm((tip - path_.end()).norm()),
-                m_to_mm(plant_.depth_m()), t, sent_, dropped_, dup_, reord_, corrupted_, drives_stopped() ? "true" : "false", states.c_str(),
-                first_fault_t_, perm_violation_ ? "true" : "false", following);
+  std::snprintf(
+      js, sizeof js,
+      "{\n  \"true_mean_mm\": %.6f,\n  \"true_std_mm\": %.6f,\n  \"true_max_mm\": %.6f,\n  \"true_target_mm\": %.6f,\n"
+      "  \"true_goal_distance_mm\": %.6f,\n  \"depth_mm\": %.4f,\n  \"duration_s\": %.3f,\n  \"datagrams_sent\": %ld,\n"
+      "  \"datagrams_dropped\": %ld,\n  \"datagrams_duplicated\": %ld,\n  \"datagrams_reordered\": %ld,\n  \"datagrams_corrupted\": %ld,\n"
+      "  \"drives_stopped\": %s,\n  \"drive_states\": \"%s\",\n  \"first_fault_t_s\": %.4f,\n  \"permissibility_violation_20um\": %s,\n"
+      "  \"following_error_faults\": %u\n}\n",
+      m_to_mm(mean), m_to_mm(sd), m_to_mm(mx), m_to_mm(path_.closest_point(tip).distance_m), m_to_mm((tip - path_.end()).norm()),
+      m_to_mm(plant_.depth_m()), t, sent_, dropped_, dup_, reord_, corrupted_, drives_stopped() ? "true" : "false", states.c_str(),
+      first_fault_t_, perm_violation_ ? "true" : "false", following);
   return js;
 }
 

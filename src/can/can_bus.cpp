@@ -30,10 +30,14 @@ ErrorInfo decode_error_frame(const Frame& f) noexcept {
   } else if ((e.classes & err::kController) && f.len >= 2) {
     const std::uint8_t d = f.data[1];
     e.changes_state = true;
-    if (d & (err::kCtrlRxPassive | err::kCtrlTxPassive)) e.state = BusState::kPassive;
-    else if (d & (err::kCtrlRxWarning | err::kCtrlTxWarning)) e.state = BusState::kWarning;
-    else if (d & err::kCtrlActive) e.state = BusState::kActive;
-    else e.changes_state = false;  // RX/TX overflow only
+    if (d & (err::kCtrlRxPassive | err::kCtrlTxPassive))
+      e.state = BusState::kPassive;
+    else if (d & (err::kCtrlRxWarning | err::kCtrlTxWarning))
+      e.state = BusState::kWarning;
+    else if (d & err::kCtrlActive)
+      e.state = BusState::kActive;
+    else
+      e.changes_state = false;  // RX/TX overflow only
   }
   return e;
 }
@@ -60,14 +64,12 @@ std::unique_ptr<Bus> open_bus(const std::string& spec) {
         const int local = std::stoi(rest.substr(0, a), &used);
         const int peer = std::stoi(rest.substr(b + 1));
         const std::string host = rest.substr(a + 1, b - a - 1);
-        if (local > 0 && local < 65536 && peer > 0 && peer < 65536 && !host.empty())
-          return std::make_unique<UdpBus>(local, host, peer);
+        if (local > 0 && local < 65536 && peer > 0 && peer < 65536 && !host.empty()) return std::make_unique<UdpBus>(local, host, peer);
       } catch (const std::logic_error&) {
       }
     }
   }
-  throw std::runtime_error("can bus \"" + spec +
-                           "\": expected socketcan:IFACE or udp:LOCAL_PORT:PEER_HOST:PEER_PORT (ports 1-65535)");
+  throw std::runtime_error("can bus \"" + spec + "\": expected socketcan:IFACE or udp:LOCAL_PORT:PEER_HOST:PEER_PORT (ports 1-65535)");
 }
 
 }  // namespace pbn::can

@@ -53,6 +53,7 @@ SocketCanBus::~SocketCanBus() {
 
 void SocketCanBus::set_filters(const std::vector<Filter>& filters) {
   std::vector<can_filter> f;
+  f.reserve(filters.size());
   for (const Filter& x : filters) f.push_back(can_filter{x.id, x.mask | CAN_EFF_FLAG | CAN_RTR_FLAG});
   if (::setsockopt(fd_, SOL_CAN_RAW, CAN_RAW_FILTER, f.empty() ? nullptr : f.data(),
                    static_cast<socklen_t>(f.size() * sizeof(can_filter))) != 0)
@@ -94,7 +95,8 @@ bool SocketCanBus::receive(Frame& f) noexcept {
     f.id = cf.can_id & CAN_ERR_MASK;
     note_error_frame(f);
   } else {
-    f.flags = static_cast<std::uint8_t>(((cf.can_id & CAN_EFF_FLAG) ? Frame::kExtended : 0) | ((cf.can_id & CAN_RTR_FLAG) ? Frame::kRtr : 0));
+    f.flags =
+        static_cast<std::uint8_t>(((cf.can_id & CAN_EFF_FLAG) ? Frame::kExtended : 0) | ((cf.can_id & CAN_RTR_FLAG) ? Frame::kRtr : 0));
     f.id = cf.can_id & ((cf.can_id & CAN_EFF_FLAG) ? CAN_EFF_MASK : CAN_SFF_MASK);
   }
   ++counters_.rx;
@@ -104,8 +106,8 @@ bool SocketCanBus::receive(Frame& f) noexcept {
 bool SocketCanBus::restart(std::string& why) {
   // can_do_restart needs CAP_NET_ADMIN and a real controller (vcan has no bus-off).
   if (::can_do_restart(iface_.c_str()) != 0) {
-    why = "can_do_restart(" + iface_ + ") failed (" + std::strerror(errno) +
-          "): needs CAP_NET_ADMIN, or set 'ip link set " + iface_ + " type can restart-ms 100'";
+    why = "can_do_restart(" + iface_ + ") failed (" + std::strerror(errno) + "): needs CAP_NET_ADMIN, or set 'ip link set " + iface_ +
+          " type can restart-ms 100'";
     return false;
   }
   state_ = BusState::kActive;

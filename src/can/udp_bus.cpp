@@ -57,8 +57,8 @@ int decode_udp_frames(const std::uint8_t* buf, std::size_t len, Frame* out) noex
   return n;
 }
 
-UdpBus::UdpBus(int local_port, const std::string& peer_host, int peer_port, const std::string& bind_host) {
-  desc_ = "udp:" + std::to_string(local_port) + ":" + peer_host + ":" + std::to_string(peer_port);
+UdpBus::UdpBus(int local_port, const std::string& peer_host, int peer_port, const std::string& bind_host)
+    : desc_("udp:" + std::to_string(local_port) + ":" + peer_host + ":" + std::to_string(peer_port)) {
   sockaddr_in local{}, peer{};
   local.sin_family = peer.sin_family = AF_INET;
   local.sin_port = htons(static_cast<std::uint16_t>(local_port));
@@ -91,7 +91,8 @@ void UdpBus::set_filters(const std::vector<Filter>& filters) {
 bool UdpBus::pass(const Frame& f) const noexcept {
   if (n_filters_ == 0 || (f.flags & Frame::kError)) return true;
   for (int i = 0; i < n_filters_; ++i)
-    if ((f.id & filters_[static_cast<std::size_t>(i)].mask) == (filters_[static_cast<std::size_t>(i)].id & filters_[static_cast<std::size_t>(i)].mask))
+    if ((f.id & filters_[static_cast<std::size_t>(i)].mask) ==
+        (filters_[static_cast<std::size_t>(i)].id & filters_[static_cast<std::size_t>(i)].mask))
       return true;
   return false;
 }

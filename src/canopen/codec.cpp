@@ -57,9 +57,11 @@ bool decode_heartbeat(const Frame& f, std::uint8_t& node, NmtState& state) noexc
 bool decode_nmt(const Frame& f, std::uint8_t self, NmtCommand& cmd) noexcept {
   if (!plain(f) || f.id != kNmtId || f.len != 2 || (f.data[1] != 0 && f.data[1] != self)) return false;
   switch (f.data[0]) {
-    case 0x01: case 0x02: case 0x80: case 0x81: case 0x82:
-      cmd = static_cast<NmtCommand>(f.data[0]);
-      return true;
+    case 0x01:
+    case 0x02:
+    case 0x80:
+    case 0x81:
+    case 0x82: cmd = static_cast<NmtCommand>(f.data[0]); return true;
     default: return false;
   }
 }
@@ -163,7 +165,7 @@ Frame emcy(std::uint8_t node, const Emcy& e) noexcept {
   Frame f = make(kEmcyBase + node, 8);
   rt::put_u16(&f.data[0], e.code);
   f.data[2] = e.reg;
-  for (int i = 0; i < 5; ++i) f.data[static_cast<std::size_t>(3 + i)] = e.vendor[i];
+  for (std::size_t i = 0; i < 5; ++i) f.data[3 + i] = e.vendor[i];
   return f;
 }
 
@@ -172,7 +174,7 @@ bool decode_emcy(const Frame& f, std::uint8_t& node, Emcy& out) noexcept {
   node = static_cast<std::uint8_t>(f.id - kEmcyBase);
   out.code = rt::get_u16(&f.data[0]);
   out.reg = f.data[2];
-  for (int i = 0; i < 5; ++i) out.vendor[i] = f.data[static_cast<std::size_t>(3 + i)];
+  for (std::size_t i = 0; i < 5; ++i) out.vendor[i] = f.data[3 + i];
   return true;
 }
 

@@ -98,8 +98,9 @@ void DriveLink::configure(const DriveConfig& d, const MasterConfig& m) {
   const auto mode = static_cast<std::uint8_t>(d.mode);
   // docs/canopen.md lists this sequence with the reasons.
   add(Step::kRead, od::kSupportedModes, 0, 1u << (mode - 1), 4,
-      d.mode == Mode::kCyclicSynchronousPosition ? "supported drive modes 0x6502: no cyclic synchronous position (mode 8); set drives.mode = \"ppm\" for an EPOS2"
-                                                 : "supported drive modes 0x6502: no profile position (mode 1)",
+      d.mode == Mode::kCyclicSynchronousPosition
+          ? "supported drive modes 0x6502: no cyclic synchronous position (mode 8); set drives.mode = \"ppm\" for an EPOS2"
+          : "supported drive modes 0x6502: no profile position (mode 1)",
       1u << (mode - 1));
   add(Step::kWrite, od::kProducerHeartbeat, 0, u32(m.drive_heartbeat_s * 1e3), 2, "producer heartbeat time 0x1017");
   add(Step::kWrite, od::kConsumerHeartbeat, 1, (static_cast<std::uint32_t>(m.master_node_id) << 16) | u32(m.consumer_timeout_s * 1e3), 4,
@@ -208,8 +209,9 @@ void DriveLink::on_frame(const can::Frame& f, double t) noexcept {
     st_.last_feedback_s = t;
     st_.feedback_valid = true;
     feedback_this_cycle_ = true;
-    const bool supervising = st_.phase == LinkPhase::kOperational || st_.phase == LinkPhase::kQuickStop ||
-                             (st_.phase == LinkPhase::kEnable && st_.state != DriveState::kFault && st_.state != DriveState::kFaultReactionActive);
+    const bool supervising =
+        st_.phase == LinkPhase::kOperational || st_.phase == LinkPhase::kQuickStop ||
+        (st_.phase == LinkPhase::kEnable && st_.state != DriveState::kFault && st_.state != DriveState::kFaultReactionActive);
     if (supervising && (sw & sw::kFault) && st_.phase != LinkPhase::kEnable)
       failf(DriveFault::kDriveFault, "drive fault (statusword 0x%04X, %s; last EMCY 0x%04X %s)", sw, to_string(st_.state), st_.last_emcy,
             emcy_text(st_.last_emcy));
@@ -334,8 +336,9 @@ void DriveLink::tick(double t, can::Bus& bus) noexcept {
       } else if (waited > master_.enable_timeout_s) {
         reset_stage_ = 0;
         st_.fault = DriveFault::kNone;
-        failf(DriveFault::kResetFailed, "fault reset: the fault bit is still set %.1f s after the rising edge (statusword 0x%04X, EMCY 0x%04X %s)",
-              waited, st_.statusword, st_.last_emcy, emcy_text(st_.last_emcy));
+        failf(DriveFault::kResetFailed,
+              "fault reset: the fault bit is still set %.1f s after the rising edge (statusword 0x%04X, EMCY 0x%04X %s)", waited,
+              st_.statusword, st_.last_emcy, emcy_text(st_.last_emcy));
         st_.phase = LinkPhase::kFault;
       }
       break;
@@ -362,16 +365,19 @@ void DriveLink::cycle(double t, can::Bus& bus) noexcept {
   switch (st_.phase) {
     case LinkPhase::kEnable:
       target = st_.position_inc;  // nothing jumps while enabling
-      if (!st_.feedback_valid) c = cw::kDisableVoltage;
-      else switch (st_.state) {
-          case DriveState::kFault: case DriveState::kFaultReactionActive:
+      if (!st_.feedback_valid)
+        c = cw::kDisableVoltage;
+      else
+        switch (st_.state) {
+          case DriveState::kFault:
+          case DriveState::kFaultReactionActive:
             c = (st_.controlword & cw::kFaultReset) ? cw::kDisableVoltage : cw::kFaultReset;  // rising edges until it clears
             break;
           case DriveState::kSwitchOnDisabled: c = cw::kShutdown; break;
           case DriveState::kReadyToSwitchOn: c = cw::kSwitchOn; break;
-          case DriveState::kSwitchedOn: case DriveState::kOperationEnabled: c = cw::kEnableOperation; break;
-          case DriveState::kQuickStopActive: c = cw::kDisableVoltage; break;
-          default: c = cw::kDisableVoltage; break;
+          case DriveState::kSwitchedOn:
+          case DriveState::kOperationEnabled: c = cw::kEnableOperation; break;
+          default: c = cw::kDisableVoltage; break;  // quick stop active and anything unknown: back to the start
         }
       break;
     case LinkPhase::kOperational:
@@ -438,7 +444,8 @@ bool DriveLink::request_fault_reset(double t) noexcept {
 }
 
 bool DriveLink::safe() const noexcept {
-  if (!st_.feedback_valid) return st_.phase == LinkPhase::kWaitBoot || st_.phase == LinkPhase::kConfigure || st_.phase == LinkPhase::kFailed;
+  if (!st_.feedback_valid)
+    return st_.phase == LinkPhase::kWaitBoot || st_.phase == LinkPhase::kConfigure || st_.phase == LinkPhase::kFailed;
   return st_.state != DriveState::kOperationEnabled && st_.state != DriveState::kUnknown && st_.standstill >= kStandstillFeedbacks;
 }
 

@@ -52,7 +52,8 @@ void DriveNetwork::poll(double t, int max_frames) noexcept {
   if (bus_->state() == can::BusState::kBusOff && !bus_off_reported_) {
     bus_off_reported_ = true;
     for (DriveLink& l : links_)
-      l.fail(DriveFault::kBusOff, "CAN bus-off: no frame reaches the drives; they stop on their own when the master's heartbeat is missed (0x1016)");
+      l.fail(DriveFault::kBusOff,
+             "CAN bus-off: no frame reaches the drives; they stop on their own when the master's heartbeat is missed (0x1016)");
   }
   if (bus_->state() != can::BusState::kBusOff) bus_off_reported_ = false;
   for (DriveLink& l : links_) l.tick(t, *bus_);

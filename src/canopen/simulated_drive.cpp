@@ -13,7 +13,8 @@ bool is_map_value_allowed(std::uint32_t v) {
 
 SimulatedDrive::SimulatedDrive(const SimulatedDriveConfig& cfg) : cfg_(cfg) {
   const auto id = static_cast<std::uint32_t>(cfg.node_id);
-  const std::uint32_t modes = cfg.supports_csp ? ((1u << 0) | (1u << 2) | (1u << 5) | (1u << 7)) : ((1u << 0) | (1u << 2) | (1u << 5) | (1u << 6));
+  const std::uint32_t modes =
+      cfg.supports_csp ? ((1u << 0) | (1u << 2) | (1u << 5) | (1u << 7)) : ((1u << 0) | (1u << 2) | (1u << 5) | (1u << 6));
   auto e = [&](std::uint16_t i, std::uint8_t s, std::uint8_t size, bool w, bool preop, std::uint32_t v) {
     od_[static_cast<std::size_t>(n_od_++)] = Entry{i, s, size, w, preop, v, v};
   };
@@ -52,13 +53,15 @@ SimulatedDrive::SimulatedDrive(const SimulatedDriveConfig& cfg) : cfg_(cfg) {
 
 SimulatedDrive::Entry* SimulatedDrive::find(std::uint16_t index, std::uint8_t sub) noexcept {
   for (int i = 0; i < n_od_; ++i)
-    if (od_[static_cast<std::size_t>(i)].index == index && od_[static_cast<std::size_t>(i)].sub == sub) return &od_[static_cast<std::size_t>(i)];
+    if (od_[static_cast<std::size_t>(i)].index == index && od_[static_cast<std::size_t>(i)].sub == sub)
+      return &od_[static_cast<std::size_t>(i)];
   return nullptr;
 }
 
 std::uint32_t SimulatedDrive::get(std::uint16_t index, std::uint8_t sub) const noexcept {
   for (int i = 0; i < n_od_; ++i)
-    if (od_[static_cast<std::size_t>(i)].index == index && od_[static_cast<std::size_t>(i)].sub == sub) return od_[static_cast<std::size_t>(i)].value;
+    if (od_[static_cast<std::size_t>(i)].index == index && od_[static_cast<std::size_t>(i)].sub == sub)
+      return od_[static_cast<std::size_t>(i)].value;
   return 0;
 }
 
@@ -120,7 +123,8 @@ void SimulatedDrive::fault(std::uint16_t code, double t, can::Bus& bus) noexcept
   fault_code_ = code;
   vel_ = 0.0;  // the lead screw is self-locking: a disabled axis stands
   Entry* er = find(od::kErrorRegister, 0);
-  const std::uint8_t reg = static_cast<std::uint8_t>(0x01 | ((code & 0xF000) == 0x8000 ? 0x10 : 0) | ((code & 0xF000) == 0x2000 ? 0x02 : 0));
+  const std::uint8_t reg =
+      static_cast<std::uint8_t>(0x01 | ((code & 0xF000) == 0x8000 ? 0x10 : 0) | ((code & 0xF000) == 0x2000 ? 0x02 : 0));
   if (er) er->value = reg;
   Emcy e;
   e.code = code;
@@ -145,24 +149,36 @@ void SimulatedDrive::apply_controlword(std::uint16_t c, double t, can::Bus& bus)
       if (shutdown) state_ = DriveState::kReadyToSwitchOn;
       break;
     case DriveState::kReadyToSwitchOn:
-      if (switch_on) state_ = DriveState::kSwitchedOn;
-      else if (enable) state_ = DriveState::kOperationEnabled;
-      else if (disable_voltage || quick_stop) state_ = DriveState::kSwitchOnDisabled;
+      if (switch_on)
+        state_ = DriveState::kSwitchedOn;
+      else if (enable)
+        state_ = DriveState::kOperationEnabled;
+      else if (disable_voltage || quick_stop)
+        state_ = DriveState::kSwitchOnDisabled;
       break;
     case DriveState::kSwitchedOn:
-      if (enable) state_ = DriveState::kOperationEnabled;
-      else if (shutdown) state_ = DriveState::kReadyToSwitchOn;
-      else if (disable_voltage || quick_stop) state_ = DriveState::kSwitchOnDisabled;
+      if (enable)
+        state_ = DriveState::kOperationEnabled;
+      else if (shutdown)
+        state_ = DriveState::kReadyToSwitchOn;
+      else if (disable_voltage || quick_stop)
+        state_ = DriveState::kSwitchOnDisabled;
       break;
     case DriveState::kOperationEnabled:
-      if (quick_stop) state_ = DriveState::kQuickStopActive;
-      else if (switch_on) state_ = DriveState::kSwitchedOn;
-      else if (shutdown) state_ = DriveState::kReadyToSwitchOn;
-      else if (disable_voltage) state_ = DriveState::kSwitchOnDisabled;
+      if (quick_stop)
+        state_ = DriveState::kQuickStopActive;
+      else if (switch_on)
+        state_ = DriveState::kSwitchedOn;
+      else if (shutdown)
+        state_ = DriveState::kReadyToSwitchOn;
+      else if (disable_voltage)
+        state_ = DriveState::kSwitchOnDisabled;
       break;
     case DriveState::kQuickStopActive:
-      if (disable_voltage) state_ = DriveState::kSwitchOnDisabled;
-      else if (enable) state_ = DriveState::kOperationEnabled;
+      if (disable_voltage)
+        state_ = DriveState::kSwitchOnDisabled;
+      else if (enable)
+        state_ = DriveState::kOperationEnabled;
       break;
     case DriveState::kFault:
       if (reset_edge && !persistent_fault_) {
@@ -254,9 +270,12 @@ void SimulatedDrive::on_frame(const can::Frame& f, double t, can::Bus& bus) noex
   if (e == nullptr) return abort(find(r.index, 0) || find(r.index, 1) ? abort_code::kNoSubindex : abort_code::kNoObject);
   if (r.kind == SdoKind::kUploadRequest) {
     std::uint32_t v = e->value;
-    if (r.index == od::kStatusword) v = statusword();
-    else if (r.index == od::kModesDisplay) v = static_cast<std::uint8_t>(mode_);
-    else if (r.index == od::kPositionActual) v = static_cast<std::uint32_t>(encoder_inc());
+    if (r.index == od::kStatusword)
+      v = statusword();
+    else if (r.index == od::kModesDisplay)
+      v = static_cast<std::uint8_t>(mode_);
+    else if (r.index == od::kPositionActual)
+      v = static_cast<std::uint32_t>(encoder_inc());
     send(sdo_upload_response(id, r.index, r.sub, v, e->size), bus);
     return;
   }
@@ -275,7 +294,8 @@ void SimulatedDrive::on_frame(const can::Frame& f, double t, can::Bus& bus) noex
     if (!(m == 1 || (m == 8 && cfg_.supports_csp))) return abort(abort_code::kValueRange);
     mode_ = m;
   }
-  if (r.index == od::kSoftwareLimits && r.sub == 2 && static_cast<std::int32_t>(r.value) <= static_cast<std::int32_t>(get(od::kSoftwareLimits, 1)))
+  if (r.index == od::kSoftwareLimits && r.sub == 2 &&
+      static_cast<std::int32_t>(r.value) <= static_cast<std::int32_t>(get(od::kSoftwareLimits, 1)))
     return abort(abort_code::kValueRange);
   e->value = r.value;
   if (r.index == od::kControlword) apply_controlword(static_cast<std::uint16_t>(r.value), t, bus);

@@ -68,7 +68,7 @@ StabilityReport analyse_stability(const AdrcConfig& c, double b_over_b0) {
   const Gains k = step_gains(c, g);
   const double h = c.h_s, kp = c.kp, gr = b_over_b0;
   Eigen::Matrix3d M;
-  M << 1.0, -h * gr * kp, -h * gr,  //
+  M << 1.0, -h * gr * kp, -h * gr,           //
       k.beta1, 1.0 - h * kp - k.beta1, 0.0,  //
       k.beta2, -k.beta2, 1.0;
   const Eigen::EigenSolver<Eigen::Matrix3d> es(M, false);
@@ -92,12 +92,12 @@ void Adrc::configure(const AdrcConfig& c) {
   }
   const StabilityReport rep = analyse_stability(c);
   if (!rep.stable())
-    throw std::invalid_argument(
-        "controller: kp = " + std::to_string(c.kp) + ", h_s = " + std::to_string(c.h_s) +
-        (c.kind == EsoKind::kLinear ? ", omega_o = " + std::to_string(c.omega_o)
-                                    : ", beta1 = " + std::to_string(c.beta1_n) + ", delta = " + std::to_string(c.delta_per_m)) +
-        " give an unstable loop (Appendix test: max pole real part " + std::to_string(rep.max_real_pole) +
-        " must be < 0; sampled at h: spectral radius " + std::to_string(rep.spectral_radius) + " must be < 1)");
+    throw std::invalid_argument("controller: kp = " + std::to_string(c.kp) + ", h_s = " + std::to_string(c.h_s) +
+                                (c.kind == EsoKind::kLinear
+                                     ? ", omega_o = " + std::to_string(c.omega_o)
+                                     : ", beta1 = " + std::to_string(c.beta1_n) + ", delta = " + std::to_string(c.delta_per_m)) +
+                                " give an unstable loop (Appendix test: max pole real part " + std::to_string(rep.max_real_pole) +
+                                " must be < 0; sampled at h: spectral radius " + std::to_string(rep.spectral_radius) + " must be < 1)");
   config_ = c;
   const Gains g = observer_gains(c);
   beta1_ = g.beta1;
@@ -112,9 +112,9 @@ void Adrc::reset(const ptf::Curvature& c0) noexcept {
 
 AdrcOutput Adrc::control(const ptf::Curvature& cd) const noexcept {
   AdrcOutput out;
-  out.e_kappa = cd - zeta1_;                        // e_kappa = c^d - zeta1
-  out.u0 = config_.kp * out.e_kappa;                // eq. (8)
-  out.u = (out.u0 - zeta2_) / config_.b0;           // eq. (7)
+  out.e_kappa = cd - zeta1_;               // e_kappa = c^d - zeta1
+  out.u0 = config_.kp * out.e_kappa;       // eq. (8)
+  out.u = (out.u0 - zeta2_) / config_.b0;  // eq. (7)
   return out;
 }
 

@@ -19,8 +19,7 @@ double curvature_authority_per_m(const PbnModel& model) noexcept {
 
 void Controller::configure(const ControllerConfig& config, const ReferencePath* path) {
   if (!(config.authority_fraction >= 0.0 && config.authority_fraction <= 1.0))
-    throw std::invalid_argument("controller.authority_fraction must be in [0, 1] (got " +
-                                std::to_string(config.authority_fraction) + ")");
+    throw std::invalid_argument("controller.authority_fraction must be in [0, 1] (got " + std::to_string(config.authority_fraction) + ")");
   model_.configure(config.needle);
   NlglConfig g = config.guidance;
   if (config.authority_fraction > 0.0) g.max_curvature_per_m = config.authority_fraction * curvature_authority_per_m(model_);

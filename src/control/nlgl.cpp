@@ -15,8 +15,7 @@ namespace {
 
 void check_common(const NlglConfig& c) {
   if (!(c.sphere_radius_m > 0.0) || !std::isfinite(c.sphere_radius_m))
-    throw std::invalid_argument("controller.sphere_radius_mm must be > 0 (got " +
-                                std::to_string(units::m_to_mm(c.sphere_radius_m)) + ")");
+    throw std::invalid_argument("controller.sphere_radius_mm must be > 0 (got " + std::to_string(units::m_to_mm(c.sphere_radius_m)) + ")");
   if (!(c.step_m > 0.0) || !std::isfinite(c.step_m))
     throw std::invalid_argument("controller.step_mm must be > 0 (got " + std::to_string(units::m_to_mm(c.step_m)) + ")");
 }
@@ -46,8 +45,7 @@ void Nlgl::configure_target_mode(const NlglConfig& config) {
   path_ = nullptr;
 }
 
-void Nlgl::desired_curvature(const Eigen::Matrix4d& X, const Eigen::Vector3d& ps, double step_m,
-                             GuidanceResult& out) noexcept {
+void Nlgl::desired_curvature(const Eigen::Matrix4d& X, const Eigen::Vector3d& ps, double step_m, GuidanceResult& out) noexcept {
   const Eigen::Vector3d pT = X.block<3, 1>(0, 3);
   const Eigen::Vector3d N1 = X.block<3, 1>(0, 1), N2 = X.block<3, 1>(0, 2);
   const Eigen::Vector3d d = ps - pT;
@@ -58,8 +56,8 @@ void Nlgl::desired_curvature(const Eigen::Matrix4d& X, const Eigen::Vector3d& ps
     out.cd.setZero();
     return;
   }
-  const Eigen::Vector3d Td = d / dist;                             // line 13
-  Eigen::Vector3d n1 = N2.cross(Td);                               // line 14
+  const Eigen::Vector3d Td = d / dist;  // line 13
+  Eigen::Vector3d n1 = N2.cross(Td);    // line 14
   double n1_norm = n1.norm();
   out.degenerate_frame = n1_norm < 1e-9;
   if (out.degenerate_frame) {
@@ -68,15 +66,15 @@ void Nlgl::desired_curvature(const Eigen::Matrix4d& X, const Eigen::Vector3d& ps
     n1_norm = n1.norm();
   }
   const Eigen::Vector3d N1d = n1 / n1_norm;
-  const Eigen::Vector3d N2d = Td.cross(N1d).normalized();          // line 15
-  Eigen::Matrix4d Xd = Eigen::Matrix4d::Identity();                // line 17
+  const Eigen::Vector3d N2d = Td.cross(N1d).normalized();  // line 15
+  Eigen::Matrix4d Xd = Eigen::Matrix4d::Identity();        // line 17
   Xd.block<3, 1>(0, 0) = Td;
   Xd.block<3, 1>(0, 1) = N1d;
   Xd.block<3, 1>(0, 2) = N2d;
   Xd.block<3, 1>(0, 3) = ps;
   out.desired_pose = Xd;
   const se3::Vector6d A = se3::log(se3::inverse(X) * Xd) / step_m;  // line 18
-  out.cd = ptf::curvature_of_twist(A);  // line 19: entries (1,0) and (2,0) of the twist matrix
+  out.cd = ptf::curvature_of_twist(A);                              // line 19: entries (1,0) and (2,0) of the twist matrix
   out.valid = out.cd.allFinite();
   if (!out.valid) out.cd.setZero();
 }
@@ -155,7 +153,10 @@ GuidanceResult Nlgl::step(const Eigen::Matrix4d& X) const noexcept {
       for (int i = 0; i < 8 && b - a > 1e-5; ++i) {  // radius to (r_max - r) / 256
         const double mid = 0.5 * (a + b);
         const GuidanceResult g = step_with_radius(X, mid);
-        if (g.valid && g.cd.norm() <= config_.max_curvature_per_m) hi = g, b = mid; else a = mid;
+        if (g.valid && g.cd.norm() <= config_.max_curvature_per_m)
+          hi = g, b = mid;
+        else
+          a = mid;
       }
     }
     out = hi.valid ? hi : out;

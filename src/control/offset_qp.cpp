@@ -24,8 +24,8 @@ const char* to_string(QpError e) noexcept {
 // ---------------------------------------------------------------------------------------------
 // NLopt (SLSQP). Variables are offsets in millimetres, which keeps the problem well scaled.
 struct OffsetQp::NloptState {
-  nlopt_opt stage1 = nullptr;  // min |eta Pi o - t|^2, bounds
-  nlopt_opt stage2 = nullptr;  // min 1/2 o^T Q o, eta Pi o = t*, bounds
+  nlopt_opt stage1 = nullptr;        // min |eta Pi o - t|^2, bounds
+  nlopt_opt stage2 = nullptr;        // min 1/2 o^T Q o, eta Pi o = t*, bounds
   Eigen::Matrix<double, 2, 4> A_mm;  // eta Pi per millimetre [1/m per mm]
   Eigen::Matrix4d Q;
   Eigen::Vector2d t;
@@ -111,8 +111,7 @@ bool polish_stage1(const Eigen::Matrix<double, 2, 4>& A, const Eigen::Vector2d& 
     proj += AF * x;
   }
   const Eigen::Vector2d approx = A * o;
-  if ((proj - approx).norm() > 1e-6 * std::max(1.0, approx.norm()) || (proj - t).norm() > (approx - t).norm() + 1e-12)
-    return false;
+  if ((proj - approx).norm() > 1e-6 * std::max(1.0, approx.norm()) || (proj - t).norm() > (approx - t).norm() + 1e-12) return false;
   t_star = proj;
   return true;
 }

@@ -9,7 +9,7 @@ namespace pbn {
 namespace {
 constexpr double kTol = kPermissibilityTolerance_m;
 constexpr double kMinMove_m = 1e-12;  // moves shorter than this are not commanded
-}
+}  // namespace
 
 const char* to_string(PlanStatus s) noexcept {
   switch (s) {
@@ -31,8 +31,7 @@ void TipProgrammer::configure(const PbnModel& model, const ProgrammingConfig& c)
   config_ = c;
 }
 
-void TipProgrammer::add_phase(TipProgram& p, Offsets& pos, int line,
-                              std::initializer_list<std::pair<int, double>> moves) const noexcept {
+void TipProgrammer::add_phase(TipProgram& p, Offsets& pos, int line, std::initializer_list<std::pair<int, double>> moves) const noexcept {
   ProgramPhase ph;
   ph.line = line;
   ph.start_m = pos;
@@ -104,7 +103,7 @@ TipProgram TipProgrammer::plan(const Offsets& s, const Offsets& od, double advan
     add_phase(p, pos, 15, {{L, sd(L)}});          // line 15: retract L
     add_phase(p, pos, 16, {{Sb, sd(Sb)}});        // line 16: position S_b
     add_phase(p, pos, 17, {{Sa, sd(Sa)}});        // line 17: retract S_a
-  } else {  // lines 18-22
+  } else {                                        // lines 18-22
     p.branch = 3;
     add_phase(p, pos, 19, {{Ld, sd(Ld)}});  // line 19: drive L^d
     add_phase(p, pos, 20, {{D, sd(D)}});    // line 20: position D
@@ -222,7 +221,7 @@ void TipProgrammer::merge_phases(TipProgram& p) const noexcept {
   int k = 0;
   while (k + 1 < p.phase_count) {
     const ProgramPhase& a = p.phases[static_cast<std::size_t>(k)];
-    const ProgramPhase& b = p.phases[static_cast<std::size_t>(k + 1)];
+    const ProgramPhase& b = p.phases[static_cast<std::size_t>(k) + 1];
     bool disjoint = a.count + b.count <= kSegments;
     for (int i = 0; i < a.count && disjoint; ++i)
       for (int j = 0; j < b.count; ++j)
@@ -240,7 +239,7 @@ void TipProgrammer::merge_phases(TipProgram& p) const noexcept {
       continue;
     }
     p.phases[static_cast<std::size_t>(k)] = m;
-    for (int j = k + 1; j + 1 < p.phase_count; ++j) p.phases[static_cast<std::size_t>(j)] = p.phases[static_cast<std::size_t>(j + 1)];
+    for (int j = k + 1; j + 1 < p.phase_count; ++j) p.phases[static_cast<std::size_t>(j)] = p.phases[static_cast<std::size_t>(j) + 1];
     --p.phase_count;
   }
 }

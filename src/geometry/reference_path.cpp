@@ -22,13 +22,11 @@ std::string mm(double v_m) {
 }
 
 void check_sample(double sample_m) {
-  if (!(sample_m > 0.0) || !std::isfinite(sample_m))
-    throw std::invalid_argument("path.sample_mm must be > 0 (got " + mm(sample_m) + ")");
+  if (!(sample_m > 0.0) || !std::isfinite(sample_m)) throw std::invalid_argument("path.sample_mm must be > 0 (got " + mm(sample_m) + ")");
 }
 
 // Linear resampling of a polyline by arc length at `step`, keeping the end point.
-void resample(const std::vector<Eigen::Vector3d>& in, double step, std::vector<Eigen::Vector3d>& out,
-              std::vector<double>& s_out) {
+void resample(const std::vector<Eigen::Vector3d>& in, double step, std::vector<Eigen::Vector3d>& out, std::vector<double>& s_out) {
   std::vector<double> cum(in.size(), 0.0);
   for (std::size_t i = 1; i < in.size(); ++i) cum[i] = cum[i - 1] + (in[i] - in[i - 1]).norm();
   const double L = cum.back();
@@ -52,10 +50,9 @@ void resample(const std::vector<Eigen::Vector3d>& in, double step, std::vector<E
 
 }  // namespace
 
-ReferencePath::ReferencePath(std::vector<Eigen::Vector3d> pts, std::vector<double> s, double sample_m,
-                             double kappa_max, const Eigen::Matrix4d& start_pose)
-    : pts_(std::move(pts)), s_(std::move(s)), sample_m_(sample_m), kappa_max_per_m_(kappa_max),
-      start_pose_(start_pose) {
+ReferencePath::ReferencePath(std::vector<Eigen::Vector3d> pts, std::vector<double> s, double sample_m, double kappa_max,
+                             const Eigen::Matrix4d& start_pose)
+    : pts_(std::move(pts)), s_(std::move(s)), sample_m_(sample_m), kappa_max_per_m_(kappa_max), start_pose_(start_pose) {
   build_chunks();
 }
 
@@ -72,8 +69,7 @@ void ReferencePath::build_chunks() {
   }
 }
 
-ReferencePath ReferencePath::from_sections(const std::vector<PathSection>& sections, const Eigen::Matrix4d& start_pose,
-                                           double sample_m) {
+ReferencePath ReferencePath::from_sections(const std::vector<PathSection>& sections, const Eigen::Matrix4d& start_pose, double sample_m) {
   check_sample(sample_m);
   if (sections.empty()) throw std::invalid_argument("path.sections must hold at least one section");
   double total = 0.0, kmax = 0.0;
@@ -83,8 +79,7 @@ ReferencePath ReferencePath::from_sections(const std::vector<PathSection>& secti
     if (!(sec.length_m > 0.0) || !std::isfinite(sec.length_m))
       throw std::invalid_argument(where + ".length_mm must be > 0 (got " + mm(sec.length_m) + ")");
     if (!(sec.curvature_per_m >= 0.0) || !std::isfinite(sec.curvature_per_m))
-      throw std::invalid_argument(where + ".curvature_per_m must be >= 0 and finite (got " +
-                                  std::to_string(sec.curvature_per_m) + ")");
+      throw std::invalid_argument(where + ".curvature_per_m must be >= 0 and finite (got " + std::to_string(sec.curvature_per_m) + ")");
     if (!std::isfinite(sec.plane_rad)) throw std::invalid_argument(where + ".plane_deg must be finite");
     total += sec.length_m;
     kmax = std::max(kmax, sec.curvature_per_m);
@@ -111,8 +106,7 @@ ReferencePath ReferencePath::from_sections(const std::vector<PathSection>& secti
     const double sk = static_cast<double>(k) * sample_m;
     while (k_sec + 1 < sections.size() && sk >= sec_s0[k_sec + 1]) ++k_sec;
     const PathSection& sec = sections[k_sec];
-    const Eigen::Matrix4d Xk =
-        ptf::advance(sec_start[k_sec], ptf::curvature_pair(sec.curvature_per_m, sec.plane_rad), sk - sec_s0[k_sec]);
+    const Eigen::Matrix4d Xk = ptf::advance(sec_start[k_sec], ptf::curvature_pair(sec.curvature_per_m, sec.plane_rad), sk - sec_s0[k_sec]);
     pts.push_back(Xk.block<3, 1>(0, 3));
     s.push_back(sk);
   }
@@ -127,8 +121,7 @@ ReferencePath ReferencePath::from_points(const std::vector<Eigen::Vector3d>& poi
   check_sample(sample_m);
   std::vector<Eigen::Vector3d> in;
   for (std::size_t i = 0; i < points_m.size(); ++i) {
-    if (!points_m[i].allFinite())
-      throw std::invalid_argument("path point " + std::to_string(i) + " is not finite");
+    if (!points_m[i].allFinite()) throw std::invalid_argument("path point " + std::to_string(i) + " is not finite");
     if (in.empty() || (points_m[i] - in.back()).norm() > 1e-12) in.push_back(points_m[i]);
   }
   if (in.size() < 2) throw std::invalid_argument("a path needs at least two distinct points");
@@ -154,7 +147,7 @@ ReferencePath ReferencePath::from_csv(const std::string& file, double sample_m) 
   if (!in) throw std::runtime_error(file + ": cannot open the path CSV");
   std::string line;
   std::size_t line_no = 0;
-  auto trim = [](std::string v) {
+  auto trim = [](const std::string& v) {
     const auto b = v.find_first_not_of(" \t\r");
     const auto e = v.find_last_not_of(" \t\r");
     return b == std::string::npos ? std::string() : v.substr(b, e - b + 1);
@@ -164,8 +157,7 @@ ReferencePath ReferencePath::from_csv(const std::string& file, double sample_m) 
     if (!trim(line).empty()) break;
   }
   if (trim(line) != "x_mm,y_mm,z_mm" && trim(line) != "x_mm, y_mm, z_mm")
-    throw std::runtime_error(file + ":" + std::to_string(line_no) + ": the header must be x_mm,y_mm,z_mm (got '" +
-                             trim(line) + "')");
+    throw std::runtime_error(file + ":" + std::to_string(line_no) + ": the header must be x_mm,y_mm,z_mm (got '" + trim(line) + "')");
   static const char* const kColumns[] = {"x_mm", "y_mm", "z_mm"};
   std::vector<Eigen::Vector3d> pts;
   while (std::getline(in, line)) {
@@ -181,8 +173,8 @@ ReferencePath ReferencePath::from_csv(const std::string& file, double sample_m) 
       char* endp = nullptr;
       const double d = std::strtod(v.c_str(), &endp);
       if (v.empty() || endp != v.c_str() + v.size() || !std::isfinite(d))
-        throw std::runtime_error(file + ":" + std::to_string(line_no) + ": column " + kColumns[col] +
-                                 " is not a finite number (got '" + v + "')");
+        throw std::runtime_error(file + ":" + std::to_string(line_no) + ": column " + kColumns[col] + " is not a finite number (got '" + v +
+                                 "')");
       p[col++] = units::mm_to_m(d);
     }
     if (col != 3) throw std::runtime_error(file + ":" + std::to_string(line_no) + ": expected 3 columns x_mm,y_mm,z_mm");

@@ -20,8 +20,8 @@ struct ExpCoefficients {
 ExpCoefficients exp_coefficients(double theta) {
   const double t2 = theta * theta;
   if (theta < kSmallAngle) {
-    return {1.0 - t2 / 6.0 + t2 * t2 / 120.0,      // sin(t)/t
-            0.5 - t2 / 24.0 + t2 * t2 / 720.0,     // (1-cos t)/t^2
+    return {1.0 - t2 / 6.0 + t2 * t2 / 120.0,            // sin(t)/t
+            0.5 - t2 / 24.0 + t2 * t2 / 720.0,           // (1-cos t)/t^2
             1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0};  // (t - sin t)/t^3
   }
   const double s = std::sin(theta), co = std::cos(theta);
@@ -63,9 +63,7 @@ Eigen::Matrix3d exp_so3(const Eigen::Vector3d& w) {
   return Eigen::Matrix3d::Identity() + k.a * W + k.b * W * W;
 }
 
-double orthogonality_error(const Eigen::Matrix3d& R) {
-  return (R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
-}
+double orthogonality_error(const Eigen::Matrix3d& R) { return (R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff(); }
 
 Eigen::Matrix3d orthonormalize(const Eigen::Matrix3d& R) {
   const Eigen::JacobiSVD<Eigen::Matrix3d> svd(R, Eigen::ComputeFullU | Eigen::ComputeFullV);

@@ -17,14 +17,16 @@ constexpr std::int32_t kRestartWindow = 1000;  // a jump back by more than this:
 
 Receiver::Receiver(const ReceiverConfig& cfg) : cfg_(cfg) {
   const std::string where = "interrogator.bind " + cfg.bind_host + ":" + std::to_string(cfg.port);
-  if (cfg.port < 0 || cfg.port > 65535) throw std::runtime_error("interrogator.port = " + std::to_string(cfg.port) + " is out of range: allowed [0, 65535]");
+  if (cfg.port < 0 || cfg.port > 65535)
+    throw std::runtime_error("interrogator.port = " + std::to_string(cfg.port) + " is out of range: allowed [0, 65535]");
   if (cfg.source_port < 0 || cfg.source_port > 65535)
     throw std::runtime_error("interrogator.source_port = " + std::to_string(cfg.source_port) + " is out of range: allowed [0, 65535]");
   sockaddr_in a{};
   a.sin_family = AF_INET;
   a.sin_port = htons(static_cast<std::uint16_t>(cfg.port));
   in_addr src{};
-  if (inet_pton(AF_INET, cfg.bind_host.c_str(), &a.sin_addr) != 1) throw std::runtime_error(where + ": interrogator.bind_host is not an IPv4 address");
+  if (inet_pton(AF_INET, cfg.bind_host.c_str(), &a.sin_addr) != 1)
+    throw std::runtime_error(where + ": interrogator.bind_host is not an IPv4 address");
   if (inet_pton(AF_INET, cfg.source_host.c_str(), &src) != 1)
     throw std::runtime_error("interrogator.source_host = \"" + cfg.source_host + "\" is not an IPv4 address");
   source_addr_ = src.s_addr;
@@ -66,8 +68,10 @@ bool Receiver::accept(const std::uint8_t* buf, std::size_t n, InterrogatorSample
       ++counters_.stale;  // reordered: an older sample than one already used
       return false;
     }
-    if (d < 0) ++counters_.restarts;
-    else counters_.lost += static_cast<std::uint64_t>(d - 1);
+    if (d < 0)
+      ++counters_.restarts;
+    else
+      counters_.lost += static_cast<std::uint64_t>(d - 1);
   }
   if (h.flags & flag::kUpstreamDrop) ++counters_.upstream_drops;
   have_seq_ = true;

@@ -10,8 +10,8 @@ namespace pbn {
 
 void PbnModel::configure(const PbnConfig& c) {
   if (!(c.eta_per_m2 > 0.0) || !std::isfinite(c.eta_per_m2))
-    throw std::invalid_argument("needle.eta_per_m_per_mm must be > 0 (got " +
-                                std::to_string(units::per_m2_to_per_m_per_mm(c.eta_per_m2)) + ")");
+    throw std::invalid_argument("needle.eta_per_m_per_mm must be > 0 (got " + std::to_string(units::per_m2_to_per_m_per_mm(c.eta_per_m2)) +
+                                ")");
   if (!(c.b > 0.0) || !std::isfinite(c.b)) throw std::invalid_argument("needle.b must be > 0 (got " + std::to_string(c.b) + ")");
   if (!(c.o_max_m > 0.0) || !std::isfinite(c.o_max_m))
     throw std::invalid_argument("needle.o_max_mm must be > 0 (got " + std::to_string(units::m_to_mm(c.o_max_m)) + ")");
@@ -20,8 +20,7 @@ void PbnModel::configure(const PbnConfig& c) {
   for (int i = 0; i < kSegments; ++i) {
     const auto k = static_cast<std::size_t>(i);
     if (!std::isfinite(c.bending_rad[k]) || !std::isfinite(c.position_rad[k]))
-      throw std::invalid_argument("needle.bending_deg / position_deg of segment " + std::to_string(i + 1) +
-                                  " must be finite");
+      throw std::invalid_argument("needle.bending_deg / position_deg of segment " + std::to_string(i + 1) + " must be finite");
     pi_.col(i) << std::cos(c.bending_rad[k]), std::sin(c.bending_rad[k]);  // eq. (4)
     seg_dir_.col(i) << std::cos(c.position_rad[k]), std::sin(c.position_rad[k]);
   }
@@ -38,8 +37,8 @@ void PbnModel::configure(const PbnConfig& c) {
   }
   for (int i = 0; i < kSegments; ++i)
     if (diagonal_[static_cast<std::size_t>(diagonal_[static_cast<std::size_t>(i)])] != i)
-      throw std::invalid_argument("needle.position_deg: segments must form two diagonal pairs (segment " +
-                                  std::to_string(i + 1) + " has no mutual diagonal)");
+      throw std::invalid_argument("needle.position_deg: segments must form two diagonal pairs (segment " + std::to_string(i + 1) +
+                                  " has no mutual diagonal)");
   antipodal_ = true;
   for (int i = 0; i < kSegments; ++i)
     if ((pi_.col(i) + pi_.col(diagonal(i))).norm() > 1e-9) antipodal_ = false;

@@ -14,8 +14,7 @@ const char* to_string(Permissibility p) noexcept {
   return "unknown";
 }
 
-PermissibilityCheck check_permissibility(const PbnModel& model, const Offsets& s, const Offsets& v,
-                                         double tol) noexcept {
+PermissibilityCheck check_permissibility(const PbnModel& model, const Offsets& s, const Offsets& v, double tol) noexcept {
   PermissibilityCheck out;
   if (s.maxCoeff() - s.minCoeff() > model.config().o_max_m + tol) {  // P1
     Eigen::Index i = 0;

@@ -47,9 +47,7 @@ Executive::Executive(const ExecutiveConfig& cfg) : cfg_(cfg) {
   if (cfg.priority < 0 || cfg.priority > 99) throw std::invalid_argument("executive.priority must be in [0, 99]");
 }
 
-Executive::~Executive() {
-  stop();
-}
+Executive::~Executive() { stop(); }
 
 std::int64_t Executive::now_ns() noexcept {
   timespec ts{};
@@ -92,8 +90,10 @@ void Executive::start(Cycle cycle) {
       cpu_set_t set;
       CPU_ZERO(&set);
       CPU_SET(cfg_.cpu, &set);
-      if (pthread_setaffinity_np(pthread_self(), sizeof set, &set) == 0) setup_.affinity = true;
-      else setup_.warnings.push_back("CPU affinity to CPU " + std::to_string(cfg_.cpu) + " refused; the loop runs on any CPU");
+      if (pthread_setaffinity_np(pthread_self(), sizeof set, &set) == 0)
+        setup_.affinity = true;
+      else
+        setup_.warnings.push_back("CPU affinity to CPU " + std::to_string(cfg_.cpu) + " refused; the loop runs on any CPU");
     }
     if (cfg_.priority > 0) {
       sched_param sp{};

@@ -14,9 +14,7 @@ struct Capsule {
   double r;
 };
 
-void put(const Eigen::Vector3d& v, ccd_vec3_t* out) {
-  ccdVec3Set(out, v.x(), v.y(), v.z());
-}
+void put(const Eigen::Vector3d& v, ccd_vec3_t* out) { ccdVec3Set(out, v.x(), v.y(), v.z()); }
 Eigen::Vector3d dir_of(const ccd_vec3_t* d) { return Eigen::Vector3d(ccdVec3X(d), ccdVec3Y(d), ccdVec3Z(d)); }
 Eigen::Vector3d unit(const Eigen::Vector3d& d) {
   const double n = d.norm();
@@ -35,9 +33,7 @@ void support_zone(const void* obj, const ccd_vec3_t* dir, ccd_vec3_t* out) {
       put(z.center_m + z.rotation * corner, out);
       return;
     }
-    case NoGoZone::Kind::kCapsule:
-      put((d.dot(z.b_m - z.a_m) > 0.0 ? z.b_m : z.a_m) + z.radius_m * unit(d), out);
-      return;
+    case NoGoZone::Kind::kCapsule: put((d.dot(z.b_m - z.a_m) > 0.0 ? z.b_m : z.a_m) + z.radius_m * unit(d), out); return;
     case NoGoZone::Kind::kHull: {
       std::size_t best = 0;
       double bd = -1e300;
@@ -53,7 +49,8 @@ void support_zone(const void* obj, const ccd_vec3_t* dir, ccd_vec3_t* out) {
 void center_zone(const void* obj, ccd_vec3_t* out) {
   const auto& z = *static_cast<const NoGoZone*>(obj);
   switch (z.kind) {
-    case NoGoZone::Kind::kSphere: case NoGoZone::Kind::kBox: put(z.center_m, out); return;
+    case NoGoZone::Kind::kSphere:
+    case NoGoZone::Kind::kBox: put(z.center_m, out); return;
     case NoGoZone::Kind::kCapsule: put(0.5 * (z.a_m + z.b_m), out); return;
     case NoGoZone::Kind::kHull: {
       Eigen::Vector3d c = Eigen::Vector3d::Zero();
@@ -90,7 +87,8 @@ void NoGoZones::configure(const std::vector<NoGoZone>& zones, double needle_radi
         break;
       case NoGoZone::Kind::kBox:
         if (!(z.half_extents_m.minCoeff() > 0.0)) throw std::invalid_argument(where(i, z) + ": half_extents_mm must all be > 0");
-        if (!(z.rotation.transpose() * z.rotation).isIdentity(1e-9)) throw std::invalid_argument(where(i, z) + ": rotation is not a rotation");
+        if (!(z.rotation.transpose() * z.rotation).isIdentity(1e-9))
+          throw std::invalid_argument(where(i, z) + ": rotation is not a rotation");
         break;
       case NoGoZone::Kind::kCapsule:
         if (!(z.radius_m > 0.0 && z.radius_m < 1.0)) throw std::invalid_argument(where(i, z) + ": radius_mm must be in (0, 1000) mm");

@@ -5,8 +5,8 @@
 
 namespace pbn {
 
-void FbgForwardModel::configure(const SensorConfig& cfg, const ReferenceWavelengths& reference,
-                                const FbgNoiseConfig& noise, std::uint64_t seed) {
+void FbgForwardModel::configure(const SensorConfig& cfg, const ReferenceWavelengths& reference, const FbgNoiseConfig& noise,
+                                std::uint64_t seed) {
   cfg.validate();
   cfg_ = cfg;
   ref_ = reference;

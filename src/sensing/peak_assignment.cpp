@@ -54,7 +54,8 @@ ReferenceWavelengths ReferenceWavelengths::load(const std::string& file, const S
     if (n != 4) throw std::runtime_error(file + ":" + std::to_string(line_no) + ": expected 4 fields");
     const int f = static_cast<int>(v[0]), c = static_cast<int>(v[1]), g = static_cast<int>(v[2]);
     const std::string at = file + ":" + std::to_string(line_no) + ": ";
-    if (f < 0 || f >= cfg.fibers || f != v[0]) throw std::runtime_error(at + "fiber must be in [0, " + std::to_string(cfg.fibers - 1) + "]");
+    if (f < 0 || f >= cfg.fibers || f != v[0])
+      throw std::runtime_error(at + "fiber must be in [0, " + std::to_string(cfg.fibers - 1) + "]");
     if (c < 0 || c >= cfg.cores || c != v[1]) throw std::runtime_error(at + "core must be in [0, " + std::to_string(cfg.cores - 1) + "]");
     if (g < 0 || g >= cfg.gratings || g != v[2])
       throw std::runtime_error(at + "grating must be in [0, " + std::to_string(cfg.gratings - 1) + "]");
@@ -68,8 +69,8 @@ ReferenceWavelengths ReferenceWavelengths::load(const std::string& file, const S
     for (int c = 0; c < cfg.cores; ++c)
       for (int g = 0; g < cfg.gratings; ++g)
         if (!seen[f][c][g])
-          throw std::runtime_error(file + ": no reference for fiber " + std::to_string(f) + " core " + std::to_string(c) +
-                                   " grating " + std::to_string(g));
+          throw std::runtime_error(file + ": no reference for fiber " + std::to_string(f) + " core " + std::to_string(c) + " grating " +
+                                   std::to_string(g));
   return r;
 }
 
@@ -160,14 +161,29 @@ SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& 
     int j = 0;  // merge pointer into ord
     for (int i = 0; i < n; ++i) {
       const double nm = peaks[i];
-      if (!std::isfinite(nm)) { ++q.non_finite; continue; }
-      if (nm <= 0.0) { ++q.non_positive; continue; }
-      if (std::abs(nm - prev) < 1e-4) { ++q.duplicate; continue; }
+      if (!std::isfinite(nm)) {
+        ++q.non_finite;
+        continue;
+      }
+      if (nm <= 0.0) {
+        ++q.non_positive;
+        continue;
+      }
+      if (std::abs(nm - prev) < 1e-4) {
+        ++q.duplicate;
+        continue;
+      }
       prev = nm;
-      if (nm < band_lo_nm_ || nm > band_hi_nm_) { ++q.out_of_band; continue; }
+      if (nm < band_lo_nm_ || nm > band_hi_nm_) {
+        ++q.out_of_band;
+        continue;
+      }
       while (j + 1 < n_gratings_ && std::abs(pr[j + 1] - nm) <= std::abs(pr[j] - nm)) ++j;
       const double d = std::abs(pr[j] - nm);
-      if (d >= win) { ++q.unassigned; continue; }
+      if (d >= win) {
+        ++q.unassigned;
+        continue;
+      }
       if (!claimed[j]) {
         claimed[j] = 1, best_d[j] = d, best_nm[j] = nm;
         continue;
@@ -179,8 +195,8 @@ SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& 
       const double prev_nm = best_nm[j];
       const double down = j > 0 && !claimed[j - 1] ? std::abs(pr[j - 1] - prev_nm) : 1e300;
       const double up = j + 1 < n_gratings_ ? std::abs(pr[j + 1] - nm) : 1e300;
-      const double cost_down = down < win ? down + d : 1e300;           // prev -> j-1, this -> j
-      const double cost_up = up < win ? best_d[j] + up : 1e300;         // prev -> j, this -> j+1
+      const double cost_down = down < win ? down + d : 1e300;    // prev -> j-1, this -> j
+      const double cost_up = up < win ? best_d[j] + up : 1e300;  // prev -> j, this -> j+1
       if (cost_down < cost_up && cost_down < 1e300) {
         claimed[j - 1] = 1, best_d[j - 1] = down, best_nm[j - 1] = prev_nm;
         best_d[j] = d, best_nm[j] = nm;
@@ -238,8 +254,8 @@ TareResult PeakAssigner::finish_tare() const {
           // Seen in fewer than half the samples: a dead core or a lost grating. It keeps its old
           // reference; the sets it belongs to fit from their remaining cores.
           ++r.unseen_gratings;
-          r.report += "fiber " + std::to_string(f) + " core " + std::to_string(c) + " grating " + std::to_string(g) +
-                      ": seen in " + std::to_string(tare_n_[f][c][g]) + " of " + std::to_string(tare_samples_) + " samples\n";
+          r.report += "fiber " + std::to_string(f) + " core " + std::to_string(c) + " grating " + std::to_string(g) + ": seen in " +
+                      std::to_string(tare_n_[f][c][g]) + " of " + std::to_string(tare_samples_) + " samples\n";
           continue;
         }
         r.reference.nm[f][c][g] = tare_sum_[f][c][g] / tare_n_[f][c][g];

@@ -4,8 +4,7 @@
 
 namespace pbn {
 
-void SensingPipeline::configure(const SensorConfig& cfg, const ReferenceWavelengths& reference,
-                                const Eigen::Matrix4d& entry_pose) {
+void SensingPipeline::configure(const SensorConfig& cfg, const ReferenceWavelengths& reference, const Eigen::Matrix4d& entry_pose) {
   cfg.validate();
   assigner_.configure(cfg);
   cfg_ = cfg;
@@ -51,7 +50,8 @@ const ShapeEstimate& SensingPipeline::update(const InterrogatorSample& sample, c
   // position: the memory where that cell was measured, else the steered curvature (new
   // tissue), else the curvature held from behind; straight outside the tissue (eq. 15-17);
   // plus the set's last common-mode strain.
-  const bool have_depth = depth.allFinite();
+  // Depths come from encoders (or a log): beyond the memory's reach by a metre they are garbage.
+  const bool have_depth = depth.allFinite() && depth.cwiseAbs().maxCoeff() < cfg_.memory_length_m + 1.0;
   if (have_depth) {
     const ReferenceWavelengths& rf = assigner_.reference();
     for (int f = 0; f < cfg_.fibers; ++f) {
@@ -73,7 +73,8 @@ const ShapeEstimate& SensingPipeline::update(const InterrogatorSample& sample, c
         const CurvatureFit& last = fits_[static_cast<std::size_t>(f)][static_cast<std::size_t>(cfg_.set_of_grating(g))];
         const double eps0 = last.valid ? last.eps0 : 0.0;
         for (int c = 0; c < cfg_.cores; ++c) {
-          const double eps = eps0 - cfg_.core_radius_m * (kf.x() * core_cos_[static_cast<std::size_t>(c)] + kf.y() * core_sin_[static_cast<std::size_t>(c)]);
+          const double eps = eps0 - cfg_.core_radius_m *
+                                        (kf.x() * core_cos_[static_cast<std::size_t>(c)] + kf.y() * core_sin_[static_cast<std::size_t>(c)]);
           predicted_nm_[f][c][g] = rf.nm[f][c][g] * (1.0 + cfg_.gauge_factor * eps);
         }
       }
@@ -82,7 +83,7 @@ const ShapeEstimate& SensingPipeline::update(const InterrogatorSample& sample, c
   est.quality = assigner_.assign(sample, assigned_, have_depth ? &predicted_nm_ : nullptr);
   ++counters_.samples;
   counters_.peaks.accumulate(est.quality);
-  if (est.quality.rejected || !depth.allFinite()) {
+  if (est.quality.rejected || !have_depth) {
     ++counters_.rejected_samples;
     return est;  // nothing of this sample is used; the last estimate stands
   }
@@ -106,7 +107,7 @@ const ShapeEstimate& SensingPipeline::update(const InterrogatorSample& sample, c
       }
       ++est.valid_sets;
       const double s = depth(f) - cfg_.set_distance_from_tip_m(set);
-      if (s < 0.0) continue;  // not yet in the tissue
+      if (s < 0.0) continue;                                         // not yet in the tissue
       const ptf::Curvature k_needle = mount_[fk] * fit.kappa_fiber;  // fiber frame -> (N1, N2)
       memory_.update(s, k_needle, fit.variance, t);
       ++est.sets_in_tissue;

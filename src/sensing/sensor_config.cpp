@@ -7,8 +7,7 @@ namespace pbn {
 namespace {
 
 void require(bool ok, const std::string& key, const std::string& range, double got) {
-  if (!ok || !std::isfinite(got))
-    throw std::invalid_argument("sensor." + key + " must be " + range + " (got " + std::to_string(got) + ")");
+  if (!ok || !std::isfinite(got)) throw std::invalid_argument("sensor." + key + " must be " + range + " (got " + std::to_string(got) + ")");
 }
 
 }  // namespace
@@ -18,22 +17,22 @@ void SensorConfig::validate() const {
   require(gratings >= 1 && gratings <= kMaxGratings, "gratings", "in [1, " + std::to_string(kMaxGratings) + "]", gratings);
   require(cores >= 3 && cores <= kMaxCores && cores <= kMaxChannels, "cores", "in [3, 6] (eq. 17 needs three)", cores);
   require(grating_spacing_m > 0.0, "grating_spacing_mm", "> 0", grating_spacing_m * 1e3);
-  require(grating_length_m > 0.0 && grating_length_m <= grating_spacing_m, "grating_length_mm",
-          "in (0, grating_spacing_mm]", grating_length_m * 1e3);
+  require(grating_length_m > 0.0 && grating_length_m <= grating_spacing_m, "grating_length_mm", "in (0, grating_spacing_mm]",
+          grating_length_m * 1e3);
   require(lead_out_m >= 0.0, "lead_out_mm", ">= 0", lead_out_m * 1e3);
   require(wavelength_step_nm > 0.0, "wavelength_step_nm", "> 0", wavelength_step_nm);
   require(core_radius_m > 0.0 && core_radius_m < 1e-3, "core_radius_um", "in (0, 1000)", core_radius_m * 1e6);
   require(gauge_factor > 0.0 && gauge_factor <= 1.0, "gauge_factor", "in (0, 1]", gauge_factor);
-  require(assignment_window_nm > 0.0 && assignment_window_nm < wavelength_step_nm, "assignment_window_nm",
-          "in (0, wavelength_step_nm)", assignment_window_nm);
+  require(assignment_window_nm > 0.0 && assignment_window_nm < wavelength_step_nm, "assignment_window_nm", "in (0, wavelength_step_nm)",
+          assignment_window_nm);
   require(wavelength_noise_pm > 0.0, "wavelength_noise_pm", "> 0 (it weights the fits)", wavelength_noise_pm);
   require(memory_cell_m > 0.0 && memory_cell_m <= 5e-3, "memory_cell_mm", "in (0, 5]", memory_cell_m * 1e3);
-  require(memory_length_m > 0.0 && memory_length_m / memory_cell_m <= 1e5, "memory_length_mm",
-          "> 0 and at most 1e5 cells", memory_length_m * 1e3);
+  require(memory_length_m > 0.0 && memory_length_m / memory_cell_m <= 1e5, "memory_length_mm", "> 0 and at most 1e5 cells",
+          memory_length_m * 1e3);
   require(memory_process_noise >= 0.0, "memory_process_noise", ">= 0", memory_process_noise);
   for (int c = 0; c < cores; ++c)
-    require(std::isfinite(core_angles_rad[static_cast<std::size_t>(c)]), "core_angles_deg[" + std::to_string(c) + "]",
-            "finite", core_angles_rad[static_cast<std::size_t>(c)]);
+    require(std::isfinite(core_angles_rad[static_cast<std::size_t>(c)]), "core_angles_deg[" + std::to_string(c) + "]", "finite",
+            core_angles_rad[static_cast<std::size_t>(c)]);
   // Bands must not overlap: every grating of every fiber at least one step from the others.
   for (int f = 0; f < fibers; ++f) {
     const FiberConfig& fc = fiber[static_cast<std::size_t>(f)];
@@ -46,8 +45,8 @@ void SensorConfig::validate() const {
       const double lo = nominal_nm(g, 0) - wavelength_step_nm, hi = nominal_nm(g, gratings - 1) + wavelength_step_nm;
       const double a = nominal_nm(f, 0), b = nominal_nm(f, gratings - 1);
       if (b > lo + 1e-6 && a < hi - 1e-6)
-        throw std::invalid_argument("sensor.fiber[" + std::to_string(f) + "].band_start_nm: its band overlaps fiber " +
-                                    std::to_string(g) + "'s (bands need at least one wavelength_step_nm between them)");
+        throw std::invalid_argument("sensor.fiber[" + std::to_string(f) + "].band_start_nm: its band overlaps fiber " + std::to_string(g) +
+                                    "'s (bands need at least one wavelength_step_nm between them)");
     }
   }
 }

@@ -43,7 +43,7 @@ void ShapeMemory::update(double s, const ptf::Curvature& z, double R, double t) 
     seen_[k] = 1;
   } else {
     const double P = P_[k] + q_ * std::max(0.0, t - t_[k]);  // predict: random walk
-    const double K = P / (P + R);                             // update
+    const double K = P / (P + R);                            // update
     x_[k] += K * (z - x_[k]);
     P_[k] = (1.0 - K) * P;
   }
@@ -89,6 +89,7 @@ bool LeadOutHistory::at(double s, ptf::Curvature& c) const noexcept {
 
 Eigen::Matrix4d ShapeMemory::integrate(const Eigen::Matrix4d& entry, double tip_s, const LeadOutHistory* steered) const noexcept {
   if (!(tip_s > 0.0)) return entry;
+  tip_s = std::min(tip_s, static_cast<double>(cells() + 1) * cell_m_);  // bounded work, whatever the caller passes
   const double stored_end = std::min(std::max(deepest_m_, 0.0), tip_s);
   const int n_full = std::min(cell_of(stored_end), cells());
   // Whole blocks whose every cell is observed go through the cache; a block with a gap (the
@@ -111,7 +112,7 @@ Eigen::Matrix4d ShapeMemory::integrate(const Eigen::Matrix4d& entry, double tip_
     }
     ptf::Frame F{R.col(0), R.col(1), R.col(2), p};
     if (seen_[static_cast<std::size_t>(i)]) c = x_[static_cast<std::size_t>(i)];  // gaps hold the last value
-    ptf::advance(F, c, cell_m_);  // eq. (1), exact for the cell's constant curvature
+    ptf::advance(F, c, cell_m_);                                                  // eq. (1), exact for the cell's constant curvature
     R << F.T, F.N1, F.N2;
     p = F.p;
     ++i;
@@ -139,8 +140,7 @@ Eigen::Matrix4d ShapeMemory::integrate(const Eigen::Matrix4d& entry, double tip_
   return F.pose();
 }
 
-void ShapeMemory::sample_shape(const Eigen::Matrix4d& entry, double tip_s, double step,
-                               std::vector<Eigen::Vector3d>& out) const {
+void ShapeMemory::sample_shape(const Eigen::Matrix4d& entry, double tip_s, double step, std::vector<Eigen::Vector3d>& out) const {
   out.clear();
   out.push_back(entry.block<3, 1>(0, 3));
   for (double s = step; s < tip_s + 0.5 * step; s += step) out.push_back(integrate(entry, std::min(s, tip_s)).block<3, 1>(0, 3));

@@ -20,9 +20,9 @@ namespace {
 using detail::Reader;
 
 using units::deg_to_rad;
+using units::m_to_mm;
 using units::mm_to_m;
 using units::rad_to_deg;
-using units::m_to_mm;
 
 constexpr double kBig = 1e9;
 
@@ -56,9 +56,9 @@ Eigen::Matrix4d Scenario::start_pose() const {
   Eigen::Matrix4d X = !target.enabled && !csv.empty() ? build_path().start_pose() : paper::start_pose();
   if (has_heading) {
     const Eigen::Matrix3d R = X.topLeftCorner<3, 3>();
-    const Eigen::Matrix3d rot = (Eigen::AngleAxisd(heading_rad.x(), Eigen::Vector3d::UnitY()) *
-                                 Eigen::AngleAxisd(heading_rad.y(), Eigen::Vector3d::UnitZ()))
-                                    .toRotationMatrix();  // body axes: y = N1, z = N2
+    const Eigen::Matrix3d rot =
+        (Eigen::AngleAxisd(heading_rad.x(), Eigen::Vector3d::UnitY()) * Eigen::AngleAxisd(heading_rad.y(), Eigen::Vector3d::UnitZ()))
+            .toRotationMatrix();  // body axes: y = N1, z = N2
     X.topLeftCorner<3, 3>() = R * rot;
   }
   X.topRightCorner<3, 1>() += start_offset_m;
@@ -84,9 +84,10 @@ void validate(const Scenario& s) {
     for (std::size_t i = 0; i + 1 < path.size(); ++i) {
       const NoGoHit h = zones.check_capsule(path.point(i), path.point(i + 1), zones.capsule_radius_m());
       if (h.hit)
-        throw std::invalid_argument("safety.zone[" + std::to_string(h.zone) + "] (\"" + zones.zones()[static_cast<std::size_t>(h.zone)].name +
-                                    "\"): the reference path passes within the needle radius + margin of it at s = " +
-                                    Reader::fmt(m_to_mm(path.arc_length(i))) + " mm");
+        throw std::invalid_argument(
+            "safety.zone[" + std::to_string(h.zone) + "] (\"" + zones.zones()[static_cast<std::size_t>(h.zone)].name +
+            "\"): the reference path passes within the needle radius + margin of it at s = " + Reader::fmt(m_to_mm(path.arc_length(i))) +
+            " mm");
     }
   }
   const StabilityReport rep = analyse_stability(s.controller.adrc, s.plant.b / s.controller.adrc.b0);
@@ -157,7 +158,8 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
   // [start]
   if (const toml::table* st = r.table("start", {"offset_mm", "heading_deg"})) {
     double p[3];
-    if (r.numbers(st, "start", "offset_mm", p, 3, -1000.0, 1000.0)) s.start_offset_m = Eigen::Vector3d(mm_to_m(p[0]), mm_to_m(p[1]), mm_to_m(p[2]));
+    if (r.numbers(st, "start", "offset_mm", p, 3, -1000.0, 1000.0))
+      s.start_offset_m = Eigen::Vector3d(mm_to_m(p[0]), mm_to_m(p[1]), mm_to_m(p[2]));
     double h[2];
     if (r.numbers(st, "start", "heading_deg", h, 2, -180.0, 180.0)) {
       s.has_heading = true;
@@ -166,7 +168,8 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
   }
 
   // [needle]
-  if (const toml::table* nd = r.table("needle", {"eta_per_m_per_mm", "o_max_mm", "b", "centroid_radius_mm", "bending_deg", "position_deg"})) {
+  if (const toml::table* nd =
+          r.table("needle", {"eta_per_m_per_mm", "o_max_mm", "b", "centroid_radius_mm", "bending_deg", "position_deg"})) {
     PbnConfig& n = s.controller.needle;
     if (r.number(nd, "needle", "eta_per_m_per_mm", v, 0.0, 1000.0, true)) n.eta_per_m2 = units::per_m_per_mm_to_per_m2(v);
     if (r.number(nd, "needle", "o_max_mm", v, 0.0, 1000.0, true)) n.o_max_m = mm_to_m(v);
@@ -180,10 +183,31 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
   }
 
   // [controller]
-  if (const toml::table* ct = r.table("controller", {"kind", "sphere_radius_mm", "kp", "h_s", "step_mm", "omega_o", "eso_gains",
-                                                     "alpha1", "alpha2", "delta", "beta1", "beta2", "zeta2_update", "b0",
-                                                     "qp_method", "q_diag", "qp_target", "qp_base", "nu_s_mm_s", "nu_all_mm_s",
-                                                     "overlap_phases", "guidance", "authority_fraction", "sphere_radius_max_mm", "guidance_law"})) {
+  if (const toml::table* ct = r.table("controller", {"kind",
+                                                     "sphere_radius_mm",
+                                                     "kp",
+                                                     "h_s",
+                                                     "step_mm",
+                                                     "omega_o",
+                                                     "eso_gains",
+                                                     "alpha1",
+                                                     "alpha2",
+                                                     "delta",
+                                                     "beta1",
+                                                     "beta2",
+                                                     "zeta2_update",
+                                                     "b0",
+                                                     "qp_method",
+                                                     "q_diag",
+                                                     "qp_target",
+                                                     "qp_base",
+                                                     "nu_s_mm_s",
+                                                     "nu_all_mm_s",
+                                                     "overlap_phases",
+                                                     "guidance",
+                                                     "authority_fraction",
+                                                     "sphere_radius_max_mm",
+                                                     "guidance_law"})) {
     ControllerConfig& c = s.controller;
     std::string str;
     if (r.string(ct, "controller", "kind", str, {"ladrc", "nadrc"})) {
@@ -209,7 +233,8 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
     r.number(ct, "controller", "beta2", c.adrc.beta2_n, 0.0, 1e6);
     if (r.string(ct, "controller", "zeta2_update", str, {"as_written", "scaled_by_h"}))
       c.adrc.zeta2_update = str == "as_written" ? NonlinearZeta2Update::kAsWritten : NonlinearZeta2Update::kScaledByH;
-    if (r.string(ct, "controller", "qp_method", str, {"exact", "nlopt"})) c.qp.method = str == "exact" ? QpMethod::kExact : QpMethod::kNlopt;
+    if (r.string(ct, "controller", "qp_method", str, {"exact", "nlopt"}))
+      c.qp.method = str == "exact" ? QpMethod::kExact : QpMethod::kNlopt;
     double q[4];
     if (r.numbers(ct, "controller", "q_diag", q, 4, 1e-9, 1e9)) c.qp.Q = Eigen::Vector4d(q[0], q[1], q[2], q[3]).asDiagonal();
     if (r.string(ct, "controller", "qp_target", str, {"c_plus_h_u", "c_plus_u"}))
@@ -232,10 +257,10 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
   }
 
   // [sensor]
-  if (const toml::table* se = r.table("sensor", {"wavelength_noise_pm", "temperature_offset_K", "drop_probability",
-                                                 "spurious_per_channel", "dead_core", "grating_average", "lead_out_mm",
-                                                 "memory_cell_mm", "memory_process_noise", "curvature_feedback", "residual_alpha", "pose_feedback",
-                                                 "lead_out_from_steering", "temperature_drift_K_per_min", "reference_file"})) {
+  if (const toml::table* se = r.table(
+          "sensor", {"wavelength_noise_pm", "temperature_offset_K", "drop_probability", "spurious_per_channel", "dead_core",
+                     "grating_average", "lead_out_mm", "memory_cell_mm", "memory_process_noise", "curvature_feedback", "residual_alpha",
+                     "pose_feedback", "lead_out_from_steering", "temperature_drift_K_per_min", "reference_file"})) {
     if (r.number(se, "sensor", "wavelength_noise_pm", v, 0.0, 1000.0)) {
       s.noise.wavelength_noise_pm = v;
       s.sensor.wavelength_noise_pm = std::max(v, 0.1);
@@ -272,8 +297,8 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
   }
 
   // [disturbance]
-  if (const toml::table* di = r.table("disturbance", {"bias_per_m", "bias_correlation_mm", "layer_depth_mm", "layer_step_per_m",
-                                                     "layer_b", "tendon_per_m_per_mm"})) {
+  if (const toml::table* di = r.table(
+          "disturbance", {"bias_per_m", "bias_correlation_mm", "layer_depth_mm", "layer_step_per_m", "layer_b", "tendon_per_m_per_mm"})) {
     r.number(di, "disturbance", "bias_per_m", s.plant.bias_per_m, 0.0, 1000.0);
     if (r.number(di, "disturbance", "bias_correlation_mm", v, 0.0, 1e6, true)) s.plant.bias_correlation_m = mm_to_m(v);
     if (r.number(di, "disturbance", "layer_depth_mm", v, 0.0, 1e5)) s.plant.layer_depth_m = mm_to_m(v);
@@ -284,8 +309,8 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
   }
 
   // [run]
-  if (const toml::table* ru = r.table("run", {"seed", "settle_mm", "insertion_mm", "sample_hz", "max_programming_s",
-                                              "llc_tolerance_per_m", "llc_min_s"})) {
+  if (const toml::table* ru =
+          r.table("run", {"seed", "settle_mm", "insertion_mm", "sample_hz", "max_programming_s", "llc_tolerance_per_m", "llc_min_s"})) {
     if (const toml::node* n = ru->get("seed")) {
       if (!n->is_integer() || n->value<std::int64_t>().value() < 0) r.fail(n, "run.seed must be a non-negative integer");
       s.run.seed = static_cast<std::uint64_t>(n->value<std::int64_t>().value());
@@ -313,14 +338,18 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
         NoGoZone z;
         r.string(t, p, "name", z.name, {});
         std::string type;
-        if (!r.string(t, p, "type", type, {"sphere", "box", "capsule", "hull"})) r.fail(arr->get(i), p + ".type is required (sphere, box, capsule or hull)");
+        if (!r.string(t, p, "type", type, {"sphere", "box", "capsule", "hull"}))
+          r.fail(arr->get(i), p + ".type is required (sphere, box, capsule or hull)");
         double q[3];
         auto vec = [&](const char* key, Eigen::Vector3d& out, bool required) {
-          if (r.numbers(t, p, key, q, 3, -kBig, kBig)) out = Eigen::Vector3d(mm_to_m(q[0]), mm_to_m(q[1]), mm_to_m(q[2]));
-          else if (required) r.fail(arr->get(i), p + "." + key + " is required for type = \"" + type + "\"");
+          if (r.numbers(t, p, key, q, 3, -kBig, kBig))
+            out = Eigen::Vector3d(mm_to_m(q[0]), mm_to_m(q[1]), mm_to_m(q[2]));
+          else if (required)
+            r.fail(arr->get(i), p + "." + key + " is required for type = \"" + type + "\"");
         };
         auto radius = [&]() {
-          if (!r.number(t, p, "radius_mm", v, 0.0, 1000.0, true, true)) r.fail(arr->get(i), p + ".radius_mm is required for type = \"" + type + "\"");
+          if (!r.number(t, p, "radius_mm", v, 0.0, 1000.0, true, true))
+            r.fail(arr->get(i), p + ".radius_mm is required for type = \"" + type + "\"");
           z.radius_m = mm_to_m(v);
         };
         if (type == "sphere") {
@@ -332,8 +361,10 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
           vec("center_mm", z.center_m, true);
           vec("half_extents_mm", z.half_extents_m, true);
           if (r.numbers(t, p, "rotation_deg", q, 3, -360.0, 360.0))
-            z.rotation = (Eigen::AngleAxisd(deg_to_rad(q[2]), Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(deg_to_rad(q[1]), Eigen::Vector3d::UnitY()) *
-                          Eigen::AngleAxisd(deg_to_rad(q[0]), Eigen::Vector3d::UnitX())).toRotationMatrix();
+            z.rotation = (Eigen::AngleAxisd(deg_to_rad(q[2]), Eigen::Vector3d::UnitZ()) *
+                          Eigen::AngleAxisd(deg_to_rad(q[1]), Eigen::Vector3d::UnitY()) *
+                          Eigen::AngleAxisd(deg_to_rad(q[0]), Eigen::Vector3d::UnitX()))
+                             .toRotationMatrix();
         } else if (type == "capsule") {
           z.kind = NoGoZone::Kind::kCapsule;
           vec("a_mm", z.a_m, true);
@@ -350,7 +381,8 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
             Eigen::Vector3d pt;
             for (int c = 0; c < 3; ++c) {
               const auto val = xyz->get(static_cast<std::size_t>(c))->value<double>();
-              if (!val || !std::isfinite(*val)) r.fail(xyz->get(static_cast<std::size_t>(c)), p + ".points_mm[" + std::to_string(k) + "] must hold numbers");
+              if (!val || !std::isfinite(*val))
+                r.fail(xyz->get(static_cast<std::size_t>(c)), p + ".points_mm[" + std::to_string(k) + "] must hold numbers");
               pt(c) = mm_to_m(*val);
             }
             z.points_m.push_back(pt);
@@ -419,41 +451,43 @@ std::string to_toml(const Scenario& s) {
   for (int i = 0; i < 4; ++i) o << (i ? ", " : "") << rad_to_deg(c.needle.bending_rad[static_cast<std::size_t>(i)]);
   o << "]\nposition_deg = [";
   for (int i = 0; i < 4; ++i) o << (i ? ", " : "") << rad_to_deg(c.needle.position_rad[static_cast<std::size_t>(i)]);
-  o << "]\n\n[controller]\nkind = \"" << (c.adrc.kind == EsoKind::kLinear ? "ladrc" : "nadrc") << "\"\nsphere_radius_mm = "
-    << m_to_mm(c.guidance.sphere_radius_m) << "\nstep_mm = " << m_to_mm(c.guidance.step_m) << "\nkp = " << c.adrc.kp
-    << "\nh_s = " << c.adrc.h_s << "\nb0 = " << c.adrc.b0 << "\nomega_o = " << c.adrc.omega_o << "\neso_gains = \""
-    << (c.adrc.linear_gains == LinearEsoGains::kPaper ? "paper" : "bandwidth") << "\"\nalpha1 = " << c.adrc.alpha1
+  o << "]\n\n[controller]\nkind = \"" << (c.adrc.kind == EsoKind::kLinear ? "ladrc" : "nadrc")
+    << "\"\nsphere_radius_mm = " << m_to_mm(c.guidance.sphere_radius_m) << "\nstep_mm = " << m_to_mm(c.guidance.step_m)
+    << "\nkp = " << c.adrc.kp << "\nh_s = " << c.adrc.h_s << "\nb0 = " << c.adrc.b0 << "\nomega_o = " << c.adrc.omega_o
+    << "\neso_gains = \"" << (c.adrc.linear_gains == LinearEsoGains::kPaper ? "paper" : "bandwidth") << "\"\nalpha1 = " << c.adrc.alpha1
     << "\nalpha2 = " << c.adrc.alpha2 << "\ndelta = " << c.adrc.delta_per_m << "\nbeta1 = " << c.adrc.beta1_n
     << "\nbeta2 = " << c.adrc.beta2_n << "\nzeta2_update = \""
     << (c.adrc.zeta2_update == NonlinearZeta2Update::kAsWritten ? "as_written" : "scaled_by_h") << "\"\nqp_method = \""
     << (c.qp.method == QpMethod::kExact ? "exact" : "nlopt") << "\"\nq_diag = [" << c.qp.Q(0, 0) << ", " << c.qp.Q(1, 1) << ", "
     << c.qp.Q(2, 2) << ", " << c.qp.Q(3, 3) << "]\nqp_target = \"" << (c.qp_increment == QpIncrement::kHTimesU ? "c_plus_h_u" : "c_plus_u")
-    << "\"\nqp_base = \"" << (c.qp_base == QpTargetBase::kFeedback ? "feedback" : "commanded") << "\"\nnu_s_mm_s = "
-    << m_to_mm(c.programming.nu_s_mps) << "\nnu_all_mm_s = " << m_to_mm(c.programming.nu_all_mps)
+    << "\"\nqp_base = \"" << (c.qp_base == QpTargetBase::kFeedback ? "feedback" : "commanded")
+    << "\"\nnu_s_mm_s = " << m_to_mm(c.programming.nu_s_mps) << "\nnu_all_mm_s = " << m_to_mm(c.programming.nu_all_mps)
     << "\noverlap_phases = " << (c.programming.overlap_phases ? "true" : "false") << "\nguidance = \""
     << (c.authority_fraction > 0.0 ? "saturation_aware" : "paper") << "\"\nguidance_law = \""
-    << (c.guidance.law == GuidanceLaw::kTwist ? "twist" : c.guidance.law == GuidanceLaw::kArc ? "arc" : "cross_track") << "\"\n";
+    << (c.guidance.law == GuidanceLaw::kTwist ? "twist"
+        : c.guidance.law == GuidanceLaw::kArc ? "arc"
+                                              : "cross_track")
+    << "\"\n";
   if (c.authority_fraction > 0.0) o << "authority_fraction = " << c.authority_fraction << "\n";
   if (c.guidance.sphere_radius_max_m > 0.0) o << "sphere_radius_max_mm = " << m_to_mm(c.guidance.sphere_radius_max_m) << "\n";
   o << "\n[sensor]\nwavelength_noise_pm = " << s.noise.wavelength_noise_pm << "\ntemperature_offset_K = " << s.noise.temperature_offset_K
-    << "\ntemperature_drift_K_per_min = " << s.run.temperature_drift_K_per_min
-    << "\ndrop_probability = " << s.noise.drop_probability << "\nspurious_per_channel = " << s.noise.spurious_per_channel
-    << "\ndead_core = [" << s.noise.dead_core[0] << ", " << s.noise.dead_core[1] << ", " << s.noise.dead_core[2] << ", "
-    << s.noise.dead_core[3] << "]\ngrating_average = " << (s.sensor.grating_reads_mean ? "true" : "false")
+    << "\ntemperature_drift_K_per_min = " << s.run.temperature_drift_K_per_min << "\ndrop_probability = " << s.noise.drop_probability
+    << "\nspurious_per_channel = " << s.noise.spurious_per_channel << "\ndead_core = [" << s.noise.dead_core[0] << ", "
+    << s.noise.dead_core[1] << ", " << s.noise.dead_core[2] << ", " << s.noise.dead_core[3]
+    << "]\ngrating_average = " << (s.sensor.grating_reads_mean ? "true" : "false")
     << (s.reference_file.empty() ? "" : "\nreference_file = \"" + s.reference_file + "\"")
     << "\nlead_out_from_steering = " << (s.sensor.lead_out_from_steering ? "true" : "false")
     << "\nlead_out_mm = " << m_to_mm(s.sensor.lead_out_m) << "\nmemory_cell_mm = " << m_to_mm(s.sensor.memory_cell_m)
     << "\nmemory_process_noise = " << s.sensor.memory_process_noise << "\ncurvature_feedback = \""
     << (s.run.curvature_feedback == CurvatureFeedback::kPotential       ? "potential"
         : s.run.curvature_feedback == CurvatureFeedback::kReconstructed ? "reconstructed"
-                                                                         : "model_corrected")
+                                                                        : "model_corrected")
     << "\"\nresidual_alpha = " << s.run.residual_alpha << "\npose_feedback = \""
     << (s.run.pose_feedback == PoseFeedback::kTrue ? "true" : "reconstructed") << "\"\n";
-  o << "\n[disturbance]\nbias_per_m = " << s.plant.bias_per_m << "\nbias_correlation_mm = " << m_to_mm(s.plant.bias_correlation_m)
-    << "\n";
+  o << "\n[disturbance]\nbias_per_m = " << s.plant.bias_per_m << "\nbias_correlation_mm = " << m_to_mm(s.plant.bias_correlation_m) << "\n";
   if (s.plant.layer_depth_m >= 0.0) o << "layer_depth_mm = " << m_to_mm(s.plant.layer_depth_m) << "\n";
-  o << "layer_step_per_m = [" << s.plant.layer_step_per_m.x() << ", " << s.plant.layer_step_per_m.y() << "]\nlayer_b = "
-    << s.plant.layer_b << "\ntendon_per_m_per_mm = " << s.plant.tendon_per_m_per_mm << "\n";
+  o << "layer_step_per_m = [" << s.plant.layer_step_per_m.x() << ", " << s.plant.layer_step_per_m.y() << "]\nlayer_b = " << s.plant.layer_b
+    << "\ntendon_per_m_per_mm = " << s.plant.tendon_per_m_per_mm << "\n";
   o << "\n[run]\nseed = " << s.run.seed << "\nsettle_mm = " << m_to_mm(s.run.settle_m) << "\n";
   if (s.run.insertion_m > 0.0) o << "insertion_mm = " << m_to_mm(s.run.insertion_m) << "\n";
   o << "sample_hz = " << s.run.sample_hz << "\nmax_programming_s = " << s.run.max_programming_s
@@ -462,11 +496,13 @@ std::string to_toml(const Scenario& s) {
   for (const NoGoZone& z : s.safety.zones) {
     o << "\n[[safety.zone]]\nname = \"" << z.name << "\"\n";
     switch (z.kind) {
-      case NoGoZone::Kind::kSphere: o << "type = \"sphere\"\ncenter_mm = " << vec3(z.center_m) << "\nradius_mm = " << m_to_mm(z.radius_m) << "\n"; break;
+      case NoGoZone::Kind::kSphere:
+        o << "type = \"sphere\"\ncenter_mm = " << vec3(z.center_m) << "\nradius_mm = " << m_to_mm(z.radius_m) << "\n";
+        break;
       case NoGoZone::Kind::kBox: {
         const Eigen::Vector3d e = z.rotation.eulerAngles(2, 1, 0);  // z, y, x
-        o << "type = \"box\"\ncenter_mm = " << vec3(z.center_m) << "\nhalf_extents_mm = " << vec3(z.half_extents_m)
-          << "\nrotation_deg = [" << rad_to_deg(e(2)) << ", " << rad_to_deg(e(1)) << ", " << rad_to_deg(e(0)) << "]\n";
+        o << "type = \"box\"\ncenter_mm = " << vec3(z.center_m) << "\nhalf_extents_mm = " << vec3(z.half_extents_m) << "\nrotation_deg = ["
+          << rad_to_deg(e(2)) << ", " << rad_to_deg(e(1)) << ", " << rad_to_deg(e(0)) << "]\n";
         break;
       }
       case NoGoZone::Kind::kCapsule:

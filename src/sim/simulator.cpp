@@ -41,8 +41,8 @@ SimResult simulate(const Scenario& sc, bool keep) {
   Eigen::Vector3d target = sc.target.start_m, target_read_prev = target;
   const Eigen::Vector3d path_end = target_mode ? Eigen::Vector3d::Zero() : path->end();
   const double max_depth = sc.run.insertion_m > 0.0 ? sc.run.insertion_m
-                           : target_mode          ? 1.3 * (target - entry.block<3, 1>(0, 3)).norm() + 0.02
-                                                  : 1.1 * path->length_m();
+                           : target_mode            ? 1.3 * (target - entry.block<3, 1>(0, 3)).norm() + 0.02
+                                                    : 1.1 * path->length_m();
 
   // Sensing, tared as on the bench (references off nominal by up to 0.2 nm).
   FbgForwardModel fwd;
@@ -80,10 +80,10 @@ SimResult simulate(const Scenario& sc, bool keep) {
   plant.configure(sc.plant, model, entry, max_depth + 0.01, rng);
   auto potential = [&plant](const Offsets& s_pos, double depth) { return plant.potential(s_pos, depth); };
   const FbgForwardModel::ShapeFunction shape = plant.shape();
-  const ptf::Frame& F = plant.tip();  // the true tip
+  const ptf::Frame& F = plant.tip();      // the true tip
   PotentialCurvatureEstimator estimator;  // curvature_feedback = "model_corrected"
   estimator.configure(model, sc.run.residual_alpha);
-  Offsets s = Offsets::Zero();                 // distal tip positions (arc length from the entry)
+  Offsets s = Offsets::Zero();  // distal tip positions (arc length from the entry)
   double depth = 0.0, t = 0.0, next_sample_t = 0.0;
   const double sample_dt = 1.0 / sc.run.sample_hz;
   ptf::Curvature cd = ptf::Curvature::Zero(), c_meas = ptf::Curvature::Zero();
@@ -237,7 +237,9 @@ SimResult simulate(const Scenario& sc, bool keep) {
     }
     ctl.discrepancy().accumulate(c_meas, adv);
     M.advance_s += adv / nu_all;
-    if (target_mode) target += sc.target.ratio * (F.p.z() - z0) * Eigen::Vector3d(std::cos(sc.target.direction_rad), std::sin(sc.target.direction_rad), 0.0);
+    if (target_mode)
+      target +=
+          sc.target.ratio * (F.p.z() - z0) * Eigen::Vector3d(std::cos(sc.target.direction_rad), std::sin(sc.target.direction_rad), 0.0);
     ++M.cycles;
   }
   // One last sample at the final pose.
@@ -315,8 +317,8 @@ std::string trajectory_csv(const std::vector<SimSample>& rows) {
     o << r.t_s << ',' << m_to_mm(r.depth_m);
     for (int i = 0; i < 3; ++i) o << ',' << m_to_mm(r.tip_m(i));
     for (int i = 0; i < 3; ++i) o << ',' << m_to_mm(r.recon_m(i));
-    o << ',' << m_to_mm(r.e_pos_m) << ',' << m_to_mm(r.e_pos_true_m) << ',' << r.cd.x() << ',' << r.cd.y() << ',' << r.c_meas.x()
-      << ',' << r.c_meas.y() << ',' << r.c_true.x() << ',' << r.c_true.y();
+    o << ',' << m_to_mm(r.e_pos_m) << ',' << m_to_mm(r.e_pos_true_m) << ',' << r.cd.x() << ',' << r.cd.y() << ',' << r.c_meas.x() << ','
+      << r.c_meas.y() << ',' << r.c_true.x() << ',' << r.c_true.y();
     for (int i = 0; i < 4; ++i) o << ',' << m_to_mm(r.o(i));
     for (int i = 0; i < 4; ++i) o << ',' << m_to_mm(r.insertion(i));
     for (int i = 0; i < 3; ++i) o << ',' << (std::isfinite(r.target_m(i)) ? num(m_to_mm(r.target_m(i))) : "");

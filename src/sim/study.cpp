@@ -96,7 +96,10 @@ std::string montecarlo_json(const MonteCarloResult& r, bool target_mode) {
   auto num = [](double v) {
     std::ostringstream t;
     t.precision(6);
-    if (std::isfinite(v)) t << v; else t << "null";
+    if (std::isfinite(v))
+      t << v;
+    else
+      t << "null";
     return t.str();
   };
   o << "{\n  \"mode\": \"" << (target_mode ? "target" : "path") << "\",\n  \"runs\": " << r.runs
@@ -178,8 +181,8 @@ TuneResult tune(const Scenario& sc, int seeds, int max_evaluations, const std::f
     if (kmax > 0.0) r_max_mm = std::min(r_max_mm, 0.95 * units::m_to_mm(1.0 / kmax));
   }
   const ControllerConfig& c = sc.controller;
-  std::vector<double> x = {units::m_to_mm(c.guidance.sphere_radius_m), c.adrc.kp,
-                           st.nadrc ? c.adrc.beta1_n : c.adrc.omega_o, units::m_to_mm(c.guidance.step_m)};
+  std::vector<double> x = {units::m_to_mm(c.guidance.sphere_radius_m), c.adrc.kp, st.nadrc ? c.adrc.beta1_n : c.adrc.omega_o,
+                           units::m_to_mm(c.guidance.step_m)};
   std::vector<double> lb = {2.0, 0.1, 0.1, 5.0}, ub = {r_max_mm, 12.0, 6.0, 15.0};
   if (st.nadrc) x.push_back(c.adrc.delta_per_m), lb.push_back(0.05), ub.push_back(5.0);
   for (unsigned i = 0; i < n; ++i) x[i] = std::clamp(x[i], lb[i], ub[i]);

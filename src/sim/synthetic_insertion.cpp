@@ -27,9 +27,8 @@ TrueShape helix_shape(double kappa, double tau) {
   return {"helix", [kappa, tau](double s) { return ptf::curvature_pair(kappa, tau * s); }};
 }
 
-void prepare_simulated_sensor(const SensorConfig& sensor, const FbgNoiseConfig& noise, const Eigen::Matrix4d& entry,
-                              std::uint64_t seed, int tare_samples, FbgForwardModel& fwd, SensingPipeline& pipe,
-                              const ReferenceWavelengths* reference) {
+void prepare_simulated_sensor(const SensorConfig& sensor, const FbgNoiseConfig& noise, const Eigen::Matrix4d& entry, std::uint64_t seed,
+                              int tare_samples, FbgForwardModel& fwd, SensingPipeline& pipe, const ReferenceWavelengths* reference) {
   ReferenceWavelengths truth = ReferenceWavelengths::nominal(sensor);
   std::mt19937_64 rng(seed ^ 0x9e3779b97f4a7c15ULL);
   std::uniform_real_distribution<double> dev(-0.2, 0.2);

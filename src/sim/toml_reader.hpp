@@ -50,8 +50,8 @@ class Reader {
   }
 
   // A number in [lo, hi] (open bounds when the flags say so).
-  bool number(const toml::table* tbl, const std::string& prefix, const char* key, double& out, double lo, double hi,
-              bool lo_open = false, bool hi_open = false) const {
+  bool number(const toml::table* tbl, const std::string& prefix, const char* key, double& out, double lo, double hi, bool lo_open = false,
+              bool hi_open = false) const {
     if (tbl == nullptr) return false;
     const toml::node* n = tbl->get(key);
     if (n == nullptr) return false;
@@ -59,7 +59,9 @@ class Reader {
     if (!n->is_number()) fail(n, full + " must be a number (got " + type_name(*n) + ")");
     const double v = n->value<double>().value();
     const bool ok = std::isfinite(v) && (lo_open ? v > lo : v >= lo) && (hi_open ? v < hi : v <= hi);
-    if (!ok) fail(n, full + " = " + fmt(v) + " is out of range: allowed " + (lo_open ? "(" : "[") + fmt(lo) + ", " + fmt(hi) + (hi_open ? ")" : "]"));
+    if (!ok)
+      fail(n,
+           full + " = " + fmt(v) + " is out of range: allowed " + (lo_open ? "(" : "[") + fmt(lo) + ", " + fmt(hi) + (hi_open ? ")" : "]"));
     out = v;
     return true;
   }
@@ -90,15 +92,13 @@ class Reader {
   }
 
   // An array of exactly n numbers, each in [lo, hi].
-  bool numbers(const toml::table* tbl, const std::string& prefix, const char* key, double* out, int n, double lo,
-               double hi) const {
+  bool numbers(const toml::table* tbl, const std::string& prefix, const char* key, double* out, int n, double lo, double hi) const {
     if (tbl == nullptr) return false;
     const toml::node* node = tbl->get(key);
     if (node == nullptr) return false;
     const std::string full = prefix + "." + key;
     const toml::array* a = node->as_array();
-    if (a == nullptr || static_cast<int>(a->size()) != n)
-      fail(node, full + " must be an array of " + std::to_string(n) + " numbers");
+    if (a == nullptr || static_cast<int>(a->size()) != n) fail(node, full + " must be an array of " + std::to_string(n) + " numbers");
     for (int i = 0; i < n; ++i) {
       const toml::node& e = *a->get(static_cast<std::size_t>(i));
       if (!e.is_number()) fail(&e, full + "[" + std::to_string(i) + "] must be a number (got " + type_name(e) + ")");
@@ -111,9 +111,7 @@ class Reader {
   }
 
   // The source position of a dotted key, for errors found after parsing.
-  const toml::node* find(const std::string& dotted) const {
-    return root_.at_path(dotted).node();
-  }
+  const toml::node* find(const std::string& dotted) const { return root_.at_path(dotted).node(); }
 
   static std::string fmt(double v) {
     std::ostringstream os;

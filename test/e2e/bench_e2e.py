@@ -15,7 +15,10 @@ import subprocess
 import sys
 import time
 
-SCALE = 5.0  # config/virtual-bench-fast.toml
+# config/virtual-bench-fast.toml (5x); PBN_E2E_SLOW=1 (the sanitizer stages) uses the real-time
+# config/virtual-bench.toml, because a sanitized process stalls longer than the fast windows allow.
+SLOW = os.environ.get("PBN_E2E_SLOW") == "1"
+SCALE = 1.0 if SLOW else 5.0
 # name: (controller args, virtual bench args, expected controller exit, checks)
 CASES = {
     # The Table II path to the end, as accurate as the simulator (LADRC: 0.097 / 0.356 mm true).
@@ -36,7 +39,7 @@ CASES = {
 
 
 def write_config(src, out, base):
-    text = open(os.path.join(src, "config", "virtual-bench-fast.toml")).read()
+    text = open(os.path.join(src, "config", "virtual-bench.toml" if SLOW else "virtual-bench-fast.toml")).read()
     text = text.replace('scenario = "../scenarios/', 'scenario = "%s/scenarios/' % src)
     text = text.replace("udp:47001:127.0.0.1:47002", "udp:%d:127.0.0.1:%d" % (base, base + 1))
     text = text.replace("udp:47002:127.0.0.1:47001", "udp:%d:127.0.0.1:%d" % (base + 1, base))
@@ -61,7 +64,7 @@ def main():
     log = os.path.join(out, "run.lcmlog")
     t0 = time.time()
     ctl = subprocess.run([os.path.join(apps, "pbn-controller"), "--config", cfg, "--auto-start", "--log", log, "--out", out] + cargs,
-                         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=open(os.path.join(out, "ctl.err"), "w"), timeout=300)
+                         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=open(os.path.join(out, "ctl.err"), "w"), timeout=900)
     vb_rc = vb.wait(timeout=60)
     wall = time.time() - t0
     fails = []

@@ -24,18 +24,18 @@ struct InterrogatorWatchdog {
 
 struct LcmConfig {
   std::string url = "udpm://239.255.76.67:7667?ttl=0";  ///< ttl 0: this host only
-  double shape_hz = 10.0;        ///< PBN_NEEDLE_SHAPE rate
-  double drives_hz = 10.0;       ///< PBN_DRIVES rate
-  double stats_hz = 1.0;         ///< PBN_LOOP_STATS rate
+  double shape_hz = 10.0;                               ///< PBN_NEEDLE_SHAPE rate
+  double drives_hz = 10.0;                              ///< PBN_DRIVES rate
+  double stats_hz = 1.0;                                ///< PBN_LOOP_STATS rate
 };
 
 struct BenchSafety {
-  double speed_margin = 1.05;          ///< a setpoint step may move a segment at most margin x nu
-  double offset_tolerance_m = 2e-6;    ///< beyond o_max
-  double position_tolerance_m = 20e-6; ///< a planned setpoint the drives must reach before the next phase
-  double settle_timeout_s = 2.0;       ///< to reach it
-  double safe_state_timeout_s = 1.0;   ///< every drive stopped within this after a fault
-  double advance_check_step_m = 1e-3;  ///< capsule length along the predicted advance
+  double speed_margin = 1.05;           ///< a setpoint step may move a segment at most margin x nu
+  double offset_tolerance_m = 2e-6;     ///< beyond o_max
+  double position_tolerance_m = 20e-6;  ///< a planned setpoint the drives must reach before the next phase
+  double settle_timeout_s = 2.0;        ///< to reach it
+  double safe_state_timeout_s = 1.0;    ///< every drive stopped within this after a fault
+  double advance_check_step_m = 1e-3;   ///< capsule length along the predicted advance
 };
 
 struct VirtualBenchConfig {

@@ -28,12 +28,10 @@ const char* to_string(BusState s) noexcept;
 
 /// Error classes of an error frame (linux/can/error.h, the same bit values on both transports).
 namespace err {
-constexpr std::uint32_t kTxTimeout = 0x001, kLostArbitration = 0x002, kController = 0x004, kProtocol = 0x008,
-                        kTransceiver = 0x010, kNoAck = 0x020, kBusOff = 0x040, kBusError = 0x080,
-                        kRestarted = 0x100;
+constexpr std::uint32_t kTxTimeout = 0x001, kLostArbitration = 0x002, kController = 0x004, kProtocol = 0x008, kTransceiver = 0x010,
+                        kNoAck = 0x020, kBusOff = 0x040, kBusError = 0x080, kRestarted = 0x100;
 // data[1] of a kController error
-constexpr std::uint8_t kCtrlRxWarning = 0x04, kCtrlTxWarning = 0x08, kCtrlRxPassive = 0x10, kCtrlTxPassive = 0x20,
-                       kCtrlActive = 0x40;
+constexpr std::uint8_t kCtrlRxWarning = 0x04, kCtrlTxWarning = 0x08, kCtrlRxPassive = 0x10, kCtrlTxPassive = 0x20, kCtrlActive = 0x40;
 }  // namespace err
 
 /// What an error frame says: the bus state it moves to (or none) and a description.

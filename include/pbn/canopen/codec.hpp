@@ -14,8 +14,8 @@ namespace pbn::canopen {
 using can::Frame;
 
 // ---- COB-IDs (default connection set) ----
-constexpr std::uint32_t kNmtId = 0x000, kSyncId = 0x080, kEmcyBase = 0x080, kTpdo1Base = 0x180, kRpdo1Base = 0x200,
-                        kSdoTxBase = 0x580, kSdoRxBase = 0x600, kHeartbeatBase = 0x700;
+constexpr std::uint32_t kNmtId = 0x000, kSyncId = 0x080, kEmcyBase = 0x080, kTpdo1Base = 0x180, kRpdo1Base = 0x200, kSdoTxBase = 0x580,
+                        kSdoRxBase = 0x600, kHeartbeatBase = 0x700;
 constexpr bool valid_node(int id) { return id >= 1 && id <= 127; }
 
 // ---- NMT ----
@@ -51,16 +51,15 @@ bool decode_sdo(const Frame& f, std::uint8_t node, bool from_server, Sdo& out) n
 /// The CiA 301 text of an abort code ("object does not exist", ...).
 const char* sdo_abort_text(std::uint32_t code) noexcept;
 namespace abort_code {
-constexpr std::uint32_t kTimeout = 0x05040000, kBadCommand = 0x05040001, kUnsupportedAccess = 0x06010000,
-                        kWriteOnly = 0x06010001, kReadOnly = 0x06010002, kNoObject = 0x06020000, kNotMappable = 0x06040041,
-                        kLengthMismatch = 0x06070010, kNoSubindex = 0x06090011, kValueRange = 0x06090030,
-                        kGeneral = 0x08000000, kDeviceState = 0x08000022;
+constexpr std::uint32_t kTimeout = 0x05040000, kBadCommand = 0x05040001, kUnsupportedAccess = 0x06010000, kWriteOnly = 0x06010001,
+                        kReadOnly = 0x06010002, kNoObject = 0x06020000, kNotMappable = 0x06040041, kLengthMismatch = 0x06070010,
+                        kNoSubindex = 0x06090011, kValueRange = 0x06090030, kGeneral = 0x08000000, kDeviceState = 0x08000022;
 }
 
 // ---- EMCY ----
 struct Emcy {
-  std::uint16_t code = 0;      ///< 0x0000 = error reset / no error
-  std::uint8_t reg = 0;        ///< error register 0x1001
+  std::uint16_t code = 0;  ///< 0x0000 = error reset / no error
+  std::uint8_t reg = 0;    ///< error register 0x1001
   std::uint8_t vendor[5] = {};
 };
 Frame emcy(std::uint8_t node, const Emcy& e) noexcept;
@@ -71,19 +70,25 @@ const char* emcy_text(std::uint16_t code) noexcept;
 
 // ---- CiA 402 ----
 enum class DriveState : std::uint8_t {
-  kNotReadyToSwitchOn, kSwitchOnDisabled, kReadyToSwitchOn, kSwitchedOn, kOperationEnabled, kQuickStopActive,
-  kFaultReactionActive, kFault, kUnknown
+  kNotReadyToSwitchOn,
+  kSwitchOnDisabled,
+  kReadyToSwitchOn,
+  kSwitchedOn,
+  kOperationEnabled,
+  kQuickStopActive,
+  kFaultReactionActive,
+  kFault,
+  kUnknown
 };
 const char* to_string(DriveState s) noexcept;
 DriveState decode_statusword(std::uint16_t sw) noexcept;
 namespace sw {
-constexpr std::uint16_t kFault = 1u << 3, kWarning = 1u << 7, kRemote = 1u << 9, kTargetReached = 1u << 10,
-                        kInternalLimit = 1u << 11, kSetpointAck = 1u << 12, kFollowingError = 1u << 13;
+constexpr std::uint16_t kFault = 1u << 3, kWarning = 1u << 7, kRemote = 1u << 9, kTargetReached = 1u << 10, kInternalLimit = 1u << 11,
+                        kSetpointAck = 1u << 12, kFollowingError = 1u << 13;
 }
 namespace cw {
-constexpr std::uint16_t kShutdown = 0x0006, kSwitchOn = 0x0007, kEnableOperation = 0x000F, kDisableVoltage = 0x0000,
-                        kQuickStop = 0x0002, kFaultReset = 0x0080, kNewSetpoint = 1u << 4, kChangeImmediately = 1u << 5,
-                        kHalt = 1u << 8;
+constexpr std::uint16_t kShutdown = 0x0006, kSwitchOn = 0x0007, kEnableOperation = 0x000F, kDisableVoltage = 0x0000, kQuickStop = 0x0002,
+                        kFaultReset = 0x0080, kNewSetpoint = 1u << 4, kChangeImmediately = 1u << 5, kHalt = 1u << 8;
 }
 enum class Mode : std::int8_t { kProfilePosition = 1, kCyclicSynchronousPosition = 8 };
 
@@ -97,11 +102,10 @@ bool decode_tpdo1(const Frame& f, std::uint8_t node, std::uint16_t& statusword, 
 
 // ---- object indices pbn uses ----
 namespace od {
-constexpr std::uint16_t kErrorRegister = 0x1001, kConsumerHeartbeat = 0x1016, kProducerHeartbeat = 0x1017,
-                        kRpdo1Comm = 0x1400, kRpdo1Map = 0x1600, kTpdo1Comm = 0x1800, kTpdo1Map = 0x1A00,
-                        kControlword = 0x6040, kStatusword = 0x6041, kModes = 0x6060, kModesDisplay = 0x6061,
-                        kPositionActual = 0x6064, kFollowingWindow = 0x6065, kTargetPosition = 0x607A,
-                        kSoftwareLimits = 0x607D, kProfileVelocity = 0x6081, kProfileAcceleration = 0x6083,
+constexpr std::uint16_t kErrorRegister = 0x1001, kConsumerHeartbeat = 0x1016, kProducerHeartbeat = 0x1017, kRpdo1Comm = 0x1400,
+                        kRpdo1Map = 0x1600, kTpdo1Comm = 0x1800, kTpdo1Map = 0x1A00, kControlword = 0x6040, kStatusword = 0x6041,
+                        kModes = 0x6060, kModesDisplay = 0x6061, kPositionActual = 0x6064, kFollowingWindow = 0x6065,
+                        kTargetPosition = 0x607A, kSoftwareLimits = 0x607D, kProfileVelocity = 0x6081, kProfileAcceleration = 0x6083,
                         kProfileDeceleration = 0x6084, kQuickStopDeceleration = 0x6085, kInterpolationPeriod = 0x60C2,
                         kSupportedModes = 0x6502;
 }

@@ -34,35 +34,46 @@ struct DriveConfig {
   int node_id = 1;
   Mode mode = Mode::kCyclicSynchronousPosition;
   ActuatorUnits units;
-  double min_position_m = -0.035;   ///< software limits of the insertion length
+  double min_position_m = -0.035;  ///< software limits of the insertion length
   double max_position_m = 0.150;
-  double max_speed_mps = 5e-3;      ///< profile velocity, and the guard's speed limit
+  double max_speed_mps = 5e-3;  ///< profile velocity, and the guard's speed limit
   double acceleration_mps2 = 0.05;
   double quick_stop_deceleration_mps2 = 0.2;
   double following_window_m = 0.5e-3;  ///< 0x6065: the drive faults beyond this following error
 };
 
 struct MasterConfig {
-  int master_node_id = 100;           ///< the master's own heartbeat id (drives consume it)
-  double master_heartbeat_s = 0.05;   ///< the master's heartbeat period
-  double drive_heartbeat_s = 0.05;    ///< 0x1017 producer time written to every drive
-  double heartbeat_loss_factor = 3.0; ///< a heartbeat is lost after this x its period
-  double consumer_timeout_s = 0.25;   ///< 0x1016: a drive faults when the master's heartbeat is this late
-  double boot_timeout_s = 2.0;        ///< waiting for boot-up or heartbeat, per attempt
-  int boot_attempts = 3;              ///< NMT reset node between attempts
+  int master_node_id = 100;            ///< the master's own heartbeat id (drives consume it)
+  double master_heartbeat_s = 0.05;    ///< the master's heartbeat period
+  double drive_heartbeat_s = 0.05;     ///< 0x1017 producer time written to every drive
+  double heartbeat_loss_factor = 3.0;  ///< a heartbeat is lost after this x its period
+  double consumer_timeout_s = 0.25;    ///< 0x1016: a drive faults when the master's heartbeat is this late
+  double boot_timeout_s = 2.0;         ///< waiting for boot-up or heartbeat, per attempt
+  int boot_attempts = 3;               ///< NMT reset node between attempts
   double sdo_timeout_s = 0.1;
   int sdo_attempts = 3;
-  double enable_timeout_s = 1.0;      ///< the CiA 402 sequence, and a fault reset's verification
-  int feedback_timeout_cycles = 5;    ///< TPDOs missing for this many SYNCs in operation: fault
-  double sync_period_s = 0.01;        ///< the CAN cycle (0x60C2 interpolation period)
+  double enable_timeout_s = 1.0;    ///< the CiA 402 sequence, and a fault reset's verification
+  int feedback_timeout_cycles = 5;  ///< TPDOs missing for this many SYNCs in operation: fault
+  double sync_period_s = 0.01;      ///< the CAN cycle (0x60C2 interpolation period)
 };
 
 enum class LinkPhase : std::uint8_t { kWaitBoot, kConfigure, kStart, kEnable, kOperational, kQuickStop, kFaultReset, kFault, kFailed };
 const char* to_string(LinkPhase p) noexcept;
 
 enum class DriveFault : std::uint8_t {
-  kNone, kBootTimeout, kSdoAbort, kSdoTimeout, kReadBack, kModeUnsupported, kEnableTimeout, kDriveFault,
-  kHeartbeatLost, kFeedbackLost, kResetFailed, kBusOff, kTxQueueFull
+  kNone,
+  kBootTimeout,
+  kSdoAbort,
+  kSdoTimeout,
+  kReadBack,
+  kModeUnsupported,
+  kEnableTimeout,
+  kDriveFault,
+  kHeartbeatLost,
+  kFeedbackLost,
+  kResetFailed,
+  kBusOff,
+  kTxQueueFull
 };
 const char* to_string(DriveFault f) noexcept;
 
@@ -75,12 +86,12 @@ struct DriveStatus {
   std::uint16_t statusword = 0, controlword = 0;
   std::int32_t position_inc = 0, target_inc = 0;
   double position_m = 0.0, target_m = 0.0;
-  bool feedback_valid = false;     ///< a TPDO arrived since operation started
+  bool feedback_valid = false;  ///< a TPDO arrived since operation started
   double last_heartbeat_s = -1.0, last_feedback_s = -1.0;
   std::uint16_t last_emcy = 0;
   std::uint32_t emcy_count = 0, sdo_retries = 0;
-  int standstill = 0;              ///< consecutive TPDOs with an unchanged position
-  char message[192] = {};          ///< the first fault, naming the node and the step
+  int standstill = 0;      ///< consecutive TPDOs with an unchanged position
+  char message[192] = {};  ///< the first fault, naming the node and the step
 };
 
 class DriveLink {

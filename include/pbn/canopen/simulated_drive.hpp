@@ -17,8 +17,8 @@ namespace pbn::canopen {
 
 struct SimulatedDriveConfig {
   int node_id = 1;
-  bool supports_csp = true;         ///< false: an EPOS2 (profile position only)
-  double boot_time_s = 0.05;        ///< from power-on or NMT reset to the boot-up message
+  bool supports_csp = true;            ///< false: an EPOS2 (profile position only)
+  double boot_time_s = 0.05;           ///< from power-on or NMT reset to the boot-up message
   double lag_time_constant_s = 0.004;  ///< position loop: first-order lag toward the demand
   double max_speed_inc_per_s = 4e6;    ///< hardware speed limit
   double initial_position_inc = 0.0;
@@ -42,8 +42,8 @@ class SimulatedDrive {
   /// Silent: the node neither sends nor receives (a cut cable; its heartbeat stops).
   void set_silent(bool s) noexcept { silent_ = s; }
 
-  double position_inc() const { return pos_; }           ///< true (continuous) position
-  std::int32_t encoder_inc() const;                      ///< what the encoder reports
+  double position_inc() const { return pos_; }  ///< true (continuous) position
+  std::int32_t encoder_inc() const;             ///< what the encoder reports
   double velocity_inc_per_s() const { return vel_; }
   DriveState state() const { return state_; }
   NmtState nmt_state() const { return nmt_; }

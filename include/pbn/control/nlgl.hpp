@@ -46,16 +46,16 @@ enum class GuidanceCase {
 };
 
 struct GuidanceResult {
-  bool valid = false;                ///< false: the pseudo-target coincides with the tip (no direction)
+  bool valid = false;  ///< false: the pseudo-target coincides with the tip (no direction)
   GuidanceCase which = GuidanceCase::kClosestToSphere;
-  int n = 0;                         ///< number of sphere-path intersections (line 1)
-  bool degenerate_frame = false;     ///< N2 was parallel to T^d at line 14; N1 was used instead
-  double sphere_radius_m = 0.0;      ///< the radius used (wider than r when saturation-aware)
-  bool limited = false;              ///< c^d was scaled down to max_curvature_per_m
+  int n = 0;                                   ///< number of sphere-path intersections (line 1)
+  bool degenerate_frame = false;               ///< N2 was parallel to T^d at line 14; N1 was used instead
+  double sphere_radius_m = 0.0;                ///< the radius used (wider than r when saturation-aware)
+  bool limited = false;                        ///< c^d was scaled down to max_curvature_per_m
   ptf::Curvature cd = ptf::Curvature::Zero();  ///< c^d, the desired curvature pair [1/m] (line 19)
   Eigen::Vector3d pseudo_target = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
   double pseudo_target_s_m = std::numeric_limits<double>::quiet_NaN();  ///< arc length of p_s (path mode)
-  Eigen::Matrix4d desired_pose = Eigen::Matrix4d::Identity();            ///< X^d (line 17)
+  Eigen::Matrix4d desired_pose = Eigen::Matrix4d::Identity();           ///< X^d (line 17)
 };
 
 class Nlgl {

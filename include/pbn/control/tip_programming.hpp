@@ -105,7 +105,10 @@ class TipProgrammer {
 ///     l_i = s_i - rho u_i . I,   I = integral of the curvature pair c(s) over the inserted length.
 class OffsetDiscrepancy {
  public:
-  void configure(const PbnModel& model) { model_ = &model; reset(); }
+  void configure(const PbnModel& model) {
+    model_ = &model;
+    reset();
+  }
   void reset() noexcept { bend_integral_.setZero(); }
   /// Adds a length ds_m travelled at curvature pair c.
   void accumulate(const ptf::Curvature& c, double ds_m) noexcept { bend_integral_ += c * ds_m; }

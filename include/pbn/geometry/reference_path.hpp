@@ -25,7 +25,7 @@ struct PathSection {
 /// The point of a path closest to a query, with its arc length.
 struct PathPoint {
   Eigen::Vector3d point = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
-  double s_m = std::numeric_limits<double>::quiet_NaN();        ///< arc length along the path
+  double s_m = std::numeric_limits<double>::quiet_NaN();         ///< arc length along the path
   double distance_m = std::numeric_limits<double>::quiet_NaN();  ///< |point - query|
 };
 

@@ -27,15 +27,30 @@ struct DatagramHeader {
 };
 
 enum class DatagramError : std::uint8_t {
-  kOk, kTooShort, kTooLong, kBadMagic, kBadVersion, kBadHeaderLength, kBadChannelCount, kTooManyPeaks, kLengthMismatch,
-  kBadCrc, kUnknownFlags, kInterrogatorError, kChannelStatus, kNonFinite, kOutOfBand, kNotAscending, kCount
+  kOk,
+  kTooShort,
+  kTooLong,
+  kBadMagic,
+  kBadVersion,
+  kBadHeaderLength,
+  kBadChannelCount,
+  kTooManyPeaks,
+  kLengthMismatch,
+  kBadCrc,
+  kUnknownFlags,
+  kInterrogatorError,
+  kChannelStatus,
+  kNonFinite,
+  kOutOfBand,
+  kNotAscending,
+  kCount
 };
 const char* to_string(DatagramError e) noexcept;
 
 /// What a valid sample must satisfy besides the format.
 struct DatagramLimits {
   double min_nm = 1500.0, max_nm = 1600.0;  ///< the interrogator's band
-  int channels = 0;                          ///< required channel count (0: any up to kMaxChannels)
+  int channels = 0;                         ///< required channel count (0: any up to kMaxChannels)
 };
 
 std::uint32_t crc32(const std::uint8_t* data, std::size_t n) noexcept;  ///< IEEE 802.3 (zlib)

@@ -22,12 +22,12 @@ struct PbnConfig {
   /// theta_i of eq. (4) [rad]: the bending direction that segment i produces when it leads.
   /// The paper: pi/4 + pi, 3pi/4 + pi, 5pi/4 + pi, 7pi/4 + pi (the +pi and -pi readings are the
   /// same set; the choice only relabels segments).
-  std::array<double, kSegments> bending_rad{{5.0 * 0.78539816339744830962, 7.0 * 0.78539816339744830962,
-                                             1.0 * 0.78539816339744830962, 3.0 * 0.78539816339744830962}};
+  std::array<double, kSegments> bending_rad{
+      {5.0 * 0.78539816339744830962, 7.0 * 0.78539816339744830962, 1.0 * 0.78539816339744830962, 3.0 * 0.78539816339744830962}};
   /// Angular position of each segment's centroid in the cross-section, from N1 [rad]. Decides
   /// which segments are neighbours and which diagonal, and the distal/proximal discrepancy.
-  std::array<double, kSegments> position_rad{{1.0 * 0.78539816339744830962, 3.0 * 0.78539816339744830962,
-                                              5.0 * 0.78539816339744830962, 7.0 * 0.78539816339744830962}};
+  std::array<double, kSegments> position_rad{
+      {1.0 * 0.78539816339744830962, 3.0 * 0.78539816339744830962, 5.0 * 0.78539816339744830962, 7.0 * 0.78539816339744830962}};
   double eta_per_m2 = 3000.0;  ///< eta of eq. (3): curvature per offset [1/m per m] (3 (1/m)/mm)
   double b = 1.0;              ///< b of eq. (3), the control gain ("unity in our system")
   double o_max_m = 30e-3;      ///< o_max, the largest relative offset [m] (Table IV: 30 mm)
@@ -55,8 +55,7 @@ class PbnModel {
   /// eq. (3) integrated without disturbance: c = b eta Pi o.
   ptf::Curvature curvature(const Offsets& o) const { return config_.b * (eta_pi_ * o); }
   /// eq. (3) discretised: the curvature change b eta Pi (o_next - o) plus the disturbance change.
-  ptf::Curvature curvature_change(const Offsets& o, const Offsets& o_next,
-                                  const ptf::Curvature& d_omega = ptf::Curvature::Zero()) const {
+  ptf::Curvature curvature_change(const Offsets& o, const Offsets& o_next, const ptf::Curvature& d_omega = ptf::Curvature::Zero()) const {
     return config_.b * (eta_pi_ * (o_next - o)) + d_omega;
   }
   /// Unit vector of segment i's centroid in the cross-section (N1, N2 components).

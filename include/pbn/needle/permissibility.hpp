@@ -21,9 +21,9 @@ namespace pbn {
 
 enum class Permissibility {
   kOk,
-  kOffsetRange,     ///< P1
-  kDiagonalPair,    ///< P2
-  kTipMoved,        ///< P3
+  kOffsetRange,   ///< P1
+  kDiagonalPair,  ///< P2
+  kTipMoved,      ///< P3
 };
 
 const char* to_string(Permissibility p) noexcept;

@@ -38,10 +38,10 @@ class LatencyHistogram {
 };
 
 struct ExecutiveConfig {
-  double rate_hz = 1000.0;       ///< wake-ups per second of wall time
-  int priority = 80;             ///< SCHED_FIFO priority (0: do not ask)
-  int cpu = -1;                  ///< CPU affinity (-1: any)
-  bool lock_memory = true;       ///< mlockall(MCL_CURRENT | MCL_FUTURE)
+  double rate_hz = 1000.0;  ///< wake-ups per second of wall time
+  int priority = 80;        ///< SCHED_FIFO priority (0: do not ask)
+  int cpu = -1;             ///< CPU affinity (-1: any)
+  bool lock_memory = true;  ///< mlockall(MCL_CURRENT | MCL_FUTURE)
   std::size_t prefault_stack_bytes = 256 * 1024;
 };
 

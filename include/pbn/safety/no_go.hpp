@@ -16,12 +16,12 @@ struct NoGoZone {
   enum class Kind { kSphere, kBox, kCapsule, kHull };
   Kind kind = Kind::kSphere;
   std::string name;
-  Eigen::Vector3d center_m = Eigen::Vector3d::Zero();       ///< sphere, box
-  double radius_m = 0.0;                                     ///< sphere, capsule
-  Eigen::Vector3d half_extents_m = Eigen::Vector3d::Zero();  ///< box
-  Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();    ///< box orientation (world from box)
+  Eigen::Vector3d center_m = Eigen::Vector3d::Zero();                            ///< sphere, box
+  double radius_m = 0.0;                                                         ///< sphere, capsule
+  Eigen::Vector3d half_extents_m = Eigen::Vector3d::Zero();                      ///< box
+  Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();                        ///< box orientation (world from box)
   Eigen::Vector3d a_m = Eigen::Vector3d::Zero(), b_m = Eigen::Vector3d::Zero();  ///< capsule axis ends
-  std::vector<Eigen::Vector3d> points_m;                     ///< hull vertices (>= 4, not coplanar)
+  std::vector<Eigen::Vector3d> points_m;                                         ///< hull vertices (>= 4, not coplanar)
 };
 
 struct NoGoHit {

@@ -23,8 +23,8 @@ inline double fbg_strain(double lambda_nm, double reference_nm, double gauge_fac
 }
 
 struct CurvatureFit {
-  bool valid = false;        ///< three or more cores, a well-conditioned fit, residual consistent with noise
-  bool inconsistent = false; ///< redundant cores disagree far beyond the noise: a mis-assigned peak
+  bool valid = false;         ///< three or more cores, a well-conditioned fit, residual consistent with noise
+  bool inconsistent = false;  ///< redundant cores disagree far beyond the noise: a mis-assigned peak
   int cores_used = 0;
   double kappa_per_m = 0.0;  ///< kappa of eq. (17)
   double eps0 = 0.0;         ///< strain bias (temperature, axial load, fiber off the neutral axis)
@@ -55,7 +55,7 @@ class CurvatureFitter {
   double d_ = 0.0;
   std::array<double, kMaxCores> cos_{}, sin_{};
   std::array<Eigen::Matrix3d, 1 << kMaxCores> inv_{};  // (A^T A)^-1 per validity mask
-  std::array<std::uint8_t, 1 << kMaxCores> usable_{};   // the mask determines (p, q, eps0)
+  std::array<std::uint8_t, 1 << kMaxCores> usable_{};  // the mask determines (p, q, eps0)
 };
 
 }  // namespace pbn

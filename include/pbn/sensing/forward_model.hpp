@@ -15,11 +15,11 @@
 namespace pbn {
 
 struct FbgNoiseConfig {
-  double wavelength_noise_pm = 0.0;         ///< standard deviation of each peak
-  double temperature_offset_K = 0.0;        ///< uniform temperature change of every grating
+  double wavelength_noise_pm = 0.0;           ///< standard deviation of each peak
+  double temperature_offset_K = 0.0;          ///< uniform temperature change of every grating
   double thermal_sensitivity_per_K = 6.7e-6;  ///< (alpha_lambda + alpha_n) of eq. (15), silica
-  double drop_probability = 0.0;            ///< each peak independently missing
-  double spurious_per_channel = 0.0;        ///< mean number of extra in-band peaks per channel
+  double drop_probability = 0.0;              ///< each peak independently missing
+  double spurious_per_channel = 0.0;          ///< mean number of extra in-band peaks per channel
   /// Cores that never report (fiber, core), e.g. a dead core; -1 = none.
   std::array<int, kMaxFibers> dead_core{{-1, -1, -1, -1}};
 };
@@ -30,8 +30,7 @@ class FbgForwardModel {
   using ShapeFunction = std::function<ptf::Curvature(double s_m)>;
 
   /// `reference` are the true unstrained wavelengths (the pipeline learns them by tare).
-  void configure(const SensorConfig& cfg, const ReferenceWavelengths& reference, const FbgNoiseConfig& noise,
-                 std::uint64_t seed);
+  void configure(const SensorConfig& cfg, const ReferenceWavelengths& reference, const FbgNoiseConfig& noise, std::uint64_t seed);
   void set_noise(const FbgNoiseConfig& noise) { noise_ = noise; }
 
   /// Fills one sample for segment tip depths [m] along the shape. A set outside the tissue

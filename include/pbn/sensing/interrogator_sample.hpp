@@ -10,8 +10,8 @@
 namespace pbn {
 
 struct InterrogatorSample {
-  std::uint64_t sequence = 0;      ///< source sample number
-  std::int64_t timestamp_ns = 0;   ///< source time stamp
+  std::uint64_t sequence = 0;     ///< source sample number
+  std::int64_t timestamp_ns = 0;  ///< source time stamp
   int channels = 0;
   std::array<int, kMaxChannels> peak_count{};
   std::array<std::array<double, kMaxPeaksPerChannel>, kMaxChannels> peaks_nm{};

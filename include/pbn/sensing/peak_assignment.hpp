@@ -33,16 +33,16 @@ struct ReferenceWavelengths {
 
 /// Per-sample quality record; also accumulated by the pipeline.
 struct SampleQuality {
-  bool rejected = false;      ///< wrong channel count: nothing of the sample was used
-  int peaks = 0;              ///< peaks received
-  int assigned = 0;           ///< gratings matched to a peak
-  int missing = 0;            ///< gratings without a peak
-  int non_finite = 0;         ///< NaN or infinite wavelengths dropped
-  int non_positive = 0;       ///< zero or negative wavelengths dropped
-  int duplicate = 0;          ///< repeated wavelengths dropped (within 0.1 pm of the previous)
-  int out_of_band = 0;        ///< outside every fiber's band
-  int unassigned = 0;         ///< in band but no grating within the window (extra peaks)
-  int conflicts = 0;          ///< two peaks for one grating: the nearer won
+  bool rejected = false;  ///< wrong channel count: nothing of the sample was used
+  int peaks = 0;          ///< peaks received
+  int assigned = 0;       ///< gratings matched to a peak
+  int missing = 0;        ///< gratings without a peak
+  int non_finite = 0;     ///< NaN or infinite wavelengths dropped
+  int non_positive = 0;   ///< zero or negative wavelengths dropped
+  int duplicate = 0;      ///< repeated wavelengths dropped (within 0.1 pm of the previous)
+  int out_of_band = 0;    ///< outside every fiber's band
+  int unassigned = 0;     ///< in band but no grating within the window (extra peaks)
+  int conflicts = 0;      ///< two peaks for one grating: the nearer won
   void accumulate(const SampleQuality& q) noexcept;
 };
 
@@ -72,8 +72,7 @@ class PeakAssigner {
   /// model of the shape [nm]; finite entries replace the tracked prediction, so a grating whose
   /// strain jumped by more than the window since the last sample still finds its peak.
   /// Real-time safe.
-  SampleQuality assign(const InterrogatorSample& sample, AssignedSample& out,
-                       const WavelengthTable* predicted = nullptr) noexcept;
+  SampleQuality assign(const InterrogatorSample& sample, AssignedSample& out, const WavelengthTable* predicted = nullptr) noexcept;
 
   // Tare: with the needle straight and unloaded, average `n` samples into new references.
   void begin_tare() noexcept;

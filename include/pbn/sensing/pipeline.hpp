@@ -16,16 +16,16 @@
 namespace pbn {
 
 struct ShapeEstimate {
-  bool valid = false;              ///< at least one FBG set inside the tissue has been measured
+  bool valid = false;                                      ///< at least one FBG set inside the tissue has been measured
   Eigen::Matrix4d tip_pose = Eigen::Matrix4d::Identity();  ///< [T N1 N2 p] of the needle tip
   /// The curvature pair at the tip [1/m]: the fused curvature of the tip FBG set's position, the
   /// low-level controller's feedback c.
   ptf::Curvature tip_curvature = ptf::Curvature::Zero();
-  double tip_depth_m = 0.0;        ///< arc length of the needle tip (the leading segment)
+  double tip_depth_m = 0.0;  ///< arc length of the needle tip (the leading segment)
   double deepest_measured_m = -1.0;
-  int valid_sets = 0;              ///< FBG sets with a valid eq. (17) fit in this sample
-  int sets_in_tissue = 0;          ///< of those, the ones that updated the memory
-  SampleQuality quality;           ///< this sample's peak assignment record
+  int valid_sets = 0;      ///< FBG sets with a valid eq. (17) fit in this sample
+  int sets_in_tissue = 0;  ///< of those, the ones that updated the memory
+  SampleQuality quality;   ///< this sample's peak assignment record
 };
 
 /// Counters over the pipeline's life (for telemetry and the bench's health checks).

@@ -33,34 +33,32 @@ struct FiberConfig {
 
 struct SensorConfig {
   int fibers = 4;
-  int gratings = 8;                   ///< FBG sets per fiber (Table VII: 8)
-  double grating_spacing_m = 14e-3;   ///< centre-to-centre (Table VII: 14 mm)
-  double grating_length_m = 5e-3;     ///< (Table VII: 5 mm): sensorized length 7 x 14 + 5 = 103 mm
-  double lead_out_m = 12e-3;          ///< tip FBG set to the segment tip (Section VI.A: 12 mm)
-  double wavelength_step_nm = 2.4;    ///< between consecutive gratings (Table VII)
+  int gratings = 8;                  ///< FBG sets per fiber (Table VII: 8)
+  double grating_spacing_m = 14e-3;  ///< centre-to-centre (Table VII: 14 mm)
+  double grating_length_m = 5e-3;    ///< (Table VII: 5 mm): sensorized length 7 x 14 + 5 = 103 mm
+  double lead_out_m = 12e-3;         ///< tip FBG set to the segment tip (Section VI.A: 12 mm)
+  double wavelength_step_nm = 2.4;   ///< between consecutive gratings (Table VII)
   /// true: grating 0 (the lowest wavelength of a band) is the set nearest the fiber tip.
   bool grating0_at_tip = true;
   /// false: a set reads the curvature at its centre (point-wise, as the paper's simulation);
   /// true: the mean over the grating length (a real 5 mm grating's mean strain).
   bool grating_reads_mean = false;
-  double core_radius_m = 37e-6;       ///< d of eq. (17) (Table VII: 37 um)
-  double gauge_factor = 0.737;        ///< 1 - p_e of eq. (15)-(16) (Table VII)
-  int cores = 4;                      ///< cores in use = interrogator channels (4 of the 6 outer ones)
+  double core_radius_m = 37e-6;  ///< d of eq. (17) (Table VII: 37 um)
+  double gauge_factor = 0.737;   ///< 1 - p_e of eq. (15)-(16) (Table VII)
+  int cores = 4;                 ///< cores in use = interrogator channels (4 of the 6 outer ones)
   /// Angle of each core in use around the fiber axis, core 1 at 0 [rad]: theta_12, theta_13, ...
   /// of eq. (17). Default: outer cores 1-4 of a hexagonal 7-core fiber (0, 60, 120, 180 deg).
   std::array<double, kMaxCores> core_angles_rad{{0.0, 1.0471975511965976, 2.0943951023931953, 3.141592653589793, 0.0, 0.0}};
-  std::array<FiberConfig, kMaxFibers> fiber{{{0.0, 0.0, 0.0, 1513.0},
-                                             {0.0, 0.0, 0.0, 1532.2},
-                                             {0.0, 0.0, 0.0, 1551.4},
-                                             {0.0, 0.0, 0.0, 1570.6}}};
+  std::array<FiberConfig, kMaxFibers> fiber{
+      {{0.0, 0.0, 0.0, 1513.0}, {0.0, 0.0, 0.0, 1532.2}, {0.0, 0.0, 0.0, 1551.4}, {0.0, 0.0, 0.0, 1570.6}}};
   /// A peak is assigned to a grating when it lies within this distance of the grating's
   /// predicted wavelength (its last assigned value, or the reference) [nm].
   double assignment_window_nm = 1.1;
   /// Standard deviation of a peak wavelength [pm]: sets the measurement variance of each fit.
   double wavelength_noise_pm = 2.0;
   // Follow-the-leader memory (Section IV.2)
-  double memory_cell_m = 0.25e-3;     ///< arc-length resolution of the curvature memory
-  double memory_length_m = 0.30;      ///< the deepest insertion it can hold
+  double memory_cell_m = 0.25e-3;  ///< arc-length resolution of the curvature memory
+  double memory_length_m = 0.30;   ///< the deepest insertion it can hold
   /// The lead-out (tip set to tip, unseen by any grating): false = the tip set's curvature (the
   /// paper); true = the curvature the controller steered with over the advances that made it
   /// (SensingPipeline::note_advance), the tip set's curvature where none was recorded.

@@ -68,11 +68,9 @@ class ShapeMemory {
   /// then over the lead-out with tip_curvature() up to tip_s (the needle tip's arc length).
   /// With `steered`, the lead-out follows the recorded spans where they cover it (the tip set's
   /// curvature elsewhere).
-  Eigen::Matrix4d integrate(const Eigen::Matrix4d& entry_pose, double tip_s_m,
-                            const LeadOutHistory* steered = nullptr) const noexcept;
+  Eigen::Matrix4d integrate(const Eigen::Matrix4d& entry_pose, double tip_s_m, const LeadOutHistory* steered = nullptr) const noexcept;
   /// The same, writing the pose every `every` cells into out (non-real-time: it may allocate).
-  void sample_shape(const Eigen::Matrix4d& entry_pose, double tip_s_m, double step_m,
-                    std::vector<Eigen::Vector3d>& out) const;
+  void sample_shape(const Eigen::Matrix4d& entry_pose, double tip_s_m, double step_m, std::vector<Eigen::Vector3d>& out) const;
 
   /// The same into a fixed array: the entry point, then every step_m to the tip (at most max
   /// points). Returns the count. Real-time safe.
@@ -82,7 +80,12 @@ class ShapeMemory {
   int cells() const { return static_cast<int>(x_.size()); }
 
  private:
-  int cell_of(double s) const noexcept { return static_cast<int>(s / cell_m_); }
+  /// The cell holding s; -1 below zero (or NaN), cells() at or beyond the end (never overflows).
+  int cell_of(double s) const noexcept {
+    const double c = s / cell_m_;
+    if (!(c >= 0.0)) return -1;
+    return c >= static_cast<double>(x_.size()) ? static_cast<int>(x_.size()) : static_cast<int>(c);
+  }
   // The rigid transform across block b (kBlock cells) in the block's entry frame. Blocks that
   // no update touched since the last integration are reused; the result is the same as
   // stepping every cell (the cache only avoids recomputing unchanged products).

@@ -19,8 +19,8 @@ struct KinematicLoopConfig {
   /// Safety stop depth [m]; 0 means 1.1 x the path length. The run normally ends by the
   /// paper's rule: the goal (path end) lies on the plane through the tip orthogonal to T.
   double insertion_m = 0.0;
-  double settle_m = 0.020;       ///< metrics from this depth on (Table III: 20 mm)
-  double sample_m = 0.5e-3;      ///< error samples along each advance [m]
+  double settle_m = 0.020;   ///< metrics from this depth on (Table III: 20 mm)
+  double sample_m = 0.5e-3;  ///< error samples along each advance [m]
   /// The low-level loop runs at h until |c^d - c| (c^d made reachable) falls below this [1/m]...
   double llc_tolerance_per_m = 0.02;
   /// ... or this many iterations have run.

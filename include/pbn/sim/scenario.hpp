@@ -36,14 +36,14 @@ enum class PoseFeedback { kReconstructed, kTrue };
 
 /// The needle-tissue plant: eq. (3) with a true gain and a disturbance omega made of parts.
 struct PlantConfig {
-  double b = 1.0;                     ///< true control gain b of eq. (3) (the controller uses b0)
-  double bias_per_m = 0.0;            ///< slowly varying bias: RMS magnitude [1/m]
-  double bias_correlation_m = 0.03;   ///< its correlation length along the insertion [m]
-  double layer_depth_m = -1.0;        ///< tissue-layer transition depth [m] (< 0: none)
+  double b = 1.0;                                              ///< true control gain b of eq. (3) (the controller uses b0)
+  double bias_per_m = 0.0;                                     ///< slowly varying bias: RMS magnitude [1/m]
+  double bias_correlation_m = 0.03;                            ///< its correlation length along the insertion [m]
+  double layer_depth_m = -1.0;                                 ///< tissue-layer transition depth [m] (< 0: none)
   Eigen::Vector2d layer_step_per_m = Eigen::Vector2d::Zero();  ///< curvature step at the layer [1/m]
-  double layer_b = 1.0;               ///< plant gain factor beyond the layer
-  double tendon_per_m_per_mm = 0.0;   ///< tendon effect: curvature per mm of leading offset, toward
-                                      ///< the leading segment's fiber side [1/m per mm]
+  double layer_b = 1.0;                                        ///< plant gain factor beyond the layer
+  double tendon_per_m_per_mm = 0.0;                            ///< tendon effect: curvature per mm of leading offset, toward
+                                                               ///< the leading segment's fiber side [1/m per mm]
 };
 
 struct RunConfig {
@@ -80,7 +80,7 @@ struct Scenario {
   std::string file;  ///< where it was loaded from ("" when built in code)
   // path
   std::vector<PathSection> sections;
-  std::string csv;   ///< absolute path of path.csv, when used instead of sections
+  std::string csv;  ///< absolute path of path.csv, when used instead of sections
   double sample_m = ReferencePath::kDefaultSampleM;
   Eigen::Vector3d start_offset_m = Eigen::Vector3d::Zero();
   bool has_heading = false;

@@ -28,13 +28,13 @@ struct SimSample {
   double depth_m = 0.0;
   Eigen::Vector3d tip_m = Eigen::Vector3d::Zero();    ///< true tip
   Eigen::Vector3d recon_m = Eigen::Vector3d::Zero();  ///< reconstructed tip
-  double e_pos_m = 0.0;       ///< reconstructed tip to the nearest path point (Table III)
-  double e_pos_true_m = 0.0;  ///< true tip to the nearest path point
-  ptf::Curvature cd = ptf::Curvature::Zero();      ///< c^d of the current cycle
-  ptf::Curvature c_meas = ptf::Curvature::Zero();  ///< what the low-level loop reads
-  ptf::Curvature c_true = ptf::Curvature::Zero();  ///< the true potential curvature
-  Offsets o = Offsets::Zero();                     ///< distal offsets [m]
-  Offsets insertion = Offsets::Zero();             ///< proximal insertion lengths [m]
+  double e_pos_m = 0.0;                               ///< reconstructed tip to the nearest path point (Table III)
+  double e_pos_true_m = 0.0;                          ///< true tip to the nearest path point
+  ptf::Curvature cd = ptf::Curvature::Zero();         ///< c^d of the current cycle
+  ptf::Curvature c_meas = ptf::Curvature::Zero();     ///< what the low-level loop reads
+  ptf::Curvature c_true = ptf::Curvature::Zero();     ///< the true potential curvature
+  Offsets o = Offsets::Zero();                        ///< distal offsets [m]
+  Offsets insertion = Offsets::Zero();                ///< proximal insertion lengths [m]
   Eigen::Vector3d target_m = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
   int phase = 0;  ///< 0 programming, 1 advancing
 };
@@ -48,14 +48,14 @@ struct SimMetrics {
   double duration_s = 0, programming_s = 0, advance_s = 0;
   int cycles = 0, llc_ticks = 0, saturated_ticks = 0;
   double depth_m = 0, max_offset_m = 0;
-  int permissibility_violations = 0;  ///< instants that broke P1-P3, or plans refused
-  int offset_violations = 0;          ///< offsets outside [0, o_max]
-  int reachability_violations = 0;    ///< true curvature outside the reachable set
-  double settle_depth_m = -1.0;       ///< depth after which the true error stays < 0.5 mm (-1: never)
+  int permissibility_violations = 0;                                 ///< instants that broke P1-P3, or plans refused
+  int offset_violations = 0;                                         ///< offsets outside [0, o_max]
+  int reachability_violations = 0;                                   ///< true curvature outside the reachable set
+  double settle_depth_m = -1.0;                                      ///< depth after which the true error stays < 0.5 mm (-1: never)
   double settled_mean_m = std::numeric_limits<double>::quiet_NaN();  ///< true error mean from the settle depth on
   double settled_max_m = std::numeric_limits<double>::quiet_NaN();   ///< and its maximum
   double recon_settle_depth_m = -1.0;
-  bool stopped_by_rule = false;       ///< the goal reached the tip's normal plane
+  bool stopped_by_rule = false;  ///< the goal reached the tip's normal plane
   SensingCounters sensing;
   bool physics_ok() const { return permissibility_violations + offset_violations + reachability_violations == 0; }
 };

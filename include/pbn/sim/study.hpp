@@ -18,7 +18,7 @@ struct MetricSummary {
 
 struct MonteCarloResult {
   int runs = 0;
-  int physics_failures = 0;  ///< runs that broke their own physics checks
+  int physics_failures = 0;         ///< runs that broke their own physics checks
   std::vector<SimMetrics> metrics;  ///< per seed, in seed order
   std::vector<MetricSummary> summary;
 };

@@ -37,16 +37,16 @@ void prepare_simulated_sensor(const SensorConfig& sensor, const FbgNoiseConfig& 
 struct SyntheticInsertionConfig {
   SensorConfig sensor;
   FbgNoiseConfig noise;
-  double depth_m = 0.120;       ///< insertion depth
-  double speed_mps = 1e-3;      ///< nu_all
-  double sample_hz = 50.0;      ///< the interrogator's rate
+  double depth_m = 0.120;                       ///< insertion depth
+  double speed_mps = 1e-3;                      ///< nu_all
+  double sample_hz = 50.0;                      ///< the interrogator's rate
   Offsets segment_offsets_m = Offsets::Zero();  ///< segment tips behind the leader (>= 0)
   std::uint64_t seed = 1;
 };
 
 struct SyntheticInsertionResult {
-  double tip_error_m = 0.0;       ///< |reconstructed - true tip| at the final depth
-  double max_tip_error_m = 0.0;   ///< over the insertion once the tip set is in the tissue
+  double tip_error_m = 0.0;                ///< |reconstructed - true tip| at the final depth
+  double max_tip_error_m = 0.0;            ///< over the insertion once the tip set is in the tissue
   double tip_curvature_error_per_m = 0.0;  ///< |tip curvature - true curvature at the tip set| at the end
   ptf::Curvature tip_curvature = ptf::Curvature::Zero();
   SensingCounters counters;
