@@ -16,7 +16,8 @@ packages=(
   default-jdk-headless libjchart2d-java  # the Java jar of pbn's LCM types for lcm-spy
   can-utils libsocketcan-dev  # candump in the vcan tests; bus restart through libsocketcan
   rt-tests                 # cyclictest, beside the executive's own latency figures
-  iproute2                 # network namespaces for the LCM and interrogator tests
+  clang libclang-rt-14-dev # libFuzzer and clang's sanitizer runtimes (scripts/fuzz.sh)
+  clang-format clang-tidy cppcheck  # scripts/pbn lint
 )
 
 missing=()

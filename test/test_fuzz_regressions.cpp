@@ -42,7 +42,9 @@ TEST(FuzzRegressions, LcmLogsThatCrashedOrHungTheReplayAreReadSafely) {
     const ReplayReport r = replay_log(cfg, f);  // returns (it used to crash, or to loop for ever)
     EXPECT_GT(r.events, 0) << f;
     // Counts that do not describe their arrays are refused and counted.
-    if (f.find("count") != std::string::npos) EXPECT_GT(r.undecodable, 0) << f;
+    if (f.find("count") != std::string::npos) {
+      EXPECT_GT(r.undecodable, 0) << f;
+    }
   }
 }
 
