@@ -30,5 +30,11 @@ sleep 6
 # Maximise the spy window so every channel row shows.
 wid=$(xdotool search --name "LCM Spy" | head -1 || true)
 [ -n "$wid" ] && xdotool windowsize "$wid" 1280 800 windowmove "$wid" 0 0 && sleep 1
+# Open the decoded view of PBN_CONTROLLER (the first row): every field of controller_state_t.
+xdotool mousemove 60 27 click --repeat 2 --delay 120 1
+sleep 2
+# Below the channel list, so that both show.
+for w in $(xdotool search --name "PBN_CONTROLLER" 2>/dev/null); do xdotool windowmove "$w" 0 140 windowsize "$w" 1280 660; done
+sleep 2
 xwd -root -silent | xwdtopnm 2>/dev/null | pnmtopng > "$out"
 echo "wrote $out"
