@@ -9,9 +9,7 @@ using units::deg_to_rad;
 using units::mm_to_m;
 
 std::vector<PathSection> table2_sections() {
-  return {{mm_to_m(10.0), 0.0, deg_to_rad(0.0)},
-          {mm_to_m(55.0), 6.67, deg_to_rad(15.0)},
-          {mm_to_m(55.0), 5.0, deg_to_rad(105.0)}};
+  return {{mm_to_m(10.0), 0.0, deg_to_rad(0.0)}, {mm_to_m(55.0), 6.67, deg_to_rad(15.0)}, {mm_to_m(55.0), 5.0, deg_to_rad(105.0)}};
 }
 
 Eigen::Matrix4d start_pose() { return ptf::make_pose(Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitZ(), Eigen::Vector3d::UnitX()); }

@@ -12,14 +12,7 @@ using detail::Reader;
 using units::mm_to_m;
 
 BenchConfig parse_bench_config(const std::string& text, const std::string& name, const std::string& base_dir) {
-  toml::table root;
-  try {
-    root = toml::parse(text, name);
-  } catch (const toml::parse_error& e) {
-    std::ostringstream os;
-    os << name << ':' << e.source().begin.line << ':' << e.source().begin.column << ": " << e.description();
-    throw ScenarioError(os.str());
-  }
+  const toml::table root = detail::parse_toml(text, name);
   Reader r(root, name);
   r.check_keys(root, "", {"scenario", "time_scale", "executive", "can", "drives", "interrogator", "lcm", "safety", "virtual_bench"});
   BenchConfig c;

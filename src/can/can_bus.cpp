@@ -1,5 +1,6 @@
 #include "pbn/can/can_bus.hpp"
 
+#include <cerrno>
 #include <stdexcept>
 
 #include "pbn/can/socketcan_bus.hpp"
@@ -49,6 +50,19 @@ void Bus::note_error_frame(const Frame& f) noexcept {
   if (e.state == BusState::kBusOff && state_ != BusState::kBusOff) ++counters_.bus_off;
   if (e.classes & err::kRestarted) ++counters_.restarts;
   state_ = e.state;
+}
+
+SendStatus Bus::note_send(long written, unsigned long wanted) noexcept {
+  if (written >= 0 && static_cast<unsigned long>(written) == wanted) {
+    ++counters_.tx;
+    return SendStatus::kOk;
+  }
+  if (errno == ENOBUFS || errno == EAGAIN) {  // a full TX queue: the master counts it as a fault
+    ++counters_.tx_queue_full;
+    return SendStatus::kQueueFull;
+  }
+  ++counters_.tx_errors;  // on CAN-over-UDP also ECONNREFUSED: nobody listens (no ACK on a bus)
+  return SendStatus::kError;
 }
 
 std::unique_ptr<Bus> open_bus(const std::string& spec) {

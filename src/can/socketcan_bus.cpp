@@ -67,17 +67,7 @@ SendStatus SocketCanBus::send(const Frame& f) noexcept {
   if (f.flags & Frame::kRtr) cf.can_id |= CAN_RTR_FLAG;
   cf.can_dlc = f.len > 8 ? 8 : f.len;
   std::memcpy(cf.data, f.data.data(), 8);
-  const ssize_t r = ::write(fd_, &cf, sizeof cf);
-  if (r == static_cast<ssize_t>(sizeof cf)) {
-    ++counters_.tx;
-    return SendStatus::kOk;
-  }
-  if (errno == ENOBUFS || errno == EAGAIN) {
-    ++counters_.tx_queue_full;
-    return SendStatus::kQueueFull;
-  }
-  ++counters_.tx_errors;
-  return SendStatus::kError;
+  return note_send(::write(fd_, &cf, sizeof cf), sizeof cf);
 }
 
 bool SocketCanBus::receive(Frame& f) noexcept {

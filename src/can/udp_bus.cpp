@@ -101,18 +101,7 @@ SendStatus UdpBus::send(const Frame& f) noexcept {
   if (state_ == BusState::kBusOff) return SendStatus::kBusOff;
   std::array<std::uint8_t, kUdpHeaderBytes + kUdpFrameBytes> buf{};
   const std::size_t n = encode_udp_frames(&f, 1, buf.data(), buf.size());
-  const ssize_t r = ::sendto(fd_, buf.data(), n, MSG_DONTWAIT, reinterpret_cast<const sockaddr*>(peer_.data()), sizeof(sockaddr_in));
-  if (r == static_cast<ssize_t>(n)) {
-    ++counters_.tx;
-    return SendStatus::kOk;
-  }
-  if (errno == ENOBUFS || errno == EAGAIN) {
-    ++counters_.tx_queue_full;
-    return SendStatus::kQueueFull;
-  }
-  // ECONNREFUSED: nobody listens yet on loopback (the peer is down); the bus has no ACK then.
-  ++counters_.tx_errors;
-  return SendStatus::kError;
+  return note_send(::sendto(fd_, buf.data(), n, MSG_DONTWAIT, reinterpret_cast<const sockaddr*>(peer_.data()), sizeof(sockaddr_in)), n);
 }
 
 bool UdpBus::receive(Frame& f) noexcept {

@@ -98,14 +98,7 @@ void validate(const Scenario& s) {
 }
 
 Scenario parse_scenario(const std::string& text, const std::string& name, const std::string& base_dir) {
-  toml::table root;
-  try {
-    root = toml::parse(text, name);
-  } catch (const toml::parse_error& e) {
-    std::ostringstream os;
-    os << name << ':' << e.source().begin.line << ':' << e.source().begin.column << ": " << e.description();
-    throw ScenarioError(os.str());
-  }
+  const toml::table root = detail::parse_toml(text, name);
   Reader r(root, name);
   r.check_keys(root, "", {"path", "start", "target", "needle", "controller", "sensor", "disturbance", "run", "safety"});
   Scenario s = default_scenario();
@@ -259,8 +252,8 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
   // [sensor]
   if (const toml::table* se = r.table(
           "sensor", {"wavelength_noise_pm", "temperature_offset_K", "drop_probability", "spurious_per_channel", "dead_core",
-                     "grating_average", "lead_out_mm", "memory_cell_mm", "memory_process_noise", "curvature_feedback", "residual_alpha",
-                     "pose_feedback", "lead_out_from_steering", "temperature_drift_K_per_min", "reference_file"})) {
+                     "grating_average", "lead_out_mm", "memory_cell_mm", "memory_length_mm", "memory_process_noise", "curvature_feedback",
+                     "residual_alpha", "pose_feedback", "lead_out_from_steering", "temperature_drift_K_per_min", "reference_file"})) {
     if (r.number(se, "sensor", "wavelength_noise_pm", v, 0.0, 1000.0)) {
       s.noise.wavelength_noise_pm = v;
       s.sensor.wavelength_noise_pm = std::max(v, 0.1);
@@ -285,6 +278,7 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
     }
     if (r.number(se, "sensor", "lead_out_mm", v, 0.0, 100.0)) s.sensor.lead_out_m = mm_to_m(v);
     if (r.number(se, "sensor", "memory_cell_mm", v, 0.0, 5.0, true)) s.sensor.memory_cell_m = mm_to_m(v);
+    if (r.number(se, "sensor", "memory_length_mm", v, 0.0, 5000.0, true)) s.sensor.memory_length_m = mm_to_m(v);
     r.number(se, "sensor", "memory_process_noise", s.sensor.memory_process_noise, 0.0, 1e6);
     std::string str;
     if (r.string(se, "sensor", "curvature_feedback", str, {"potential", "reconstructed", "model_corrected"}))
@@ -478,7 +472,8 @@ std::string to_toml(const Scenario& s) {
     << (s.reference_file.empty() ? "" : "\nreference_file = \"" + s.reference_file + "\"")
     << "\nlead_out_from_steering = " << (s.sensor.lead_out_from_steering ? "true" : "false")
     << "\nlead_out_mm = " << m_to_mm(s.sensor.lead_out_m) << "\nmemory_cell_mm = " << m_to_mm(s.sensor.memory_cell_m)
-    << "\nmemory_process_noise = " << s.sensor.memory_process_noise << "\ncurvature_feedback = \""
+    << "\nmemory_length_mm = " << m_to_mm(s.sensor.memory_length_m) << "\nmemory_process_noise = " << s.sensor.memory_process_noise
+    << "\ncurvature_feedback = \""
     << (s.run.curvature_feedback == CurvatureFeedback::kPotential       ? "potential"
         : s.run.curvature_feedback == CurvatureFeedback::kReconstructed ? "reconstructed"
                                                                         : "model_corrected")

@@ -16,6 +16,17 @@
 
 namespace pbn::detail {
 
+/// Parses TOML text; a syntax error becomes ScenarioError "NAME:LINE:COL: what".
+inline toml::table parse_toml(const std::string& text, const std::string& name) {
+  try {
+    return toml::parse(text, name);
+  } catch (const toml::parse_error& e) {
+    std::ostringstream os;
+    os << name << ':' << e.source().begin.line << ':' << e.source().begin.column << ": " << e.description();
+    throw ScenarioError(os.str());
+  }
+}
+
 // Reads one TOML document strictly. Every access names "table.key"; unknown keys are errors.
 class Reader {
  public:

@@ -81,6 +81,8 @@ class Bus {
  protected:
   /// Every transport passes its received error frames through here.
   void note_error_frame(const Frame& f) noexcept;
+  /// Counts a send of `wanted` bytes that returned `written` (errno set when it failed).
+  SendStatus note_send(long written, unsigned long wanted) noexcept;
   BusState state_ = BusState::kActive;
   BusCounters counters_;
 };

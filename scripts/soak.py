@@ -1,0 +1,112 @@
+#!/usr/bin/python3
+"""The soak: pbn-virtual-bench and pbn-controller for more than 10^6 executive cycles (one
+700 mm insertion, scenarios/soak-long.toml, 5x time scale) with datagram loss, reordering and
+duplicates, and a drive fault near the end that must still be caught. Checks: no growth of the
+controller's resident memory after the start-up, the fault detected and the safe state reached,
+no telemetry dropped, and no drift in the loop statistics (wake-up latency quantiles and overrun
+rate of the first and the last quarter, from PBN_LOOP_STATS in the LCM log).
+
+  scripts/soak.py [--build DIR] [--out DIR] [--port P]"""
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+sys.path.insert(0, os.path.join(ROOT, "test", "e2e"))
+import lcmlog  # noqa: E402
+
+
+def rss_kb(pid):
+    try:
+        for line in open("/proc/%d/status" % pid):
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+    except OSError:
+        return None
+    return None
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--build", default=os.path.join(ROOT, "build"))
+    ap.add_argument("--out", default=None)
+    ap.add_argument("--port", type=int, default=49500)
+    a = ap.parse_args()
+    build = os.path.abspath(a.build)
+    out = a.out or os.path.join(build, "soak")
+    os.makedirs(out, exist_ok=True)
+    text = open(os.path.join(ROOT, "config", "soak.toml")).read()
+    text = text.replace('scenario = "../scenarios/', 'scenario = "%s/scenarios/' % ROOT)
+    p = a.port
+    for old, new in (("udp:47001:127.0.0.1:47002", "udp:%d:127.0.0.1:%d" % (p, p + 1)), ("udp:47002:127.0.0.1:47001", "udp:%d:127.0.0.1:%d" % (p + 1, p)),
+                     ("port = 47010", "port = %d" % (p + 2)), ('"127.0.0.1:47010"', '"127.0.0.1:%d"' % (p + 2)),
+                     ("udpm://239.255.76.67:7667", "udpm://239.255.76.67:%d" % (p + 3))):
+        text = text.replace(old, new)
+    cfg = os.path.join(out, "soak.toml")
+    open(cfg, "w").write(text)
+    apps = os.path.join(build, "apps")
+    vb = subprocess.Popen([os.path.join(apps, "pbn-virtual-bench"), "--config", cfg, "--out", out, "--quiet", "--loss", "0.05", "--reorder", "0.02",
+                           "--duplicate", "0.02", "--fault", "drive-fault:3@depth=690"], stdout=subprocess.DEVNULL,
+                          stderr=open(os.path.join(out, "vb.err"), "w"))
+    time.sleep(0.1)
+    log = os.path.join(out, "run.lcmlog")
+    t0 = time.time()
+    ctl = subprocess.Popen([os.path.join(apps, "pbn-controller"), "--config", cfg, "--auto-start", "--log", log, "--out", out],
+                           stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=open(os.path.join(out, "ctl.err"), "w"))
+    samples = []
+    while ctl.poll() is None:
+        r = rss_kb(ctl.pid)
+        if r:
+            samples.append((time.time() - t0, r))
+        time.sleep(2.0)
+    vb.wait(timeout=120)
+    wall = time.time() - t0
+    c = json.load(open(os.path.join(out, "controller_metrics.json")))
+    v = json.load(open(os.path.join(out, "virtual_bench_metrics.json")))
+    stats = [lcmlog.loop_stats_t(pl) for ch, pl in lcmlog.events(log) if ch == "PBN_LOOP_STATS"]
+    fails = []
+    cycles = stats[-1]["cycles"] if stats else 0
+    if cycles < 10**6:
+        fails.append("only %d executive cycles" % cycles)
+    if ctl.returncode != 3 or "node 3" not in c["fault"]:
+        fails.append("the drive fault at 690 mm was not the end (exit %d, %s)" % (ctl.returncode, c["fault"] or c["state"]))
+    if not v["drives_stopped"]:
+        fails.append("a drive still moving")
+    # Resident memory: from 10 % of the run (start-up done) to the end.
+    steady = [r for t, r in samples if t > 0.1 * wall]
+    growth = (steady[-1] - steady[0]) if len(steady) > 1 else 0
+    if growth > 1024:
+        fails.append("resident memory grew by %d kB" % growth)
+    # Loop statistics: the first and the last quarter of the run.
+    q = len(stats) // 4
+    drift = ""
+    if q >= 2:
+        first = (stats[1], stats[q])
+        last = (stats[-q - 1], stats[-1])
+        f50, f99 = lcmlog.window_quantile(*first, 0.5), lcmlog.window_quantile(*first, 0.99)
+        l50, l99 = lcmlog.window_quantile(*last, 0.5), lcmlog.window_quantile(*last, 0.99)
+        fo = (first[1]["overruns"] - first[0]["overruns"]) / max(1, first[1]["cycles"] - first[0]["cycles"])
+        lo = (last[1]["overruns"] - last[0]["overruns"]) / max(1, last[1]["cycles"] - last[0]["cycles"])
+        drift = "latency median %d -> %d us, p99 %d -> %d us, overruns %.4f%% -> %.4f%% (first -> last quarter)" % (f50, l50, f99, l99, 100 * fo, 100 * lo)
+        if l50 > 2 * f50 + 20 or l99 > 3 * f99 + 200:
+            fails.append("latency drifted: " + drift)
+    if "0 dropped" not in open(os.path.join(out, "ctl.err")).read():
+        fails.append("telemetry dropped")
+    print("soak: %d executive cycles (%.0f s physical, %.0f s wall), depth %.1f mm, true mean %.3f mm, max %.3f mm" % (
+        cycles, c["duration_s"], wall, v["depth_mm"], v["true_mean_mm"], v["true_max_mm"]))
+    print("soak: datagrams %(received)d received, %(accepted)d accepted, %(invalid)d invalid, %(lost)d lost, %(stale)d stale, %(duplicates)d duplicates"
+          % c["datagrams"])
+    print("soak: controller RSS %d kB at 10%% of the run, %d kB at the end (growth %d kB); %s" % (
+        steady[0] if steady else 0, steady[-1] if steady else 0, growth, drift))
+    print("soak: the drive fault at 690 mm: %s, safe after %.3f s" % (c["fault"], c["safe_t_s"] - c["fault_t_s"]))
+    for f in fails:
+        print("FAIL: " + f)
+    return 1 if fails else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
