@@ -1,6 +1,6 @@
 #!/usr/bin/python3
 """The soak: pbn-virtual-bench and pbn-controller for more than 10^6 executive cycles (one
-700 mm insertion, scenarios/soak-long.toml, 5x time scale) with datagram loss, reordering and
+860 mm insertion, scenarios/soak-long.toml, 5x time scale) with datagram loss, reordering and
 duplicates, and a drive fault near the end that must still be caught. Checks: no growth of the
 controller's resident memory after the start-up, the fault detected and the safe state reached,
 no telemetry dropped, and no drift in the loop statistics (wake-up latency quantiles and overrun
@@ -50,7 +50,7 @@ def main():
     open(cfg, "w").write(text)
     apps = os.path.join(build, "apps")
     vb = subprocess.Popen([os.path.join(apps, "pbn-virtual-bench"), "--config", cfg, "--out", out, "--quiet", "--loss", "0.05", "--reorder", "0.02",
-                           "--duplicate", "0.02", "--fault", "drive-fault:3@depth=690"], stdout=subprocess.DEVNULL,
+                           "--duplicate", "0.02", "--fault", "drive-fault:3@depth=840"], stdout=subprocess.DEVNULL,
                           stderr=open(os.path.join(out, "vb.err"), "w"))
     time.sleep(0.1)
     log = os.path.join(out, "run.lcmlog")
@@ -73,7 +73,7 @@ def main():
     if cycles < 10**6:
         fails.append("only %d executive cycles" % cycles)
     if ctl.returncode != 3 or "node 3" not in c["fault"]:
-        fails.append("the drive fault at 690 mm was not the end (exit %d, %s)" % (ctl.returncode, c["fault"] or c["state"]))
+        fails.append("the drive fault at 840 mm was not the end (exit %d, %s)" % (ctl.returncode, c["fault"] or c["state"]))
     if not v["drives_stopped"]:
         fails.append("a drive still moving")
     # Resident memory: from 10 % of the run (start-up done) to the end.
@@ -102,7 +102,7 @@ def main():
           % c["datagrams"])
     print("soak: controller RSS %d kB at 10%% of the run, %d kB at the end (growth %d kB); %s" % (
         steady[0] if steady else 0, steady[-1] if steady else 0, growth, drift))
-    print("soak: the drive fault at 690 mm: %s, safe after %.3f s" % (c["fault"], c["safe_t_s"] - c["fault_t_s"]))
+    print("soak: the drive fault at 840 mm: %s, safe after %.3f s" % (c["fault"], c["safe_t_s"] - c["fault_t_s"]))
     for f in fails:
         print("FAIL: " + f)
     return 1 if fails else 0
