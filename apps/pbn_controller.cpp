@@ -183,8 +183,16 @@ static int run(int argc, char** argv) {
   // The non-real-time side: commands, the tare's completion, signals.
   std::string line;
   bool stdin_open = true;
+  bool restart_tried = false;
   while (exec.running()) {
     bench.service();
+    // Bus-off: the run is already ending in the safe state; restarting the interface (libsocketcan,
+    // CAP_NET_ADMIN) lets the drives' feedback confirm it. The kernel's restart-ms does the same.
+    if (bus->state() == pbn::can::BusState::kBusOff && !restart_tried) {
+      restart_tried = true;
+      std::string why;
+      if (!bus->restart(why) && !quiet) std::fprintf(stderr, "pbn-controller: warning: %s\n", why.c_str());
+    }
     if (g_signal.load()) bench.command(pbn::BenchCommand::kAbort);
     const std::string c = pub->take_command();
     if (!c.empty()) bench.command(pbn::parse_command(c.c_str()));

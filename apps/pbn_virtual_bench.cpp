@@ -99,8 +99,7 @@ int main(int argc, char** argv) {
   std::signal(SIGTERM, on_signal);
   pbn::rt::ExecutiveConfig ec;
   ec.rate_hz = cfg.virtual_bench.rate_hz * cfg.time_scale;
-  ec.priority = 0;
-  ec.lock_memory = false;
+  ec.priority = 70;  // below the controller's 80; where refused it runs SCHED_OTHER (the hardware model, not the bench)
   pbn::rt::Executive exec(ec);
   std::int64_t t0 = 0;
   double t = 0.0, epoch = 0.0;

@@ -47,9 +47,9 @@ void Bus::note_error_frame(const Frame& f) noexcept {
   ++counters_.error_frames;
   const ErrorInfo e = decode_error_frame(f);
   if (!e.changes_state) return;
-  if (e.state == BusState::kBusOff && state_ != BusState::kBusOff) ++counters_.bus_off;
+  if (e.state == BusState::kBusOff && state() != BusState::kBusOff) ++counters_.bus_off;
   if (e.classes & err::kRestarted) ++counters_.restarts;
-  state_ = e.state;
+  set_state(e.state);
 }
 
 SendStatus Bus::note_send(long written, unsigned long wanted) noexcept {

@@ -61,7 +61,7 @@ void SocketCanBus::set_filters(const std::vector<Filter>& filters) {
 }
 
 SendStatus SocketCanBus::send(const Frame& f) noexcept {
-  if (state_ == BusState::kBusOff) return SendStatus::kBusOff;
+  if (state() == BusState::kBusOff) return SendStatus::kBusOff;
   can_frame cf{};
   cf.can_id = (f.flags & Frame::kExtended) ? ((f.id & CAN_EFF_MASK) | CAN_EFF_FLAG) : (f.id & CAN_SFF_MASK);
   if (f.flags & Frame::kRtr) cf.can_id |= CAN_RTR_FLAG;
@@ -100,7 +100,7 @@ bool SocketCanBus::restart(std::string& why) {
           " type can restart-ms 100'";
     return false;
   }
-  state_ = BusState::kActive;
+  set_state(BusState::kActive);
   ++counters_.restarts;
   why.clear();
   return true;

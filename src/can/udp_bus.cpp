@@ -98,7 +98,7 @@ bool UdpBus::pass(const Frame& f) const noexcept {
 }
 
 SendStatus UdpBus::send(const Frame& f) noexcept {
-  if (state_ == BusState::kBusOff) return SendStatus::kBusOff;
+  if (state() == BusState::kBusOff) return SendStatus::kBusOff;
   std::array<std::uint8_t, kUdpHeaderBytes + kUdpFrameBytes> buf{};
   const std::size_t n = encode_udp_frames(&f, 1, buf.data(), buf.size());
   return note_send(::sendto(fd_, buf.data(), n, MSG_DONTWAIT, reinterpret_cast<const sockaddr*>(peer_.data()), sizeof(sockaddr_in)), n);
@@ -136,7 +136,7 @@ bool UdpBus::receive(Frame& f) noexcept {
 
 bool UdpBus::restart(std::string& why) {
   // The UDP "controller" leaves bus-off when told to: the peer injected the error frame.
-  state_ = BusState::kActive;
+  set_state(BusState::kActive);
   ++counters_.restarts;
   why.clear();
   return true;

@@ -6,6 +6,7 @@
 // blocking system call (O_NONBLOCK), no exception.
 
 #include <array>
+#include <atomic>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -75,7 +76,8 @@ class Bus {
   virtual bool restart(std::string& why) = 0;
   virtual std::string describe() const = 0;
 
-  BusState state() const noexcept { return state_; }
+  /// Read by the real-time thread and by the thread that restarts the bus (atomic).
+  BusState state() const noexcept { return state_.load(std::memory_order_acquire); }
   const BusCounters& counters() const noexcept { return counters_; }
 
  protected:
@@ -83,8 +85,11 @@ class Bus {
   void note_error_frame(const Frame& f) noexcept;
   /// Counts a send of `wanted` bytes that returned `written` (errno set when it failed).
   SendStatus note_send(long written, unsigned long wanted) noexcept;
-  BusState state_ = BusState::kActive;
+  void set_state(BusState s) noexcept { state_.store(s, std::memory_order_release); }
   BusCounters counters_;
+
+ private:
+  std::atomic<BusState> state_{BusState::kActive};
 };
 
 /// Transport selection: "socketcan:IFACE" (e.g. socketcan:can0) or
