@@ -100,8 +100,7 @@ bool SocketCanBus::restart(std::string& why) {
           " type can restart-ms 100'";
     return false;
   }
-  set_state(BusState::kActive);
-  ++counters_.restarts;
+  set_state(BusState::kActive);  // counters_ belong to the real-time thread: restarts counts RESTARTED frames
   why.clear();
   return true;
 }

@@ -136,8 +136,7 @@ bool UdpBus::receive(Frame& f) noexcept {
 
 bool UdpBus::restart(std::string& why) {
   // The UDP "controller" leaves bus-off when told to: the peer injected the error frame.
-  set_state(BusState::kActive);
-  ++counters_.restarts;
+  set_state(BusState::kActive);  // counters_ belong to the real-time thread: restarts counts RESTARTED frames
   why.clear();
   return true;
 }

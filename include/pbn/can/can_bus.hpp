@@ -50,7 +50,7 @@ struct BusCounters {
   std::uint64_t tx = 0, rx = 0;
   std::uint64_t tx_queue_full = 0;  ///< ENOBUFS / EAGAIN: counted as a fault by the master
   std::uint64_t tx_errors = 0, rx_errors = 0;
-  std::uint64_t error_frames = 0, bus_off = 0, restarts = 0;
+  std::uint64_t error_frames = 0, bus_off = 0, restarts = 0;  ///< restarts: CAN_ERR_RESTARTED frames
   std::uint64_t malformed = 0;  ///< CAN-over-UDP datagrams that failed validation
 };
 
@@ -72,7 +72,8 @@ class Bus {
   /// A file descriptor that becomes readable when a frame arrives (for poll in tests and tools).
   virtual int fd() const noexcept = 0;
   /// Restarts the controller after bus-off (non-real-time; may need CAP_NET_ADMIN). false when
-  /// not permitted or not supported; `why` then says so.
+  /// not permitted or not supported; `why` then says so. Touches only the (atomic) state, so it
+  /// may run beside the real-time thread's send() and receive().
   virtual bool restart(std::string& why) = 0;
   virtual std::string describe() const = 0;
 
