@@ -51,7 +51,7 @@ struct BusCounters {
   std::uint64_t tx_queue_full = 0;  ///< ENOBUFS / EAGAIN: counted as a fault by the master
   std::uint64_t tx_errors = 0, rx_errors = 0;
   std::uint64_t error_frames = 0, bus_off = 0, restarts = 0;  ///< restarts: CAN_ERR_RESTARTED frames
-  std::uint64_t malformed = 0;  ///< CAN-over-UDP datagrams that failed validation
+  std::uint64_t malformed = 0;                                ///< CAN-over-UDP datagrams that failed validation
 };
 
 /// A receive filter: a frame passes when (id & mask) == (filter.id & mask) (SocketCAN semantics).
