@@ -24,8 +24,9 @@ struct InProcessBench {
   long cycles = 0;
   bool count = false;
 
-  explicit InProcessBench(int port, std::vector<VirtualFault> faults = {})
+  explicit InProcessBench(int port, std::vector<VirtualFault> faults = {}, const std::vector<NoGoZone>& zones = {})
       : cfg(load_bench_config(std::string(PBN_SOURCE_DIR) + "/config/virtual-bench.toml")) {
+    cfg.scenario.safety.zones = zones;
     cfg.interrogator.port = port + 2;
     cfg.virtual_bench.interrogator_target = "127.0.0.1:" + std::to_string(port + 2);
     ctl_bus = std::make_unique<can::UdpBus>(port, "127.0.0.1", port + 1);
@@ -104,7 +105,28 @@ TEST(BenchController, ADriveFaultQuickStopsEveryDriveAndNamesTheNode) {
   EXPECT_TRUE(b.vb->drives_stopped());
 }
 
-TEST(BenchController, TheCommandGuardRefusesAPathThroughANoGoZoneBeforeTheAdvance) {
+TEST(BenchController, APredictedContactWithANoGoZoneStopsTheNeedleBeforeTheAdvance) {
+  // A 0.3 mm sphere 4 mm deep beside the entry: 2.12 mm from the path (the scenario accepts it:
+  // more than the 1.25 mm radius + 0.5 mm margin + 0.3 mm), but in the way of the needle, which
+  // starts 1.5 mm / 1.5 mm off the path.
+  NoGoZone z;
+  z.kind = NoGoZone::Kind::kSphere;
+  z.name = "vessel";
+  z.radius_m = 0.3e-3;
+  BenchConfig probe = load_bench_config(std::string(PBN_SOURCE_DIR) + "/config/virtual-bench.toml");
+  z.center_m = probe.scenario.start_pose().block<3, 1>(0, 3) + 4e-3 * probe.scenario.start_pose().block<3, 1>(0, 0);
+  probe.scenario.safety.zones = {z};
+  ASSERT_NO_THROW(validate(probe.scenario));
+  InProcessBench b(47630, {}, {z});
+  while (b.step()) {
+  }
+  EXPECT_EQ(b.bench.state(), BenchState::kFault);
+  EXPECT_NE(std::string(b.bench.fault_message()).find("no-go zone 0 (\"vessel\")"), std::string::npos) << b.bench.fault_message();
+  EXPECT_LT(b.vb->plant().depth_m(), 1e-6) << "stopped before the advance";
+  EXPECT_TRUE(b.vb->drives_stopped());
+}
+
+TEST(BenchController, TheScenarioRefusesAReferencePathThroughANoGoZone) {
   BenchConfig cfg = load_bench_config(std::string(PBN_SOURCE_DIR) + "/config/virtual-bench.toml");
   NoGoZone z;
   z.kind = NoGoZone::Kind::kSphere;
