@@ -73,3 +73,10 @@ else()
   message(STATUS "pbn: ${PBN_VCAN_VM} not found; the SocketCAN tests run only where vcan0 exists")
 endif()
 pbn_add_test(fuzz_regressions pbn::bench)
+
+# A short seeded fault campaign on every change (scripts/fault_campaign.py; the README's figure is
+# the 12-run campaign): random faults over random impairments, each ending in the safe state.
+add_test(NAME Bench.FaultCampaign
+         COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/scripts/fault_campaign.py --runs 4 --seed 11 --build ${PROJECT_BINARY_DIR}
+                 --out ${CMAKE_CURRENT_BINARY_DIR}/fault-campaign --port 48500)
+set_tests_properties(Bench.FaultCampaign PROPERTIES LABELS e2e TIMEOUT 600 RUN_SERIAL TRUE)
