@@ -99,7 +99,11 @@ int main(int argc, char** argv) {
   std::signal(SIGTERM, on_signal);
   pbn::rt::ExecutiveConfig ec;
   ec.rate_hz = cfg.virtual_bench.rate_hz * cfg.time_scale;
-  ec.priority = 70;  // below the controller's 80; where refused it runs SCHED_OTHER (the hardware model, not the bench)
+  // SCHED_OTHER: at 5x the hardware model can use a whole core, and a real-time thread that does
+  // would trip the kernel's RT throttling (95 % per second) and stall the controller's loop too
+  // (seen: 100 ms wake-ups of pbn-controller while pbn-virtual-bench ran SCHED_FIFO).
+  ec.priority = 0;
+  ec.lock_memory = false;
   pbn::rt::Executive exec(ec);
   std::int64_t t0 = 0;
   double t = 0.0, epoch = 0.0;

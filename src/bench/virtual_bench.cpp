@@ -171,7 +171,7 @@ void VirtualBench::inject(VirtualFault& fl, double t) {
 void VirtualBench::step(double t) {
   Gate& bus = *gate_;
   can::Frame f;
-  for (int n = 0; n < 512 && bus.receive(f); ++n) {
+  for (int n = 0; n < 100000 && bus.receive(f); ++n) {  // all of it: a heartbeat left queued would look lost
     last_rx_t_ = t;
     controller_seen_ = true;
     for (auto& d : drives_) d.on_frame(f, t, bus);

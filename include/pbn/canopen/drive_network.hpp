@@ -21,7 +21,7 @@ class DriveNetwork {
   /// Starts every drive's boot sequence.
   void begin(double t) noexcept;
   /// Drains the receive queue (at most max_frames), dispatches, runs each link's timeouts.
-  void poll(double t, int max_frames = 256) noexcept;
+  void poll(double t, int max_frames = 4096) noexcept;
   /// One CAN cycle: each drive's RPDO, then SYNC; the master heartbeat when due.
   void cycle(double t) noexcept;
   /// Every drive to quick stop (the safe state on any fault).
