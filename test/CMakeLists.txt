@@ -61,8 +61,15 @@ pbn_add_test(bench_controller ALLOC_COUNTER pbn::bench)
 # SocketCAN on a real vcan0: this kernel has no AF_CAN, so the test binary runs in a small VM
 # (../shared/tools/run-in-vcan-vm.sh) with candump, the two bench programs and their files.
 pbn_add_test(socketcan pbn::bench)
-set(PBN_VCAN_VM "${PROJECT_SOURCE_DIR}/../shared/tools/run-in-vcan-vm.sh" CACHE FILEPATH "the vcan VM runner")
-if(EXISTS ${PBN_VCAN_VM})
+# The runner: $PBN_VCAN_VM, else ../shared/tools beside the checkout, else this workplace's /work/shared.
+set(vcan_vm "$ENV{PBN_VCAN_VM}")
+foreach(candidate "${PROJECT_SOURCE_DIR}/../shared/tools/run-in-vcan-vm.sh" "/work/shared/tools/run-in-vcan-vm.sh")
+  if(NOT vcan_vm AND EXISTS ${candidate})
+    set(vcan_vm ${candidate})
+  endif()
+endforeach()
+set(PBN_VCAN_VM "${vcan_vm}" CACHE FILEPATH "the vcan VM runner")
+if(PBN_VCAN_VM AND EXISTS ${PBN_VCAN_VM})
   add_test(NAME SocketCan.InVcanVm
            COMMAND ${PBN_VCAN_VM} -x /usr/bin/candump -x ${PROJECT_BINARY_DIR}/apps/pbn-controller
                    -x ${PROJECT_BINARY_DIR}/apps/pbn-virtual-bench -x ${PROJECT_SOURCE_DIR}/config -x ${PROJECT_SOURCE_DIR}/scenarios
