@@ -53,8 +53,6 @@ void decode_all(const pbn::can::Frame& f, pbn::canopen::DriveLink& link, pbn::ca
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   static NullBus bus;
   pbn::canopen::DriveLink link;
-  static const bool configured = [] { return true; }();
-  (void)configured;
   pbn::canopen::DriveConfig dc;
   pbn::canopen::MasterConfig mc;
   link.configure(dc, mc);

@@ -158,12 +158,8 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
 }
 
 BenchConfig load_bench_config(const std::string& file) {
-  std::ifstream in(file);
-  if (!in) throw ScenarioError(file + ": cannot open the bench configuration");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  const auto slash = file.find_last_of('/');
-  return parse_bench_config(ss.str(), file, slash == std::string::npos ? "." : file.substr(0, slash));
+  const detail::ConfigFile f = detail::read_config_file(file, "bench configuration");
+  return parse_bench_config(f.text, file, f.dir);
 }
 
 }  // namespace pbn

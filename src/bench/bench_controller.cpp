@@ -110,7 +110,6 @@ void BenchController::fault(double t, const char* code, const char* fmt, ...) no
   std::vsnprintf(fault_text_, sizeof fault_text_, fmt, ap);
   va_end(ap);
   net_.quick_stop_all();
-  fault_t_ = t;
   metrics_.fault_t_s = t - t_begin_;
   moving_ = false;
   event(t, 2, code, "%s", fault_text_);
@@ -507,7 +506,6 @@ bool BenchController::cycle(double t) noexcept {
     if (cmd == BenchCommand::kAbort && state_ != BenchState::kFault) {
       net_.quick_stop_all();
       moving_ = false;
-      fault_t_ = t;
       event(t, 1, "abort", "operator abort: quick stop of every drive");
       enter(BenchState::kAborted, t);
     }

@@ -166,8 +166,6 @@ void DriveLink::send(const can::Frame& f, can::Bus& bus) noexcept {
 }
 
 void DriveLink::begin(double t) noexcept {
-  const char* keep = nullptr;
-  (void)keep;
   st_ = DriveStatus{};
   boot_seen_ = start_sent_ = reset_sent_ = ppm_pending_ = quick_stop_ = false;
   step_ = 0;

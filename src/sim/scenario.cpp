@@ -404,12 +404,8 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
 }
 
 Scenario load_scenario(const std::string& file) {
-  std::ifstream in(file);
-  if (!in) throw ScenarioError(file + ": cannot open the scenario file");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  const auto slash = file.find_last_of('/');
-  return parse_scenario(ss.str(), file, slash == std::string::npos ? "." : file.substr(0, slash));
+  const detail::ConfigFile f = detail::read_config_file(file, "scenario file");
+  return parse_scenario(f.text, file, f.dir);
 }
 
 std::string to_toml(const Scenario& s) {

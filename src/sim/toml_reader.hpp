@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <fstream>
 #include <set>
 #include <sstream>
 #include <string>
@@ -15,6 +16,19 @@
 #include "pbn/sim/scenario.hpp"
 
 namespace pbn::detail {
+
+/// A configuration file's text and its folder (relative paths inside it resolve against that).
+struct ConfigFile {
+  std::string text, dir;
+};
+inline ConfigFile read_config_file(const std::string& file, const char* what) {
+  std::ifstream in(file);
+  if (!in) throw ScenarioError(file + ": cannot open the " + what);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const auto slash = file.find_last_of('/');
+  return {ss.str(), slash == std::string::npos ? "." : file.substr(0, slash)};
+}
 
 /// Parses TOML text; a syntax error becomes ScenarioError "NAME:LINE:COL: what".
 inline toml::table parse_toml(const std::string& text, const std::string& name) {

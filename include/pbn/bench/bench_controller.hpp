@@ -139,7 +139,7 @@ class BenchController {
   double tick_t0_ = 0.0, t_prog_ = 0.0, remaining_ = 0.0, adv_t0_ = 0.0, adv_len_ = 0.0, depth_ = 0.0;
   int ticks_ = 0;
   bool tick_active_ = false, moving_ = false, settling_ = false;
-  double settle_t0_ = 0.0, fault_t_ = -1.0, sent_t_ = 0.0;
+  double settle_t0_ = 0.0, sent_t_ = 0.0;
   char fault_text_[256] = {};
   char guard_text_[160] = {};
   const char* guard_why_ = "";
