@@ -2,7 +2,12 @@
 // the executive's fixed-rate loop (counts, not timing: timing is measured by benchmarks).
 #include <gtest/gtest.h>
 
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <atomic>
+#include <chrono>
 #include <thread>
 
 #include "pbn/rt/executive.hpp"
@@ -76,4 +81,40 @@ TEST(Executive, CallsTheCycleEveryPeriodUntilItReturnsFalseAndReportsItsSetup) {
   // Either SCHED_FIFO was granted or a warning says why not and what to do.
   EXPECT_TRUE(e.setup().fifo || !e.setup().warnings.empty());
   EXPECT_THROW(Executive(ExecutiveConfig{0.5}), std::invalid_argument);
+}
+
+TEST(Executive, AfterTheProcessWasFrozenTheNextCycleRunsAtTheLatestDueTimeNotTheMissedOne) {
+  // The whole process is stopped (SIGSTOP) for 100 ms while the loop sleeps, as a VM or a
+  // debugger freezes it. The first cycle after it must be given the latest due time: the missed
+  // one, 100 ms old, would stamp what that cycle sees (a fault, an EMCY) with a stale time.
+  ExecutiveConfig c;
+  c.rate_hz = 100;
+  c.priority = 0;
+  c.lock_memory = false;
+  Executive e(c);
+  std::atomic<int> calls{0};
+  std::atomic<std::int64_t> worst_lag_ns{0};
+  e.start([&](std::int64_t scheduled) {
+    const std::int64_t lag = Executive::now_ns() - scheduled;
+    if (lag > worst_lag_ns.load()) worst_lag_ns.store(lag);
+    return ++calls < 30;
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(55));  // mid-period, between wake-ups
+  const pid_t self = ::getpid();
+  const pid_t waker = ::fork();
+  ASSERT_GE(waker, 0);
+  if (waker == 0) {  // the child: async-signal-safe calls only
+    ::usleep(100'000);
+    ::kill(self, SIGCONT);
+    ::_exit(0);
+  }
+  ::raise(SIGSTOP);
+  int status = 0;
+  ::waitpid(waker, &status, 0);
+  e.join();
+  EXPECT_EQ(calls.load(), 30);
+  EXPECT_LT(worst_lag_ns.load(), 10'000'000 + 20'000'000);  // within a period (+ scheduling slack), not ~100 ms
+  EXPECT_GE(e.stats().latency.max_ns(), 80'000'000);        // the wake-up itself was that late, and measured
+  EXPECT_GE(e.stats().overruns, 1u);
+  EXPECT_GE(e.stats().skipped_periods, 8u);
 }

@@ -126,17 +126,20 @@ void Executive::run() {
     const std::int64_t woke = now_ns();
     live_.latency.add(woke - next);
     ++live_.cycles;
+    // Woken a period or more late (a stall, or the last cycle overran): the missed periods are
+    // skipped and counted, and this cycle runs at the latest due time, so the time it is given is
+    // never more than a period old (a fault seen now is stamped now, not at the missed time).
+    if (woke - next >= period) {
+      ++live_.overruns;
+      const std::int64_t behind = (woke - next) / period;
+      live_.skipped_periods += static_cast<std::uint64_t>(behind);
+      next += behind * period;
+    }
     const bool go_on = cycle_(next);
     const std::int64_t end = now_ns();
     if (end - woke > live_.max_cycle_ns) live_.max_cycle_ns = end - woke;
     if (!go_on) break;
     next += period;
-    if (end > next) {  // late by more than a period: skip ahead, count the overrun
-      ++live_.overruns;
-      const std::int64_t behind = (end - next) / period + 1;
-      live_.skipped_periods += static_cast<std::uint64_t>(behind);
-      next += behind * period;
-    }
   }
 }
 

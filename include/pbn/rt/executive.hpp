@@ -1,8 +1,8 @@
 #pragma once
 // The fixed-rate executive: a thread that wakes at absolute times on CLOCK_MONOTONIC
 // (clock_nanosleep TIMER_ABSTIME), measures each wake-up's latency into a histogram, counts
-// overruns (a cycle that starts more than one period late skips ahead), and calls the cycle
-// function. Before the loop: mlockall, a pre-faulted stack, SCHED_FIFO at the configured
+// overruns (a cycle that wakes a period or more late skips the missed periods and runs at the
+// latest due time), and calls the cycle function. Before the loop: mlockall, a pre-faulted stack, SCHED_FIFO at the configured
 // priority and CPU affinity where permitted, each with a warning and a fallback where not
 // (SCHED_OTHER with 1 ns timer slack). ../shared/docs/protocols.md section 5.
 
