@@ -45,7 +45,7 @@ double realtime_s() {
 }
 
 std::string metrics_json(const pbn::BenchMetrics& m, const pbn::BenchController& c, const pbn::interrogator::ReceiverCounters& rc,
-                         double epoch, double scale) {
+                         const pbn::rt::ExecutiveStats& loop, double epoch, double scale) {
   using pbn::units::m_to_mm;
   char buf[3072];
   const double n = m.e_samples > 0 ? static_cast<double>(m.e_samples) : 1.0;
@@ -57,14 +57,16 @@ std::string metrics_json(const pbn::BenchMetrics& m, const pbn::BenchController&
                 "  \"saturated_ticks\": %d,\n  \"holds\": %d,\n  \"guard_rejections\": %d,\n  \"stopped_by_rule\": %s,\n"
                 "  \"fault_t_s\": %.4f,\n  \"safe_t_s\": %.4f,\n  \"fault\": \"%s\",\n  \"samples\": %ld,\n"
                 "  \"datagrams\": {\"received\": %llu, \"accepted\": %llu, \"invalid\": %llu, \"wrong_source\": %llu, \"lost\": %llu, "
-                "\"stale\": %llu, \"duplicates\": %llu},\n  \"epoch_unix_s\": %.6f,\n  \"time_scale\": %.3f\n}\n",
+                "\"stale\": %llu, \"duplicates\": %llu},\n  \"loop_overruns\": %llu,\n  \"loop_max_late_ms\": %.3f,\n"
+                "  \"epoch_unix_s\": %.6f,\n  \"time_scale\": %.3f\n}\n",
                 pbn::to_string(c.state()), c.exit_code(), m_to_mm(mean), m_to_mm(std::sqrt(var)), m_to_mm(m.max_e), m_to_mm(m.final_e_m),
                 m_to_mm(m.goal_distance_m), m_to_mm(m.depth_m), m.duration_s, m.programming_s, m.advance_s, m.held_s, m.cycles, m.llc_ticks,
                 m.saturated_ticks, m.holds, m.guard_rejections, m.stopped_by_rule ? "true" : "false", m.fault_t_s, m.safe_t_s,
                 c.state() == pbn::BenchState::kFault ? c.fault_message() : "", m.e_samples, static_cast<unsigned long long>(rc.datagrams),
                 static_cast<unsigned long long>(rc.accepted), static_cast<unsigned long long>(rc.invalid),
                 static_cast<unsigned long long>(rc.wrong_source), static_cast<unsigned long long>(rc.lost),
-                static_cast<unsigned long long>(rc.stale), static_cast<unsigned long long>(rc.duplicates), epoch, scale);
+                static_cast<unsigned long long>(rc.stale), static_cast<unsigned long long>(rc.duplicates),
+                static_cast<unsigned long long>(loop.overruns), loop.latency.max_ns() * 1e-6, epoch, scale);
   return buf;
 }
 
@@ -221,7 +223,7 @@ static int run(int argc, char** argv) {
   pub->stop();
   const pbn::rt::ExecutiveStats& st = exec.stats();
   const int code = bench.exit_code();
-  const std::string mj = metrics_json(bench.metrics(), bench, rx->counters(), epoch, scale);
+  const std::string mj = metrics_json(bench.metrics(), bench, rx->counters(), st, epoch, scale);
   if (!out.empty()) {
     std::ofstream(out + "/controller_metrics.json") << mj;
   }

@@ -7,15 +7,13 @@ safe-state event after it), with no telemetry dropped.
 
   scripts/fault_campaign.py [--runs N] [--seed S] [--build DIR] [--out DIR] [--port P]
 
-Prints one line per run and a summary; exit 0 when every run passed. Reproducible: the same
-seed draws the same schedule (the processes' timing still varies by a few ms)."""
+Prints one line per run and a summary; exit 0 when every run passed. A run that failed while
+either program's loop stalled is invalid and run again, as in test/e2e/bench_e2e.py. Reproducible: the
+same seed draws the same schedule (the processes' timing still varies by a few ms)."""
 import argparse
-import json
 import os
 import random
-import subprocess
 import sys
-import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -49,21 +47,12 @@ def run_one(i, kind, spec, imp, build, out, port):
     d = os.path.join(out, "run%03d" % i)
     os.makedirs(d, exist_ok=True)
     cfg = bench_e2e.write_config(ROOT, d, port)
-    apps = os.path.join(build, "apps")
-    vb = subprocess.Popen([os.path.join(apps, "pbn-virtual-bench"), "--config", cfg, "--out", d, "--quiet", "--fault", spec] + imp,
-                          stdout=subprocess.DEVNULL, stderr=open(os.path.join(d, "vb.err"), "w"))
-    time.sleep(0.1)
+    ctl_rc, _, c, v, _ = bench_e2e.launch(build, cfg, d, ["--stop-depth-mm", "50"], ["--fault", spec] + imp)
     log = os.path.join(d, "run.lcmlog")
-    ctl = subprocess.run([os.path.join(apps, "pbn-controller"), "--config", cfg, "--auto-start", "--stop-depth-mm", "50", "--log", log,
-                          "--out", d], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=open(os.path.join(d, "ctl.err"), "w"),
-                         timeout=600)
-    vb.wait(timeout=60)
-    c = json.load(open(os.path.join(d, "controller_metrics.json")))
-    v = json.load(open(os.path.join(d, "virtual_bench_metrics.json")))
     fails = []
     want = {4} if kind == "heartbeat-loss" else {3}
-    if ctl.returncode not in want:
-        fails.append("exit %d, expected %s" % (ctl.returncode, sorted(want)))
+    if ctl_rc not in want:
+        fails.append("exit %d, expected %s" % (ctl_rc, sorted(want)))
     if not v["drives_stopped"]:
         fails.append("a drive still moving")
     reaction = None
@@ -86,10 +75,11 @@ def run_one(i, kind, spec, imp, build, out, port):
         fails.append("no safe-state event after the fault in the LCM log")
     if "0 dropped" not in open(os.path.join(d, "ctl.err")).read():
         fails.append("telemetry dropped")
-    line = "run %3d  %-42s %-22s exit %d  reaction %s  safe %s  %s" % (
-        i, spec, faults[0]["code"] if faults else "-", ctl.returncode, "%.3f s" % reaction if reaction is not None else "-",
-        "%.3f s" % (c["safe_t_s"] - c["fault_t_s"]) if c["safe_t_s"] >= 0 else "unconfirmed", "ok" if not fails else "FAIL: " + "; ".join(fails))
-    return not fails, line
+    line = "run %3d  %-42s %-22s exit %d  reaction %s  safe %s  late %.1f/%.1f ms  %s" % (
+        i, spec, faults[0]["code"] if faults else "-", ctl_rc, "%.3f s" % reaction if reaction is not None else "-",
+        "%.3f s" % (c["safe_t_s"] - c["fault_t_s"]) if c["safe_t_s"] >= 0 else "unconfirmed", c["loop_max_late_ms"], v["loop_max_late_ms"],
+        "ok" if not fails else "FAIL: " + "; ".join(fails))
+    return not fails, line, c, v
 
 
 def main():
@@ -105,9 +95,13 @@ def main():
     ok = 0
     for i in range(a.runs):
         kind, spec, imp = draw(rng)
-        good, line = run_one(i, kind, spec, imp, os.path.abspath(a.build), out, a.port)
-        ok += good
-        print(line, flush=True)
+
+        def attempt():  # a run that failed during a host stall is run again (bench_e2e.py)
+            good, line, c, v = run_one(i, kind, spec, imp, os.path.abspath(a.build), out, a.port)
+            print(line, flush=True)
+            return good, c, v
+
+        ok += bench_e2e.with_stall_retries("run %3d" % i, attempt)
     print("fault campaign (seed %d): %d of %d runs ended in the safe state within the stated time with a complete LCM log" % (a.seed, ok, a.runs))
     return 0 if ok == a.runs else 1
 

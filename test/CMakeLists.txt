@@ -42,16 +42,21 @@ pbn_add_test(scenario pbn::sim)
 pbn_add_test(simulator pbn::sim)
 
 # ---- the bench, end to end: two processes over real sockets (test/e2e/bench_e2e.py) ----
-set(PBN_E2E_CASES table2 datagram-loss malformed-burst interrogator-gap drive-fault heartbeat-loss interrogator-silence bus-off)
+set(PBN_E2E_CASES table2 datagram-loss malformed-burst interrogator-gap drive-fault heartbeat-loss interrogator-silence bus-off
+                   controller-freeze)
 set(port 48000)
 foreach(case ${PBN_E2E_CASES})
   add_test(NAME Bench.EndToEnd.${case}
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/e2e/bench_e2e.py ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${case} ${port}
                    ${CMAKE_CURRENT_BINARY_DIR}/e2e/${case})
-  # Serial: at 5x time scale a 30 ms stall of either process is a 150 ms heartbeat loss.
+  # Serial: at 5x time scale a 30 ms stall of either process is 150 ms of physical time.
   set_tests_properties(Bench.EndToEnd.${case} PROPERTIES LABELS e2e TIMEOUT 400 RUN_SERIAL TRUE)
   math(EXPR port "${port} + 10")
 endforeach()
+
+# The harness's rule for host stalls (a failed run is re-run only when a loop stalled).
+add_test(NAME Bench.E2eHarness.RetriesOnlyRunsThatFailedDuringAHostStall COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/e2e/test_harness.py)
+set_tests_properties(Bench.E2eHarness.RetriesOnlyRunsThatFailedDuringAHostStall PROPERTIES LABELS unit)
 
 pbn_add_test(canopen pbn::bench)
 pbn_add_test(interrogator pbn::bench)

@@ -7,10 +7,18 @@ sockets (CAN-over-UDP, interrogator UDP, LCM multicast on this host), each on it
 CASE is one of the names in CASES below. Each case states the expected exit codes and, for a
 fault, the longest allowed reaction (fault injected on the virtual bench -> fault detected by
 the controller) and safe-state time (fault detected -> every drive confirmed stopped), in
-physical seconds. Exit 0 when everything holds; the reason otherwise."""
+physical seconds. Exit 0 when everything holds; the reason otherwise.
+
+Host stalls. Both programs keep physical time at SCALE x wall time, so a 100 ms freeze of this
+VM (seen in CI, even of the SCHED_FIFO controller) is 0.5 s of physical time: longer than the
+supervision windows, and the controller then faults, correctly. Such a run says nothing about
+the software under test. Each program reports its loop's worst wake-up lateness; a run that
+failed while either was later than STALL_LIMIT_S of physical time is reported as invalid and run
+again, at most ATTEMPTS times in all. A failure without a stall, or one that repeats, fails."""
 import json
 import os
 import re
+import signal
 import subprocess
 import sys
 import time
@@ -35,6 +43,11 @@ CASES = {
     "heartbeat-loss": (["--stop-depth-mm", "60"], ["--fault", "heartbeat-loss:3@depth=25"], 4, {"reaction_max_s": 0.35, "safe_max_s": 1.2}),
     "interrogator-silence": (["--stop-depth-mm", "60"], ["--fault", "interrogator-silence@depth=25"], 3, {"reaction_max_s": 1.1, "safe_max_s": 0.3}),
     "bus-off": (["--stop-depth-mm", "60"], ["--fault", "bus-off:0.3@depth=25"], 3, {"reaction_max_s": 0.05, "safe_max_s": 0.6}),
+    # The controller's host freezes (SIGSTOP) for 0.75 s of physical time at 25 s, with the drives
+    # enabled: the drives' consumer of the master's heartbeat (0.5 s) stops them on their own, and
+    # the controller, when it runs again, takes the EMCY, faults and confirms the safe state.
+    "controller-freeze": (["--stop-depth-mm", "60"], [], 3, {"freeze_at_s": 25.0, "freeze_s": 0.75, "fault_re": "EMCY 0x8130",
+                                                             "safe_max_s": 1.0}),
 }
 
 
@@ -51,29 +64,84 @@ def write_config(src, out, base):
     return path
 
 
-def main():
-    build, src, case, base = os.path.abspath(sys.argv[1]), os.path.abspath(sys.argv[2]), sys.argv[3], int(sys.argv[4])
-    out = sys.argv[5] if len(sys.argv) > 5 else os.path.join(build, "e2e", case)
-    os.makedirs(out, exist_ok=True)
-    cargs, vargs, want_rc, checks = CASES[case]
-    cfg = write_config(src, out, base)
+# The tightest limit the cases check (a drive fault's reaction, 0.05 s); a wake-up later than this
+# in physical time can fail a run on its own.
+STALL_LIMIT_S = 0.05
+ATTEMPTS = 3
+
+
+def host_stall_s(c, v):
+    """The worse of the two loops' latest wake-up, in physical seconds, and which program it was."""
+    worst = max((c.get("loop_max_late_ms", 0.0), "pbn-controller"), (v.get("loop_max_late_ms", 0.0), "pbn-virtual-bench"))
+    return worst[0] * 1e-3 * SCALE, worst[1]
+
+
+def with_stall_retries(name, attempt):
+    """Runs attempt() -> (ok, controller metrics, virtual bench metrics) until it passes, fails
+    without a host stall, or ATTEMPTS runs are used. Returns whether the last one passed."""
+    for k in range(1, ATTEMPTS + 1):
+        ok, c, v = attempt()
+        if ok:
+            return True
+        stall, who = host_stall_s(c or {}, v or {})
+        if stall <= STALL_LIMIT_S or k == ATTEMPTS:
+            return False
+        print("%s: attempt %d invalid: %s woke %.1f ms late (%.3f s physical at %gx, limit %.3f s); running it again" % (
+            name, k, who, stall / SCALE * 1e3, stall, SCALE, STALL_LIMIT_S), flush=True)
+    return False
+
+
+def launch(build, cfg, out, cargs, vargs, freeze_at_s=None, freeze_s=0.0):
+    """Runs pbn-virtual-bench and pbn-controller (--auto-start, its LCM log in OUT/run.lcmlog) on
+    config CFG to the end; with FREEZE_AT_S, stops the controller's process (SIGSTOP) at that
+    physical time for FREEZE_S. Returns (controller exit, virtual bench exit, controller metrics,
+    virtual bench metrics, wall seconds)."""
+    for f in ("controller_metrics.json", "virtual_bench_metrics.json"):  # never read an earlier attempt's
+        if os.path.exists(os.path.join(out, f)):
+            os.remove(os.path.join(out, f))
     apps = os.path.join(build, "apps")
     vb = subprocess.Popen([os.path.join(apps, "pbn-virtual-bench"), "--config", cfg, "--out", out, "--quiet"] + vargs,
                           stdout=subprocess.DEVNULL, stderr=open(os.path.join(out, "vb.err"), "w"))
     time.sleep(0.1)
-    log = os.path.join(out, "run.lcmlog")
     t0 = time.time()
-    ctl = subprocess.run([os.path.join(apps, "pbn-controller"), "--config", cfg, "--auto-start", "--log", log, "--out", out] + cargs,
-                         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=open(os.path.join(out, "ctl.err"), "w"), timeout=900)
+    ctl = subprocess.Popen([os.path.join(apps, "pbn-controller"), "--config", cfg, "--auto-start", "--log", os.path.join(out, "run.lcmlog"),
+                            "--out", out] + cargs, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                           stderr=open(os.path.join(out, "ctl.err"), "w"))
+    if freeze_at_s is not None:
+        time.sleep(freeze_at_s / SCALE)
+        ctl.send_signal(signal.SIGSTOP)
+        time.sleep(freeze_s / SCALE)
+        ctl.send_signal(signal.SIGCONT)
+    ctl_rc = ctl.wait(timeout=900)
     vb_rc = vb.wait(timeout=60)
     wall = time.time() - t0
-    fails = []
-    if ctl.returncode != want_rc:
-        fails.append("controller exit %d, expected %d (%s)" % (ctl.returncode, want_rc, open(os.path.join(out, "ctl.err")).read()[-600:]))
-    if vb_rc != 0:
-        fails.append("virtual bench exit %d: a drive was still moving at the end" % vb_rc)
     c = json.load(open(os.path.join(out, "controller_metrics.json")))
     v = json.load(open(os.path.join(out, "virtual_bench_metrics.json")))
+    return ctl_rc, vb_rc, c, v, wall
+
+
+def main():
+    build, src, case, base = os.path.abspath(sys.argv[1]), os.path.abspath(sys.argv[2]), sys.argv[3], int(sys.argv[4])
+    out = sys.argv[5] if len(sys.argv) > 5 else os.path.join(build, "e2e", case)
+    os.makedirs(out, exist_ok=True)
+
+    def attempt():
+        rc, c, v = run_case(build, src, case, base, out)
+        return rc == 0, c, v
+
+    return 0 if with_stall_retries(case, attempt) else 1
+
+
+def run_case(build, src, case, base, out):
+    """One run of CASE: (0 or 1, controller metrics, virtual bench metrics); prints its summary."""
+    cargs, vargs, want_rc, checks = CASES[case]
+    cfg = write_config(src, out, base)
+    ctl_rc, vb_rc, c, v, wall = launch(build, cfg, out, cargs, vargs, checks.get("freeze_at_s"), checks.get("freeze_s", 0.0))
+    fails = []
+    if ctl_rc != want_rc:
+        fails.append("controller exit %d, expected %d (%s)" % (ctl_rc, want_rc, open(os.path.join(out, "ctl.err")).read()[-600:]))
+    if vb_rc != 0:
+        fails.append("virtual bench exit %d: a drive was still moving at the end" % vb_rc)
     if not v["drives_stopped"]:
         fails.append("drives still moving: %s" % v["drive_states"])
     if v["permissibility_violation_20um"]:
@@ -88,6 +156,8 @@ def main():
     for key, field in (("invalid_min", "invalid"), ("lost_min", "lost"), ("stale_min", "stale")):
         if key in checks and d[field] < checks[key]:
             fails.append("datagrams %s = %d, expected at least %d" % (field, d[field], checks[key]))
+    if "fault_re" in checks and not re.search(checks["fault_re"], c["fault"]):
+        fails.append("fault '%s', expected one matching '%s'" % (c["fault"], checks["fault_re"]))
     if "holds_min" in checks and c["holds"] < checks["holds_min"]:
         fails.append("holds = %d, expected at least %d" % (c["holds"], checks["holds_min"]))
     reaction = safe = None
@@ -100,21 +170,24 @@ def main():
             fails.append("the fault was not injected or not detected")
         elif not reaction <= checks["reaction_max_s"]:
             fails.append("reaction %.3f s > %.3f s" % (reaction, checks["reaction_max_s"]))
-        safe = (c["safe_t_s"] - c["fault_t_s"]) if c["safe_t_s"] >= 0 else None
+    if "safe_max_s" in checks:
+        safe = (c["safe_t_s"] - c["fault_t_s"]) if c["safe_t_s"] >= 0 and c["fault_t_s"] >= 0 else None
         if want_rc == 3 and (safe is None or safe > checks["safe_max_s"]):
             fails.append("safe state after %s s, limit %.2f s" % (safe, checks["safe_max_s"]))
     if checks.get("replay"):
-        r = subprocess.run([os.path.join(apps, "pbn-controller"), "--config", cfg, "--replay", log], capture_output=True, text=True)
+        r = subprocess.run([os.path.join(build, "apps", "pbn-controller"), "--config", cfg, "--replay", os.path.join(out, "run.lcmlog")],
+                           capture_output=True, text=True)
         print(r.stdout.strip())
         if r.returncode != 0:
             fails.append("replay did not reproduce the decisions")
-    print("%s: controller exit %d (%s), true mean %.3f mm, max %.3f mm, depth %.1f mm, %.1f s physical in %.1f s wall%s%s; %s" % (
-        case, ctl.returncode, c["state"], v["true_mean_mm"], v["true_max_mm"], v["depth_mm"], c["duration_s"], wall,
-        "" if reaction is None else ", reaction %.3f s" % reaction, "" if safe is None else ", safe after %.3f s" % safe,
-        c["fault"] or "no fault"))
+    print("%s: controller exit %d (%s), true mean %.3f mm, max %.3f mm, depth %.1f mm, %.1f s physical in %.1f s wall%s%s, "
+          "latest wake-up %.1f ms (controller) %.1f ms (virtual bench); %s" % (
+              case, ctl_rc, c["state"], v["true_mean_mm"], v["true_max_mm"], v["depth_mm"], c["duration_s"], wall,
+              "" if reaction is None else ", reaction %.3f s" % reaction, "" if safe is None else ", safe after %.3f s" % safe,
+              c["loop_max_late_ms"], v["loop_max_late_ms"], c["fault"] or "no fault"))
     for f in fails:
         print("FAIL: " + f)
-    return 1 if fails else 0
+    return (1 if fails else 0), c, v
 
 
 if __name__ == "__main__":
