@@ -122,8 +122,9 @@ int main(int argc, char** argv) {
   std::string js = vb->metrics_json(t);
   // The loop's worst lateness: the e2e tests tell a host stall (either process) from a failure.
   char extra[192];
-  std::snprintf(extra, sizeof extra, "  \"epoch_unix_s\": %.6f,\n  \"time_scale\": %.3f,\n  \"loop_overruns\": %llu,\n  \"loop_max_late_ms\": %.3f,\n",
-                epoch, cfg.time_scale, static_cast<unsigned long long>(exec.stats().overruns), exec.stats().latency.max_ns() * 1e-6);
+  std::snprintf(extra, sizeof extra,
+                "  \"epoch_unix_s\": %.6f,\n  \"time_scale\": %.3f,\n  \"loop_overruns\": %llu,\n  \"loop_max_late_ms\": %.3f,\n", epoch,
+                cfg.time_scale, static_cast<unsigned long long>(exec.stats().overruns), exec.stats().latency.max_ns() * 1e-6);
   js.insert(2, extra);
   if (!out.empty()) {
     std::ofstream(out + "/virtual_bench_metrics.json") << js;
