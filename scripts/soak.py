@@ -6,17 +6,21 @@ controller's resident memory after the start-up, the fault detected and the safe
 no telemetry dropped, and no drift in the loop statistics (wake-up latency quantiles and overrun
 rate of the first and the last quarter, from PBN_LOOP_STATS in the LCM log).
 
-  scripts/soak.py [--build DIR] [--out DIR] [--port P]"""
+  scripts/soak.py [--build DIR] [--out DIR] [--port P] [--rate-hz HZ] [--fault-depth-mm D]
+
+The README's soak is the default (1 kHz, the fault at 840 mm, about 200 s). CI's soak stage runs
+`--rate-hz 2000 --fault-depth-mm 440`: the same 10^6 cycles in half the wall time, over the first
+half of the insertion. A run that failed while either program's loop stalled is invalid and run
+again, as in test/e2e/bench_e2e.py."""
 import argparse
-import json
 import os
-import subprocess
 import sys
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, os.path.join(ROOT, "test", "e2e"))
+import bench_e2e  # noqa: E402
 import lcmlog  # noqa: E402
 
 
@@ -35,45 +39,38 @@ def main():
     ap.add_argument("--build", default=os.path.join(ROOT, "build"))
     ap.add_argument("--out", default=None)
     ap.add_argument("--port", type=int, default=49500)
+    ap.add_argument("--rate-hz", type=float, default=None, help="the executive's rate (default: config/soak.toml's)")
+    ap.add_argument("--fault-depth-mm", type=float, default=840.0, help="where the drive fault that ends the run is injected")
     a = ap.parse_args()
+    return 0 if bench_e2e.with_stall_retries("soak", lambda: soak(a)) else 1
+
+
+def soak(a):
+    """One soak run: (passed, controller metrics, virtual bench metrics); prints its figures."""
     build = os.path.abspath(a.build)
     out = a.out or os.path.join(build, "soak")
     os.makedirs(out, exist_ok=True)
-    text = open(os.path.join(ROOT, "config", "soak.toml")).read()
-    text = text.replace('scenario = "../scenarios/', 'scenario = "%s/scenarios/' % ROOT)
-    p = a.port
-    for old, new in (("udp:47001:127.0.0.1:47002", "udp:%d:127.0.0.1:%d" % (p, p + 1)), ("udp:47002:127.0.0.1:47001", "udp:%d:127.0.0.1:%d" % (p + 1, p)),
-                     ("port = 47010", "port = %d" % (p + 2)), ('"127.0.0.1:47010"', '"127.0.0.1:%d"' % (p + 2)),
-                     ("udpm://239.255.76.67:7667", "udpm://239.255.76.67:%d" % (p + 3))):
-        text = text.replace(old, new)
-    cfg = os.path.join(out, "soak.toml")
-    open(cfg, "w").write(text)
-    apps = os.path.join(build, "apps")
-    vb = subprocess.Popen([os.path.join(apps, "pbn-virtual-bench"), "--config", cfg, "--out", out, "--quiet", "--loss", "0.05", "--reorder", "0.02",
-                           "--duplicate", "0.02", "--fault", "drive-fault:3@depth=840"], stdout=subprocess.DEVNULL,
-                          stderr=open(os.path.join(out, "vb.err"), "w"))
-    time.sleep(0.1)
-    log = os.path.join(out, "run.lcmlog")
-    t0 = time.time()
-    ctl = subprocess.Popen([os.path.join(apps, "pbn-controller"), "--config", cfg, "--auto-start", "--log", log, "--out", out],
-                           stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=open(os.path.join(out, "ctl.err"), "w"))
+    edits = [("rate_hz = 1000         # sensing", "rate_hz = %g         # sensing" % a.rate_hz)] if a.rate_hz is not None else []
+    cfg = bench_e2e.write_config(ROOT, out, a.port, "soak.toml", edits)
     samples = []
-    while ctl.poll() is None:
-        r = rss_kb(ctl.pid)
-        if r:
-            samples.append((time.time() - t0, r))
-        time.sleep(2.0)
-    vb.wait(timeout=120)
-    wall = time.time() - t0
-    c = json.load(open(os.path.join(out, "controller_metrics.json")))
-    v = json.load(open(os.path.join(out, "virtual_bench_metrics.json")))
+
+    def sample_rss(ctl, t0):
+        while ctl.poll() is None:
+            r = rss_kb(ctl.pid)
+            if r:
+                samples.append((time.time() - t0, r))
+            time.sleep(2.0)
+
+    rc, _, c, v, wall = bench_e2e.launch(build, cfg, out, [], ["--loss", "0.05", "--reorder", "0.02", "--duplicate", "0.02", "--fault",
+                                                           "drive-fault:3@depth=%g" % a.fault_depth_mm], watch=sample_rss)
+    log = os.path.join(out, "run.lcmlog")
     stats = [lcmlog.loop_stats_t(pl) for ch, pl in lcmlog.events(log) if ch == "PBN_LOOP_STATS"]
     fails = []
     cycles = stats[-1]["cycles"] if stats else 0
     if cycles < 10**6:
         fails.append("only %d executive cycles" % cycles)
-    if ctl.returncode != 3 or "node 3" not in c["fault"]:
-        fails.append("the drive fault at 840 mm was not the end (exit %d, %s)" % (ctl.returncode, c["fault"] or c["state"]))
+    if rc != 3 or "node 3" not in c["fault"]:
+        fails.append("the drive fault at %g mm was not the end (exit %d, %s)" % (a.fault_depth_mm, rc, c["fault"] or c["state"]))
     if not v["drives_stopped"]:
         fails.append("a drive still moving")
     # Resident memory: from 10 % of the run (start-up done) to the end.
@@ -102,10 +99,11 @@ def main():
           % c["datagrams"])
     print("soak: controller RSS %d kB at 10%% of the run, %d kB at the end (growth %d kB); %s" % (
         steady[0] if steady else 0, steady[-1] if steady else 0, growth, drift))
-    print("soak: the drive fault at 840 mm: %s, safe after %.3f s" % (c["fault"], c["safe_t_s"] - c["fault_t_s"]))
+    print("soak: the drive fault at %g mm: %s, safe after %.3f s; latest wake-up %.1f ms (controller) %.1f ms (virtual bench)" % (
+        a.fault_depth_mm, c["fault"], c["safe_t_s"] - c["fault_t_s"], c["loop_max_late_ms"], v["loop_max_late_ms"]))
     for f in fails:
-        print("FAIL: " + f)
-    return 1 if fails else 0
+        print("FAIL: " + f, flush=True)
+    return not fails, c, v
 
 
 if __name__ == "__main__":

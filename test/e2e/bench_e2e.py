@@ -45,14 +45,23 @@ CASES = {
     "bus-off": (["--stop-depth-mm", "60"], ["--fault", "bus-off:0.3@depth=25"], 3, {"reaction_max_s": 0.05, "safe_max_s": 0.6}),
     # The controller's host freezes (SIGSTOP) for 0.75 s of physical time at 25 s, with the drives
     # enabled: the drives' consumer of the master's heartbeat (0.5 s) stops them on their own, and
-    # the controller, when it runs again, takes the EMCY, faults and confirms the safe state.
+    # the controller, when it runs again, takes the EMCY, faults and confirms the safe state. (At
+    # 1 s the virtual bench takes the controller for gone and ends: 0.75 s sits between the two.)
+    # The stall is the test here, so this case has one attempt.
     "controller-freeze": (["--stop-depth-mm", "60"], [], 3, {"freeze_at_s": 25.0, "freeze_s": 0.75, "fault_re": "EMCY 0x8130",
                                                              "safe_max_s": 1.0}),
 }
 
 
-def write_config(src, out, base):
-    text = open(os.path.join(src, "config", "virtual-bench.toml" if SLOW else "virtual-bench-fast.toml")).read()
+def write_config(src, out, base, template=None, edits=()):
+    """OUT/bench.toml: config/TEMPLATE (by default the fast or, with PBN_E2E_SLOW, the real-time
+    virtual bench) on the ports from BASE, with the (old, new) text EDITS."""
+    template = template or ("virtual-bench.toml" if SLOW else "virtual-bench-fast.toml")
+    text = open(os.path.join(src, "config", template)).read()
+    for old, new in edits:
+        if old not in text:
+            raise ValueError("config/%s has no '%s' to edit" % (template, old))
+        text = text.replace(old, new, 1)
     text = text.replace('scenario = "../scenarios/', 'scenario = "%s/scenarios/' % src)
     text = text.replace("udp:47001:127.0.0.1:47002", "udp:%d:127.0.0.1:%d" % (base, base + 1))
     text = text.replace("udp:47002:127.0.0.1:47001", "udp:%d:127.0.0.1:%d" % (base + 1, base))
@@ -91,11 +100,11 @@ def with_stall_retries(name, attempt):
     return False
 
 
-def launch(build, cfg, out, cargs, vargs, freeze_at_s=None, freeze_s=0.0):
+def launch(build, cfg, out, cargs, vargs, freeze_at_s=None, freeze_s=0.0, watch=None):
     """Runs pbn-virtual-bench and pbn-controller (--auto-start, its LCM log in OUT/run.lcmlog) on
     config CFG to the end; with FREEZE_AT_S, stops the controller's process (SIGSTOP) at that
-    physical time for FREEZE_S. Returns (controller exit, virtual bench exit, controller metrics,
-    virtual bench metrics, wall seconds)."""
+    physical time for FREEZE_S; WATCH(controller Popen, wall start) runs while it does. Returns
+    (controller exit, virtual bench exit, controller metrics, virtual bench metrics, wall seconds)."""
     for f in ("controller_metrics.json", "virtual_bench_metrics.json"):  # never read an earlier attempt's
         if os.path.exists(os.path.join(out, f)):
             os.remove(os.path.join(out, f))
@@ -112,8 +121,10 @@ def launch(build, cfg, out, cargs, vargs, freeze_at_s=None, freeze_s=0.0):
         ctl.send_signal(signal.SIGSTOP)
         time.sleep(freeze_s / SCALE)
         ctl.send_signal(signal.SIGCONT)
+    if watch is not None:
+        watch(ctl, t0)
     ctl_rc = ctl.wait(timeout=900)
-    vb_rc = vb.wait(timeout=60)
+    vb_rc = vb.wait(timeout=120)
     wall = time.time() - t0
     c = json.load(open(os.path.join(out, "controller_metrics.json")))
     v = json.load(open(os.path.join(out, "virtual_bench_metrics.json")))
@@ -129,6 +140,8 @@ def main():
         rc, c, v = run_case(build, src, case, base, out)
         return rc == 0, c, v
 
+    if "freeze_at_s" in CASES[case][3]:
+        return 0 if attempt()[0] else 1
     return 0 if with_stall_retries(case, attempt) else 1
 
 
