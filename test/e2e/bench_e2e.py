@@ -126,9 +126,13 @@ def launch(build, cfg, out, cargs, vargs, freeze_at_s=None, freeze_s=0.0, watch=
     ctl_rc = ctl.wait(timeout=900)
     vb_rc = vb.wait(timeout=120)
     wall = time.time() - t0
-    c = json.load(open(os.path.join(out, "controller_metrics.json")))
-    v = json.load(open(os.path.join(out, "virtual_bench_metrics.json")))
-    return ctl_rc, vb_rc, c, v, wall
+    metrics = []
+    for name, rc, f, err in (("pbn-controller", ctl_rc, "controller_metrics.json", "ctl.err"),
+                             ("pbn-virtual-bench", vb_rc, "virtual_bench_metrics.json", "vb.err")):
+        if not os.path.exists(os.path.join(out, f)):
+            raise RuntimeError("%s (exit %d) wrote no %s; its stderr ends: %s" % (name, rc, f, open(os.path.join(out, err)).read()[-600:]))
+        metrics.append(json.load(open(os.path.join(out, f))))
+    return ctl_rc, vb_rc, metrics[0], metrics[1], wall
 
 
 def main():
