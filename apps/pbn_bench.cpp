@@ -132,11 +132,13 @@ void BM_TipProgramming(benchmark::State& state) {
   const ReferencePath path = paper::table2_path();
   Controller ctl;
   ctl.configure(paper::table4_ladrc(), &path);
+  OffsetQp qp;
+  qp.configure(ctl.model(), ctl.config().qp);
   const auto demands = random_demands();
   Offsets s = Offsets::Zero();
   std::size_t i = 0;
   for (auto _ : state) {
-    const TipProgram p = ctl.program(s, ctl.qp().solve(demands[i++ & 1023]).o);
+    const TipProgram p = ctl.program(s, qp.solve(demands[i++ & 1023]).o);
     s = p.end_m;
     benchmark::DoNotOptimize(p);
   }

@@ -11,6 +11,7 @@ pbn_add_library(core
     control/offset_qp.cpp
     control/tip_programming.cpp
     control/controller.cpp
+    control/insertion_cycle.cpp
     paper.cpp
   PUBLIC_DEPS Eigen3::Eigen
   PRIVATE_DEPS NLopt::nlopt)
@@ -25,6 +26,7 @@ pbn_add_library(sensing
     sensing/pipeline.cpp
     sensing/forward_model.cpp
     sensing/potential_estimator.cpp
+    sensing/curvature_feedback.cpp
   PUBLIC_DEPS pbn::core)
 
 # pbn::safety: no-go zones (libccd).

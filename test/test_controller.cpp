@@ -24,7 +24,7 @@ TEST(Controller, TheCycleAllocatesNothingAfterConfigure) {
       for (int k = 0; k < 40; ++k) o = ctl.llc_tick(ctl.model().curvature(o), o).qp.o;
       const TipProgram p = ctl.program(s, o);
       if (p.ok()) s = p.end_m + Offsets::Constant(p.advance_m);
-      ctl.discrepancy().accumulate(ctl.model().curvature(o), p.advance_m);
+      ctl.accumulate_advance(ctl.model().curvature(o), p.advance_m);
       X = ptf::advance(X, ctl.model().curvature(o), cfg.guidance.step_m);
       (void)g;
     }

@@ -28,4 +28,17 @@ inline std::string sci(double v) {
   return buf;
 }
 
+/// The message of the exception `expr` throws ("" when it throws none).
+#define PBN_THROWN_MESSAGE(expr)        \
+  [&]() -> std::string {                \
+    try {                               \
+      expr;                             \
+    } catch (const std::exception& e) { \
+      return e.what();                  \
+    }                                   \
+    return "";                          \
+  }()
+/// `expr` throws, and its message contains `text`.
+#define EXPECT_THROW_MSG(expr, text) EXPECT_NE(PBN_THROWN_MESSAGE(expr).find(text), std::string::npos) << PBN_THROWN_MESSAGE(expr)
+
 }  // namespace pbn::test

@@ -49,20 +49,22 @@ void BenchController::configure(const BenchConfig& cfg, can::Bus& bus, interroga
   cfg_ = cfg;
   const Scenario& sc = cfg_.scenario;
   path_.emplace(sc.build_path());
-  ctl_.configure(sc.controller, &*path_);
+  CycleRules rules = sc.cycle_rules();
+  rules.max_depth_m = sc.run.insertion_m > 0.0 ? sc.run.insertion_m : 1.1 * path_->length_m();
+  model_.configure(sc.controller.needle);
   ReferenceWavelengths ref = reference ? *reference : ReferenceWavelengths::nominal(sc.sensor);
   if (!reference && !sc.reference_file.empty()) ref = ReferenceWavelengths::load(sc.reference_file, sc.sensor);
   have_reference_ = reference != nullptr || !sc.reference_file.empty();
   pipe_.configure(sc.sensor, ref, sc.start_pose());
   tare_.configure(sc.sensor);
-  estimator_.configure(ctl_.model(), sc.run.residual_alpha);
+  feedback_.configure(sc.run.curvature_feedback, model_, sc.run.residual_alpha, pipe_);
+  seq_.configure(sc.controller, &*path_, rules, feedback_);
   zones_ = sc.no_go_zones();
   net_.configure(cfg_.master, cfg_.drives, bus);
   bus_ = &bus;
   rx_ = &receiver;
   ring_ = &ring;
   can_period_ = 1.0 / cfg_.can_cycle_hz;
-  max_depth_m_ = sc.run.insertion_m > 0.0 ? sc.run.insertion_m : 1.1 * path_->length_m();
 }
 
 void BenchController::begin(double t) noexcept {
@@ -136,9 +138,9 @@ void BenchController::on_sample(double t) noexcept {
     return;
   }
   if (state_ == BenchState::kConnect) return;
-  const Offsets depths = ctl_.discrepancy().distal_from_insertion(actual_insertion());
+  const Offsets depths = seq_.distal_from_insertion(actual_insertion());
   const ShapeEstimate& e = pipe_.update(sample_, depths, t - t_begin_);
-  if (e.deepest_measured_m >= 0.0) estimator_.measure(e.deepest_measured_m, e.tip_curvature);
+  feedback_.on_estimate(e);
   if (TelemetryRecord* r = claim(TelemetryRecord::kPeaks, t)) {
     PeaksRecord& p = r->peaks;
     p.sample_number = static_cast<std::int64_t>(sample_.sequence);
@@ -169,10 +171,10 @@ void BenchController::push_controller(double t, std::int8_t kind) noexcept {
   TelemetryRecord* r = claim(TelemetryRecord::kController, t);
   if (r == nullptr) return;
   ControllerRecord& c = r->controller;
-  const LlcResult& l = ctl_.last_llc();
+  const LlcResult& l = seq_.last_llc();
   c.kind = kind;
   c.cycle = metrics_.cycles;
-  c.tick = ticks_;
+  c.tick = seq_.ticks();
   copy2(c.cd, cd_);
   copy2(c.c_meas, c_meas_);
   copy2(c.zeta1, l.zeta1);
@@ -183,7 +185,7 @@ void BenchController::push_controller(double t, std::int8_t kind) noexcept {
   copy4(c.o, o_before_);
   copy4(c.s, s_cmd_);
   copy4(c.l_set, l_set_);
-  const Eigen::Vector3d& ps = ctl_.last_guidance().pseudo_target;
+  const Eigen::Vector3d& ps = seq_.controller().last_guidance().pseudo_target;
   for (int i = 0; i < 3; ++i) c.pseudo[i] = ps(i);
   c.e_pos = metrics_.final_e_m;
   c.adv_from = depth_;
@@ -282,23 +284,21 @@ void BenchController::start_cycle(double t) noexcept {
   // Section VI's stop rule: the goal on the tip's normal plane; or the stop depth.
   const Eigen::Matrix4d pose = pipe_.estimate().tip_pose;
   const Eigen::Vector3d goal = path_->end();
-  const double to_plane = pose.block<3, 1>(0, 0).dot(goal - pose.block<3, 1>(0, 3));
   const double lead = s_cmd_.maxCoeff();
-  if (to_plane <= 1e-9 || lead >= max_depth_m_ - 1e-12 || (stop_depth_m_ > 0.0 && lead >= stop_depth_m_ - 1e-12)) {
-    metrics_.stopped_by_rule = to_plane <= 1e-9;
+  const CycleStart& cs = seq_.start(pose, goal, lead);  // the stop rule, then Algorithm 1
+  if (cs.done()) {
+    metrics_.stopped_by_rule = cs.stop == CycleStop::kGoalReached;
     metrics_.goal_distance_m = (pose.block<3, 1>(0, 3) - goal).norm();
     metrics_.depth_m = lead;
     metrics_.duration_s = t - t_begin_;
     net_.quick_stop_all();
-    event(t, 0, "done", "insertion complete at %.2f mm (%s); quick stop, holding", units::m_to_mm(lead),
-          metrics_.stopped_by_rule ? "the goal reached the tip's normal plane" : "stop depth");
+    event(t, 0, "done", "insertion complete at %.2f mm (%s); quick stop, holding", units::m_to_mm(lead), to_string(cs.stop));
     enter(BenchState::kDone, t);
     return;
   }
-  cd_ = ctl_.guide(pose).cd;  // Algorithm 1
-  cd_reach_ = ctl_.qp().nearest_reachable(cd_);
-  adv_len_ = std::min({cfg_.scenario.controller.guidance.step_m, max_depth_m_ - lead, to_plane});
-  if (stop_depth_m_ > 0.0) adv_len_ = std::min(adv_len_, stop_depth_m_ - lead);
+  cd_ = seq_.cd();
+  cd_reach_ = seq_.cd_reachable();
+  adv_len_ = cs.advance_m;
   // The next advance, predicted with c^d from the estimated pose, against the no-go zones.
   if (!zones_.empty()) {
     ptf::Frame F = ptf::Frame::from_pose(pose);
@@ -318,38 +318,25 @@ void BenchController::start_cycle(double t) noexcept {
     }
   }
   push_controller(t, kKindGuide);
-  t_prog_ = 0.0;
-  remaining_ = 0.0;
-  ticks_ = 0;
   enter(BenchState::kProgramming, t);
   start_tick(t);
 }
 
-ptf::Curvature BenchController::feedback() const noexcept {
-  // The simulator's "potential" reading does not exist on a bench: the model-corrected estimate
-  // stands in for it (bench_config.cpp maps it), or the tip set's curvature as measured.
-  if (cfg_.scenario.run.curvature_feedback == CurvatureFeedback::kReconstructed) return pipe_.estimate().tip_curvature;
-  return estimator_.estimate(relative_offsets(actual_distal()));
-}
-
 void BenchController::start_tick(double t) noexcept {
-  const RunConfig& run = cfg_.scenario.run;
-  c_meas_ = feedback();
-  const bool converged =
-      ticks_ > 0 && remaining_ <= 1e-12 && t_prog_ >= run.llc_min_s - 1e-12 && (cd_reach_ - c_meas_).norm() < run.llc_tolerance_per_m;
-  if (converged || t_prog_ >= run.max_programming_s - 1e-12) {
-    metrics_.llc_ticks += ticks_;
-    metrics_.programming_s += t_prog_;
+  o_before_ = relative_offsets(actual_distal());
+  const TickAction action = seq_.tick(o_before_, &s_cmd_);  // the feedback, eq. (7)-(13), Algorithm 2
+  c_meas_ = seq_.c_meas();
+  metrics_.saturated_ticks = seq_.counters().saturated_ticks;
+  if (action == TickAction::kAdvance) {
+    metrics_.llc_ticks = seq_.counters().llc_ticks;
+    metrics_.programming_s = seq_.counters().programming_s;
     start_advance(t);
     return;
   }
-  o_before_ = relative_offsets(actual_distal());
-  const LlcResult& r = ctl_.llc_command(c_meas_, o_before_);  // eq. (7)-(13)
-  if (r.qp.saturated) ++metrics_.saturated_ticks;
-  prog_ = ctl_.program(s_cmd_, r.qp.o);  // Algorithm 2 from the commanded positions
-  if (!prog_.ok()) {
-    fault(t, "tip-program-refused", "Algorithm 2 refused the plan (%s, %s): no motion sent", to_string(prog_.status),
-          to_string(prog_.violation.verdict));
+  const TipProgram& prog = seq_.last_program();
+  if (action == TickAction::kRefused) {
+    fault(t, "tip-program-refused", "Algorithm 2 refused the plan (%s, %s): no motion sent", to_string(prog.status),
+          to_string(prog.violation.verdict));
     return;
   }
   tick_t0_ = t;
@@ -361,23 +348,20 @@ void BenchController::start_tick(double t) noexcept {
 void BenchController::end_tick(double t) noexcept {
   tick_active_ = false;
   Offsets p, v;
-  ctl_.programmer().state_at(prog_, std::min(cfg_.scenario.controller.adrc.h_s, prog_.programming_s), p, v);
+  const TipProgram& prog = seq_.last_program();
+  seq_.controller().programmer().state_at(prog, std::min(cfg_.scenario.controller.adrc.h_s, prog.programming_s), p, v);
   s_cmd_ = p;
   const Offsets o_after = relative_offsets(actual_distal());
-  u_ach_ = ctl_.achieved_input(o_before_, o_after);
-  ctl_.llc_observe(c_meas_, u_ach_);  // the ESO with the achieved u (anti-windup on the physical input)
+  seq_.observe(o_after);  // the ESO with the achieved u (anti-windup on the physical input)
+  u_ach_ = seq_.u_achieved();
   o_before_ = o_after;
   push_controller(t, kKindObserve);
-  remaining_ = std::max(0.0, prog_.programming_s - cfg_.scenario.controller.adrc.h_s);
-  t_prog_ += cfg_.scenario.controller.adrc.h_s;
-  ++ticks_;
   start_tick(t);
 }
 
 void BenchController::start_advance(double t) noexcept {
   const double lead = s_cmd_.maxCoeff();
-  pipe_.note_advance(lead, lead + adv_len_, c_meas_);  // what the controller steers with
-  estimator_.note_advance(lead, lead + adv_len_, ctl_.model().curvature(relative_offsets(s_cmd_)));
+  seq_.begin_advance(lead, s_cmd_);  // the lead-out and the estimator learn what is steered with
   depth_ = lead;
   adv_start_ = s_cmd_;
   adv_t0_ = t;
@@ -389,7 +373,8 @@ void BenchController::start_advance(double t) noexcept {
 
 bool BenchController::setpoints(double t, Offsets& p, Offsets& v) noexcept {
   if (state_ == BenchState::kProgramming && tick_active_) {
-    ctl_.programmer().state_at(prog_, std::min(t - tick_t0_, prog_.programming_s), p, v);
+    const TipProgram& prog = seq_.last_program();
+    seq_.controller().programmer().state_at(prog, std::min(t - tick_t0_, prog.programming_s), p, v);
     return true;
   }
   if (state_ == BenchState::kAdvancing) {
@@ -405,7 +390,7 @@ bool BenchController::setpoints(double t, Offsets& p, Offsets& v) noexcept {
 }
 
 bool BenchController::guard(double t, const Offsets& p, const Offsets& v, const Offsets& l) noexcept {
-  const PbnModel& model = ctl_.model();
+  const PbnModel& model = model_;
   const double o_max = cfg_.scenario.controller.needle.o_max_m;
   const Offsets o = relative_offsets(p);
   const char* why = nullptr;
@@ -456,7 +441,7 @@ void BenchController::send_cycle(double t) noexcept {
   Offsets p, v;
   if (moving_ && (state_ == BenchState::kProgramming || state_ == BenchState::kAdvancing)) {
     setpoints(t, p, v);
-    const Offsets l = ctl_.discrepancy().insertion_from_distal(p);
+    const Offsets l = seq_.insertion_from_distal(p);
     if (!guard(t, p, v, l)) {
       fault(t, "command-guard", "command guard: %s: %s; nothing was sent", guard_why_, guard_text_);
     } else {
@@ -534,7 +519,7 @@ bool BenchController::cycle(double t) noexcept {
       } else if (ts == 3 || ts == 0) {
         if (ts == 3) pipe_.set_reference(tare_result_);
         pipe_.reset();
-        estimator_.reset();
+        feedback_.reset();
         if (TelemetryRecord* r = claim(TelemetryRecord::kReference, t)) {
           const SensorConfig& sc = cfg_.scenario.sensor;
           const ReferenceWavelengths& ref = pipe_.assigner().reference();
@@ -548,7 +533,7 @@ bool BenchController::cycle(double t) noexcept {
         }
         s_cmd_ = s_sent_ = actual_distal();
         sent_t_ = t;
-        ctl_.reset(pipe_.estimate().tip_curvature);
+        seq_.reset(pipe_.estimate().tip_curvature);
         event(t, 0, "tared", ts == 3 ? "references from %d samples of the straight needle" : "references loaded (%d)",
               ts == 3 ? tare_count_ : 0);
         enter(BenchState::kReady, t);
@@ -584,9 +569,9 @@ bool BenchController::cycle(double t) noexcept {
           if (settled(target)) {
             s_cmd_ = target;
             moving_ = false;
-            ctl_.discrepancy().accumulate(c_meas_, adv_len_);
+            seq_.end_advance();
             metrics_.advance_s += t - adv_t0_;
-            ++metrics_.cycles;
+            metrics_.cycles = seq_.counters().cycles;
             start_cycle(t);
           } else if (t - settle_t0_ > cfg_.safety.settle_timeout_s) {
             fault(t, "settle-timeout", "the drives did not reach the advance's end within %.2f mm in %.1f s",

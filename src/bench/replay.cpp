@@ -13,7 +13,8 @@
 #include "pbn/fbg_peaks_t.hpp"
 #include "pbn/fbg_reference_t.hpp"
 #include "pbn/sensing/pipeline.hpp"
-#include "pbn/sensing/potential_estimator.hpp"
+#include "pbn/control/insertion_cycle.hpp"
+#include "pbn/sensing/curvature_feedback.hpp"
 
 namespace pbn {
 namespace {
@@ -56,13 +57,23 @@ ReplayReport replay_log(const BenchConfig& cfg, const std::string& file) {
   if (!log.good()) throw std::runtime_error(file + ": cannot read the LCM log");
   const Scenario& sc = cfg.scenario;
   const ReferencePath path = sc.build_path();
-  auto ctl = std::make_unique<Controller>();
-  ctl->configure(sc.controller, &path);
+  // The same objects as the bench controller: the pipeline, the feedback and the cycle.
+  PbnModel model;
+  model.configure(sc.controller.needle);
   auto pipe = std::make_unique<SensingPipeline>();
   pipe->configure(sc.sensor, ReferenceWavelengths::nominal(sc.sensor), sc.start_pose());
-  PotentialCurvatureEstimator est;
-  est.configure(ctl->model(), sc.run.residual_alpha);
-  const bool reconstructed = sc.run.curvature_feedback == CurvatureFeedback::kReconstructed;
+  SensedCurvatureFeedback feedback;
+  feedback.configure(sc.run.curvature_feedback, model, sc.run.residual_alpha, *pipe);
+  CycleRules rules = sc.cycle_rules();
+  rules.max_depth_m = sc.run.insertion_m > 0.0 ? sc.run.insertion_m : 1.1 * path.length_m();
+  auto seq = std::make_unique<InsertionCycle>();
+  seq->configure(sc.controller, &path, rules, feedback);
+  bool advancing = false;
+  auto four = [](const double* v) {
+    Offsets o;
+    for (int i = 0; i < 4; ++i) o(i) = v[i];
+    return o;
+  };
   ReplayReport R;
   InterrogatorSample sample;
   auto diff2 = [](const ptf::Curvature& a, const double* b) { return std::max(std::abs(a.x() - b[0]), std::abs(a.y() - b[1])); };
@@ -84,8 +95,9 @@ ReplayReport replay_log(const BenchConfig& cfg, const std::string& file) {
                 m.wavelength_nm[static_cast<std::size_t>(k++)];
       pipe->set_reference(ref);
       pipe->reset();
-      est.reset();
-      ctl->reset(pipe->estimate().tip_curvature);
+      feedback.reset();
+      seq->reset(pipe->estimate().tip_curvature);
+      advancing = false;
     } else if (ev->channel == channel::kPeaks) {
       pbn::fbg_peaks_t m;
       // A log is input from outside: the counts must describe the wavelength array exactly.
@@ -110,7 +122,7 @@ ReplayReport replay_log(const BenchConfig& cfg, const std::string& file) {
       Offsets d;
       for (int i = 0; i < 4; ++i) d(i) = m.segment_tip_depth_m[i];
       const ShapeEstimate& e = pipe->update(sample, d, m.t_s);
-      if (e.deepest_measured_m >= 0.0) est.measure(e.deepest_measured_m, e.tip_curvature);
+      feedback.on_estimate(e);
       ++R.samples;
     } else if (ev->channel == channel::kController) {
       pbn::controller_state_t m;
@@ -118,35 +130,39 @@ ReplayReport replay_log(const BenchConfig& cfg, const std::string& file) {
         ++R.undecodable;
         continue;
       }
+      // Each logged decision is taken again by the cycle from the logged inputs: the offsets
+      // (o_m) and distal positions (s_distal_m) the bench started from.
+      const Offsets o = four(m.o_m), sd = four(m.s_distal_m);
       switch (m.kind) {
         case pbn::controller_state_t::KIND_GUIDE: {
-          const ptf::Curvature cd = ctl->guide(pipe->estimate().tip_pose).cd;  // Algorithm 1 again
-          R.max_cd_diff = std::max(R.max_cd_diff, diff2(cd, m.cd_per_m));
+          if (advancing) seq->end_advance();
+          advancing = false;
+          const CycleStart& cs = seq->start(pipe->estimate().tip_pose, path.end(), sd.maxCoeff());  // Algorithm 1 again
+          if (cs.done()) ++R.decision_mismatches;
+          R.max_cd_diff = std::max(R.max_cd_diff, diff2(seq->cd(), m.cd_per_m));
           ++R.guides;
           break;
         }
         case pbn::controller_state_t::KIND_COMMAND: {
-          Offsets o;
-          for (int i = 0; i < 4; ++i) o(i) = m.o_m[i];
-          const ptf::Curvature c = reconstructed ? pipe->estimate().tip_curvature : est.estimate(o);
-          R.max_c_diff = std::max(R.max_c_diff, diff2(c, m.c_meas_per_m));
-          const LlcResult& r = ctl->llc_command(c, o);
-          for (int i = 0; i < 4; ++i) R.max_od_diff = std::max(R.max_od_diff, std::abs(r.qp.o(i) - m.od_m[i]));
+          if (seq->tick(o, &sd) != TickAction::kCommand) ++R.decision_mismatches;
+          R.max_c_diff = std::max(R.max_c_diff, diff2(seq->c_meas(), m.c_meas_per_m));
+          for (int i = 0; i < 4; ++i) R.max_od_diff = std::max(R.max_od_diff, std::abs(seq->last_llc().qp.o(i) - m.od_m[i]));
           ++R.commands;
           break;
         }
         case pbn::controller_state_t::KIND_OBSERVE: {
-          const ptf::Curvature c(m.c_meas_per_m[0], m.c_meas_per_m[1]), u(m.u_achieved_per_m[0], m.u_achieved_per_m[1]);
-          ctl->llc_observe(c, u);
-          R.max_zeta_diff = std::max({R.max_zeta_diff, diff2(ctl->adrc().zeta1(), m.zeta1_per_m), diff2(ctl->adrc().zeta2(), m.zeta2)});
+          seq->observe(o);  // o_m: the offsets achieved
+          R.max_u_diff = std::max(R.max_u_diff, diff2(seq->u_achieved(), m.u_achieved_per_m));
+          const Controller& ctl = seq->controller();
+          R.max_zeta_diff = std::max({R.max_zeta_diff, diff2(ctl.adrc().zeta1(), m.zeta1_per_m), diff2(ctl.adrc().zeta2(), m.zeta2)});
           ++R.observes;
           break;
         }
         case pbn::controller_state_t::KIND_ADVANCE: {
-          pipe->note_advance(m.advance_from_m, m.advance_to_m, ptf::Curvature(m.c_meas_per_m[0], m.c_meas_per_m[1]));
-          Offsets sd;
-          for (int i = 0; i < 4; ++i) sd(i) = m.s_distal_m[i];
-          est.note_advance(m.advance_from_m, m.advance_to_m, ctl->model().curvature(relative_offsets(sd)));
+          if (seq->tick(o, &sd) != TickAction::kAdvance) ++R.decision_mismatches;
+          R.max_c_diff = std::max(R.max_c_diff, diff2(seq->c_meas(), m.c_meas_per_m));
+          seq->begin_advance(m.advance_from_m, sd);
+          advancing = true;
           ++R.advances;
           break;
         }
@@ -155,15 +171,16 @@ ReplayReport replay_log(const BenchConfig& cfg, const std::string& file) {
     }
   }
   constexpr double kTol = 1e-9;
-  R.reproduced = R.guides > 0 && R.undecodable == 0 && R.max_cd_diff <= kTol && R.max_c_diff <= kTol && R.max_od_diff <= kTol &&
-                 R.max_zeta_diff <= kTol;
+  R.reproduced = R.guides > 0 && R.undecodable == 0 && R.decision_mismatches == 0 && R.max_cd_diff <= kTol && R.max_c_diff <= kTol &&
+                 R.max_od_diff <= kTol && R.max_u_diff <= kTol && R.max_zeta_diff <= kTol;
   char buf[768];
   std::snprintf(buf, sizeof buf,
                 "replay %s: %ld events, %ld interrogator samples, %ld guidance steps, %ld commands, %ld observer updates, %ld advances\n"
-                "  max |c^d - logged| = %.3g 1/m, max |c - logged| = %.3g 1/m, max |o^d - logged| = %.3g m, max |zeta - logged| = %.3g\n"
+                "  max |c^d - logged| = %.3g 1/m, max |c - logged| = %.3g 1/m, max |o^d - logged| = %.3g m, max |u - logged| = %.3g 1/m, "
+                "max |zeta - logged| = %.3g; %ld decisions differ\n"
                 "  %s\n",
                 file.c_str(), R.events, R.samples, R.guides, R.commands, R.observes, R.advances, R.max_cd_diff, R.max_c_diff, R.max_od_diff,
-                R.max_zeta_diff, R.reproduced ? "every decision reproduced" : "NOT reproduced");
+                R.max_u_diff, R.max_zeta_diff, R.decision_mismatches, R.reproduced ? "every decision reproduced" : "NOT reproduced");
   R.summary = buf;
   return R;
 }

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "pbn/control/insertion_cycle.hpp"
 #include "pbn/geometry/reference_path.hpp"
 #include "pbn/sim/metrics.hpp"
 
@@ -23,12 +24,31 @@ TrackingMetrics tracking_metrics(const std::vector<KinematicSample>& samples, do
   return m;
 }
 
+namespace {
+// The ideal needle's c: eq. (3) with no disturbance, measured exactly.
+class IdealFeedback final : public CurvatureFeedbackSource {
+ public:
+  explicit IdealFeedback(const PbnModel& model) : model_(model) {}
+  ptf::Curvature read(const Offsets& o) noexcept override { return model_.curvature(o); }
+  void note_advance(double, double, const ptf::Curvature&, const Offsets&) noexcept override {}
+
+ private:
+  const PbnModel& model_;
+};
+}  // namespace
+
 KinematicLoopResult run_kinematic_loop(const ReferencePath& path, const KinematicLoopConfig& cfg) {
   KinematicLoopResult res;
-  Controller ctl;
-  ctl.configure(cfg.controller, &path);
-  const PbnModel& model = ctl.model();
-  const double m_step = cfg.controller.guidance.step_m;
+  PbnModel model;
+  model.configure(cfg.controller.needle);
+  IdealFeedback ideal(model);
+  const double max_depth = cfg.insertion_m > 0.0 ? cfg.insertion_m : 1.1 * path.length_m();
+  CycleRules rules;
+  rules.max_depth_m = max_depth;
+  rules.llc_tolerance_per_m = cfg.llc_tolerance_per_m;
+  rules.max_ticks = cfg.max_llc_ticks;
+  InsertionCycle seq;
+  seq.configure(cfg.controller, &path, rules, ideal);
   const double h = cfg.controller.adrc.h_s;
 
   Eigen::Matrix4d X = path.start_pose();
@@ -37,8 +57,7 @@ KinematicLoopResult run_kinematic_loop(const ReferencePath& path, const Kinemati
   Offsets o = Offsets::Zero();
   double depth = 0.0, t = 0.0;
   const Eigen::Vector3d goal = path.end();
-  const double max_depth = cfg.insertion_m > 0.0 ? cfg.insertion_m : 1.1 * path.length_m();
-  ctl.reset(model.curvature(o));
+  seq.reset(model.curvature(o));
 
   auto record = [&](const ptf::Curvature& cd, const ptf::Curvature& c) {
     KinematicSample k;
@@ -49,29 +68,22 @@ KinematicLoopResult run_kinematic_loop(const ReferencePath& path, const Kinemati
     k.cd = cd;
     k.c = c;
     k.o = o;
-    k.insertion_m = ctl.discrepancy().insertion_from_distal(s);
+    k.insertion_m = seq.insertion_from_distal(s);
     res.samples.push_back(k);
   };
   record(ptf::Curvature::Zero(), model.curvature(o));
 
-  while (depth < max_depth - 1e-12) {
-    const Eigen::Vector3d p = X.block<3, 1>(0, 3), T = X.block<3, 1>(0, 0);
-    const double to_plane = T.dot(goal - p);  // stop rule: the goal on the tip's normal plane
-    if (to_plane <= 1e-9) break;
-    const GuidanceResult& g = ctl.guide(X);  // Algorithm 1
-    // The low-level loop at h while the tip is programmed (eq. 7-13).
-    const ptf::Curvature cd_reach = ctl.qp().nearest_reachable(g.cd);
-    int ticks = 0;
-    for (; ticks < cfg.max_llc_ticks; ++ticks) {
-      const ptf::Curvature c = model.curvature(o);
-      if (ticks > 0 && (cd_reach - c).norm() < cfg.llc_tolerance_per_m) break;
-      const LlcResult& r = ctl.llc_tick(c, o);
-      if (r.qp.saturated) ++res.saturated_ticks;
-      o = r.qp.o;
+  for (;;) {
+    const CycleStart& cs = seq.start(X, goal, depth);  // the stop rule, then Algorithm 1
+    if (cs.done()) break;
+    // The low-level loop at h while the tip is programmed (eq. 7-13); the offsets reach o^d at once.
+    while (seq.tick(o, nullptr) != TickAction::kAdvance) {
+      seq.observe_reached();
+      o = seq.last_llc().qp.o;
     }
-    res.llc_ticks += ticks;
+    const int ticks = seq.ticks();
     // Algorithm 2 from where the segments are to the final offsets, then the advance by m.
-    const TipProgram prog = ctl.program(s, o);
+    const TipProgram prog = seq.controller().program(s, o);
     if (!prog.ok()) {
       ++res.permissibility_violations;
       o = relative_offsets(s);  // keep the configuration
@@ -81,7 +93,8 @@ KinematicLoopResult run_kinematic_loop(const ReferencePath& path, const Kinemati
     res.max_offset_m = std::max(res.max_offset_m, o.maxCoeff());
     t += std::max(ticks * h, prog.programming_s);
     const ptf::Curvature c = model.curvature(o);
-    const double adv = std::min({m_step, max_depth - depth, to_plane});
+    const double adv = cs.advance_m;
+    seq.begin_advance(depth, s);
     double done = 0.0;
     while (done < adv - 1e-15) {
       const double ds = std::min(cfg.sample_m, adv - done);
@@ -89,12 +102,14 @@ KinematicLoopResult run_kinematic_loop(const ReferencePath& path, const Kinemati
       done += ds;
       depth += ds;
       t += ds / cfg.controller.programming.nu_all_mps;
-      record(g.cd, c);
+      record(seq.cd(), c);
     }
     s += Offsets::Constant(adv);
-    ctl.discrepancy().accumulate(c, adv);
-    ++res.cycles;
+    seq.end_advance();
   }
+  res.cycles = seq.counters().cycles;
+  res.llc_ticks = seq.counters().llc_ticks;
+  res.saturated_ticks = seq.counters().saturated_ticks;
   res.duration_s = t;
   res.metrics = tracking_metrics(res.samples, cfg.settle_m, (X.block<3, 1>(0, 3) - goal).norm());
   return res;

@@ -45,6 +45,14 @@ ReferencePath Scenario::build_path() const {
   return ReferencePath::from_sections(sections, paper::start_pose(), sample_m);
 }
 
+CycleRules Scenario::cycle_rules() const {
+  CycleRules r;
+  r.llc_tolerance_per_m = run.llc_tolerance_per_m;
+  r.llc_min_s = run.llc_min_s;
+  r.max_programming_s = run.max_programming_s;
+  return r;
+}
+
 NoGoZones Scenario::no_go_zones() const {
   NoGoZones z;
   z.configure(safety.zones, safety.needle_radius_m, safety.margin_m);

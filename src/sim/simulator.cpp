@@ -8,7 +8,8 @@
 #include <sstream>
 
 #include "pbn/sensing/pipeline.hpp"
-#include "pbn/sensing/potential_estimator.hpp"
+#include "pbn/control/insertion_cycle.hpp"
+#include "pbn/sensing/curvature_feedback.hpp"
 #include "pbn/sim/metrics.hpp"
 #include "pbn/sim/needle_plant.hpp"
 #include "pbn/sim/synthetic_insertion.hpp"
@@ -19,6 +20,20 @@ namespace {
 
 using units::m_to_mm;
 
+// curvature_feedback = "potential": the oracle the paper's simulation reads (a virtual FBG set at
+// the tip); every other mode is the sensing's own, as on the bench.
+template <typename Oracle>
+class SimulatedFeedback final : public SensedCurvatureFeedback {
+ public:
+  explicit SimulatedFeedback(Oracle oracle) : oracle_(std::move(oracle)) {}
+  ptf::Curvature read(const Offsets& o_current) noexcept override {
+    return mode() == CurvatureFeedback::kPotential ? oracle_() : SensedCurvatureFeedback::read(o_current);
+  }
+
+ private:
+  Oracle oracle_;
+};
+
 }  // namespace
 
 SimResult simulate(const Scenario& sc, bool keep) {
@@ -28,10 +43,9 @@ SimResult simulate(const Scenario& sc, bool keep) {
   std::optional<ReferencePath> path;
   if (!target_mode) path.emplace(sc.build_path());
 
-  Controller ctl;
-  ctl.configure(sc.controller, target_mode ? nullptr : &*path);
-  const PbnModel& model = ctl.model();
-  const double h = sc.controller.adrc.h_s, m_step = sc.controller.guidance.step_m;
+  PbnModel model;
+  model.configure(sc.controller.needle);
+  const double h = sc.controller.adrc.h_s;
   const double nu_all = sc.controller.programming.nu_all_mps;
   const double o_max = sc.controller.needle.o_max_m;
   const Eigen::Matrix4d entry = sc.start_pose();
@@ -43,6 +57,8 @@ SimResult simulate(const Scenario& sc, bool keep) {
   const double max_depth = sc.run.insertion_m > 0.0 ? sc.run.insertion_m
                            : target_mode            ? 1.3 * (target - entry.block<3, 1>(0, 3)).norm() + 0.02
                                                     : 1.1 * path->length_m();
+  CycleRules rules = sc.cycle_rules();
+  rules.max_depth_m = max_depth;
 
   // Sensing, tared as on the bench (references off nominal by up to 0.2 nm).
   FbgForwardModel fwd;
@@ -76,15 +92,18 @@ SimResult simulate(const Scenario& sc, bool keep) {
   };
 
   // Plant.
+  Offsets s = Offsets::Zero();  // distal tip positions (arc length from the entry)
+  double depth = 0.0, t = 0.0, next_sample_t = 0.0;
   NeedlePlant plant;
   plant.configure(sc.plant, model, entry, max_depth + 0.01, rng);
   auto potential = [&plant](const Offsets& s_pos, double depth) { return plant.potential(s_pos, depth); };
   const FbgForwardModel::ShapeFunction shape = plant.shape();
-  const ptf::Frame& F = plant.tip();      // the true tip
-  PotentialCurvatureEstimator estimator;  // curvature_feedback = "model_corrected"
-  estimator.configure(model, sc.run.residual_alpha);
-  Offsets s = Offsets::Zero();  // distal tip positions (arc length from the entry)
-  double depth = 0.0, t = 0.0, next_sample_t = 0.0;
+  const ptf::Frame& F = plant.tip();  // the true tip
+  SimulatedFeedback feedback([&] { return read_potential(potential(s, depth)); });
+  feedback.configure(sc.run.curvature_feedback, model, sc.run.residual_alpha, pipe);
+  InsertionCycle seq;
+  seq.configure(sc.controller, target_mode ? nullptr : &*path, rules, feedback);
+  const Controller& ctl = seq.controller();
   const double sample_dt = 1.0 / sc.run.sample_hz;
   ptf::Curvature cd = ptf::Curvature::Zero(), c_meas = ptf::Curvature::Zero();
   int phase = 0;
@@ -122,7 +141,7 @@ SimResult simulate(const Scenario& sc, bool keep) {
       }
       fwd.sample(shape, p, sample);
       const ShapeEstimate& e = pipe.update(sample, p, next_sample_t);
-      if (e.deepest_measured_m >= 0.0) estimator.measure(e.deepest_measured_m, e.tip_curvature);
+      feedback.on_estimate(e);
       SimSample row;
       row.t_s = next_sample_t;
       row.depth_m = p.maxCoeff();
@@ -139,7 +158,7 @@ SimResult simulate(const Scenario& sc, bool keep) {
       row.c_meas = c_meas;
       row.c_true = potential(p, row.depth_m);
       row.o = relative_offsets(p);
-      row.insertion = ctl.discrepancy().insertion_from_distal(p);
+      row.insertion = seq.insertion_from_distal(p);
       if (target_mode) row.target_m = target;
       row.phase = phase;
       if (keep) res.trajectory.push_back(row);
@@ -147,52 +166,34 @@ SimResult simulate(const Scenario& sc, bool keep) {
     }
   };
 
-  auto feedback = [&]() -> ptf::Curvature {
-    switch (sc.run.curvature_feedback) {
-      case CurvatureFeedback::kPotential: return read_potential(potential(s, depth));
-      case CurvatureFeedback::kReconstructed: return pipe.estimate().tip_curvature;
-      case CurvatureFeedback::kModelCorrected: break;
-    }
-    return estimator.estimate(relative_offsets(s));
-  };
   last_potential_reading = potential(s, 0.0);
-  ctl.reset(last_potential_reading);
-  while (depth < max_depth - 1e-12) {
+  seq.reset(last_potential_reading);
+  for (;;) {
     const Eigen::Matrix4d pose_est = sc.run.pose_feedback == PoseFeedback::kTrue ? F.pose() : pipe.estimate().tip_pose;
     const Eigen::Vector3d goal = target_mode ? target : path_end;
-    const double to_plane = pose_est.block<3, 1>(0, 0).dot(goal - pose_est.block<3, 1>(0, 3));
-    if (to_plane <= 1e-9) {  // Section VI's stop rule: the goal on the tip's normal plane
-      M.stopped_by_rule = true;
+    // Target mode: the target read once per cycle, optionally extrapolated.
+    const Eigen::Vector3d aim = sc.target.predict ? Eigen::Vector3d(2.0 * target - target_read_prev) : target;
+    target_read_prev = target;
+    const CycleStart& cs = seq.start(pose_est, goal, depth, target_mode ? &aim : nullptr);  // stop rule, Algorithm 1
+    if (cs.done()) {
+      M.stopped_by_rule = cs.stop == CycleStop::kGoalReached;
       break;
     }
-    // Algorithm 1 (target mode: the target read once per cycle, optionally extrapolated).
-    if (target_mode) {
-      const Eigen::Vector3d aim = sc.target.predict ? Eigen::Vector3d(2.0 * target - target_read_prev) : target;
-      target_read_prev = target;
-      cd = ctl.guide_to_target(pose_est, aim).cd;
-    } else {
-      cd = ctl.guide(pose_est).cd;
-    }
-    const ptf::Curvature cd_reach = ctl.qp().nearest_reachable(cd);
+    cd = seq.cd();
 
     // The low-level loop every h while the tip is programmed (eq. 7-13, Algorithm 2).
     phase = 0;
-    double t_prog = 0.0, remaining = 0.0;
-    int ticks = 0;
     const double lead = s.maxCoeff();
-    while (t_prog < sc.run.max_programming_s - 1e-12) {
-      c_meas = feedback();
-      if (ticks > 0 && remaining <= 1e-12 && t_prog >= sc.run.llc_min_s - 1e-12 && (cd_reach - c_meas).norm() < sc.run.llc_tolerance_per_m)
-        break;
+    for (;;) {
       const Offsets o_before = relative_offsets(s);
-      const LlcResult& r = ctl.llc_command(c_meas, o_before);
-      if (r.qp.saturated) ++M.saturated_ticks;
-      const TipProgram prog = ctl.program(s, r.qp.o);
+      const TickAction action = seq.tick(o_before, &s);
+      c_meas = seq.c_meas();
+      if (action == TickAction::kAdvance) break;
+      const TipProgram& prog = seq.last_program();
       Offsets s_new = s;
-      if (!prog.ok()) {
+      if (action == TickAction::kRefused) {
         ++M.permissibility_violations;
         note(std::string("tip program refused: ") + to_string(prog.status) + ", " + to_string(prog.violation.verdict));
-        remaining = 0.0;
         sense_until(t + h, [&](double) { return s; });
       } else {
         const double t0 = t;
@@ -204,27 +205,20 @@ SimResult simulate(const Scenario& sc, bool keep) {
         Offsets v;
         ctl.programmer().state_at(prog, std::min(h, prog.programming_s), s_new, v);
         check_physics(s_new, v, true, lead);
-        remaining = std::max(0.0, prog.programming_s - h);
       }
-      const Offsets o_after = relative_offsets(s_new);
-      ctl.llc_observe(c_meas, ctl.achieved_input(o_before, o_after));
+      seq.observe(relative_offsets(s_new), action == TickAction::kCommand);
       s = s_new;
       t += h;
-      t_prog += h;
-      ++ticks;
     }
-    M.llc_ticks += ticks;
-    M.programming_s += t_prog;
 
     // The advance of all segments by m at nu_all (the last one shortened to the goal's plane).
     phase = 1;
-    const double adv = std::min({m_step, max_depth - depth, to_plane});
+    const double adv = cs.advance_m;
     const double ds_nominal = nu_all * sample_dt;
     const int n_sub = std::max(1, static_cast<int>(std::ceil(adv / ds_nominal - 1e-9)));
     const double ds = adv / n_sub;
     const double z0 = F.p.z();
-    pipe.note_advance(depth, depth + adv, c_meas);  // what the controller is about to steer with
-    estimator.note_advance(depth, depth + adv, model.curvature(relative_offsets(s)));
+    seq.begin_advance(depth, s);  // the lead-out and the estimator learn what is steered with
     for (int k = 0; k < n_sub; ++k) {
       plant.advance(potential(s, depth), ds);
       const Offsets s0 = s;
@@ -235,13 +229,16 @@ SimResult simulate(const Scenario& sc, bool keep) {
       sense_until(t, [&](double tau) { return s0 + Offsets::Constant(nu_all * (tau - t0)); });
       check_physics(s, Offsets::Constant(nu_all), false, 0.0);
     }
-    ctl.discrepancy().accumulate(c_meas, adv);
+    seq.end_advance();
     M.advance_s += adv / nu_all;
     if (target_mode)
       target +=
           sc.target.ratio * (F.p.z() - z0) * Eigen::Vector3d(std::cos(sc.target.direction_rad), std::sin(sc.target.direction_rad), 0.0);
-    ++M.cycles;
   }
+  M.cycles = seq.counters().cycles;
+  M.llc_ticks = seq.counters().llc_ticks;
+  M.saturated_ticks = seq.counters().saturated_ticks;
+  M.programming_s = seq.counters().programming_s;
   // One last sample at the final pose.
   sense_until(t + 1e-9 + sample_dt, [&](double) { return s; });
 

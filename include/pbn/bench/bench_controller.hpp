@@ -18,7 +18,8 @@
 #include "pbn/control/controller.hpp"
 #include "pbn/geometry/reference_path.hpp"
 #include "pbn/sensing/pipeline.hpp"
-#include "pbn/sensing/potential_estimator.hpp"
+#include "pbn/control/insertion_cycle.hpp"
+#include "pbn/sensing/curvature_feedback.hpp"
 
 namespace pbn {
 
@@ -65,7 +66,7 @@ class BenchController {
   void command(BenchCommand c) noexcept { pending_.store(static_cast<std::uint8_t>(c), std::memory_order_release); }
   void set_auto_start(bool on) { auto_start_ = on; }
   /// Stops the run when the lead segment reaches this depth (< 0: the scenario's stop rule only).
-  void set_stop_depth(double depth_m) { stop_depth_m_ = depth_m; }
+  void set_stop_depth(double depth_m) { seq_.set_stop_depth(depth_m); }
 
   BenchState state() const noexcept { return static_cast<BenchState>(state_atomic_.load(std::memory_order_acquire)); }
   int exit_code() const noexcept { return exit_code_.load(std::memory_order_acquire); }
@@ -74,7 +75,7 @@ class BenchController {
   const BenchMetrics& metrics() const { return metrics_; }
   const canopen::DriveNetwork& network() const { return net_; }
   const SensingPipeline& pipeline() const { return pipe_; }
-  const Controller& controller() const { return ctl_; }
+  const Controller& controller() const { return seq_.controller(); }
   /// The executive statistics to publish (set by the owner of the executive, same thread).
   void set_loop_stats(const rt::ExecutiveStats* s) { loop_stats_ = s; }
 
@@ -83,7 +84,6 @@ class BenchController {
   void fault(double t, const char* code, const char* fmt, ...) noexcept;
   void event(double t, int severity, const char* code, const char* fmt, ...) noexcept;
   void on_sample(double t) noexcept;
-  ptf::Curvature feedback() const noexcept;
   void start_cycle(double t) noexcept;
   void start_tick(double t) noexcept;
   void end_tick(double t) noexcept;
@@ -92,7 +92,7 @@ class BenchController {
   bool guard(double t, const Offsets& distal, const Offsets& velocity, const Offsets& insertion) noexcept;
   void send_cycle(double t) noexcept;
   Offsets actual_insertion() const noexcept;
-  Offsets actual_distal() const noexcept { return ctl_.discrepancy().distal_from_insertion(actual_insertion()); }
+  Offsets actual_distal() const noexcept { return seq_.distal_from_insertion(actual_insertion()); }
   bool settled(const Offsets& distal_target) const noexcept;
   void push_controller(double t, std::int8_t kind) noexcept;
   void push_drives(double t) noexcept;
@@ -102,9 +102,10 @@ class BenchController {
 
   BenchConfig cfg_;
   std::optional<ReferencePath> path_;
-  Controller ctl_;
+  PbnModel model_;
   SensingPipeline pipe_;
-  PotentialCurvatureEstimator estimator_;
+  SensedCurvatureFeedback feedback_;
+  InsertionCycle seq_;
   PeakAssigner tare_;
   NoGoZones zones_;
   canopen::DriveNetwork net_;
@@ -118,7 +119,6 @@ class BenchController {
   std::atomic<std::uint8_t> pending_{0};
   std::atomic<int> exit_code_{exit_code::kError};
   bool auto_start_ = false, paused_ = false, stale_ = false, have_sample_ = false;
-  double stop_depth_m_ = -1.0, max_depth_m_ = 0.0;
   double t_state_ = 0.0, t_begin_ = 0.0, last_sample_t_ = -1.0, hold_t0_ = 0.0;
   double next_can_t_ = 0.0, can_period_ = 0.01, next_shape_t_ = 0.0, next_drives_t_ = 0.0, next_stats_t_ = 0.0;
   InterrogatorSample sample_;
@@ -135,9 +135,7 @@ class BenchController {
   Offsets s_cmd_ = Offsets::Zero(), s_sent_ = Offsets::Zero(), o_before_ = Offsets::Zero(), adv_start_ = Offsets::Zero();
   Offsets l_set_ = Offsets::Zero();
   ptf::Curvature u_ach_ = ptf::Curvature::Zero();
-  TipProgram prog_;
-  double tick_t0_ = 0.0, t_prog_ = 0.0, remaining_ = 0.0, adv_t0_ = 0.0, adv_len_ = 0.0, depth_ = 0.0;
-  int ticks_ = 0;
+  double tick_t0_ = 0.0, adv_t0_ = 0.0, adv_len_ = 0.0, depth_ = 0.0;
   bool tick_active_ = false, moving_ = false, settling_ = false;
   double settle_t0_ = 0.0, sent_t_ = 0.0;
   char fault_text_[256] = {};

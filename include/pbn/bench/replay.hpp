@@ -14,8 +14,9 @@ namespace pbn {
 
 struct ReplayReport {
   long events = 0, samples = 0, guides = 0, commands = 0, observes = 0, advances = 0, undecodable = 0;
-  double max_cd_diff = 0.0, max_c_diff = 0.0, max_od_diff = 0.0, max_zeta_diff = 0.0;
-  bool reproduced = false;  ///< every decision within 1e-9 and at least one guidance step
+  long decision_mismatches = 0;  ///< the cycle ended (or went on) where the logged run did not
+  double max_cd_diff = 0.0, max_c_diff = 0.0, max_od_diff = 0.0, max_u_diff = 0.0, max_zeta_diff = 0.0;
+  bool reproduced = false;  ///< every decision the same, every value within 1e-9, at least one guidance step
   std::string summary;
 };
 

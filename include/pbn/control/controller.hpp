@@ -94,15 +94,16 @@ class Controller {
   ptf::Curvature achieved_input(const Offsets& o_before, const Offsets& o_after) const noexcept;
 
   /// Algorithm 2 from the distal positions to o^d, then the advance by m.
-  TipProgram program(const Offsets& distal_m, const Offsets& o_desired) const noexcept;
+  [[nodiscard]] TipProgram program(const Offsets& distal_m, const Offsets& o_desired) const noexcept;
+  /// An advance of ds_m [m] made at the curvature pair c [1/m]: the offset discrepancy (eq. 4).
+  void accumulate_advance(const ptf::Curvature& c, double ds_m) noexcept { discrepancy_.accumulate(c, ds_m); }
 
   const ControllerConfig& config() const { return config_; }
   const PbnModel& model() const { return model_; }
   const Nlgl& nlgl() const { return nlgl_; }
   const Adrc& adrc() const { return adrc_; }
-  OffsetQp& qp() { return qp_; }
+  const OffsetQp& qp() const { return qp_; }
   const TipProgrammer& programmer() const { return programmer_; }
-  OffsetDiscrepancy& discrepancy() { return discrepancy_; }
   const OffsetDiscrepancy& discrepancy() const { return discrepancy_; }
   const GuidanceResult& last_guidance() const { return guidance_; }
   const LlcResult& last_llc() const { return llc_; }

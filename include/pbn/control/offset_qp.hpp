@@ -63,7 +63,7 @@ class OffsetQp {
   /// for kExact). Throws std::invalid_argument naming the key. kNlopt allocates its solvers here.
   void configure(const PbnModel& model, const QpConfig& config);
   /// Solves eq. (12)-(13) for the target curvature pair [1/m]. Never throws.
-  QpResult solve(const ptf::Curvature& target) noexcept;
+  [[nodiscard]] QpResult solve(const ptf::Curvature& target) noexcept;
   /// The nearest reachable curvature pair to `target` (the saturation rule, exact layouts).
   ptf::Curvature nearest_reachable(const ptf::Curvature& target) const noexcept;
 

@@ -10,8 +10,10 @@
 #include <vector>
 
 #include "pbn/control/controller.hpp"
+#include "pbn/control/insertion_cycle.hpp"
 #include "pbn/geometry/reference_path.hpp"
 #include "pbn/safety/no_go.hpp"
+#include "pbn/sensing/curvature_feedback.hpp"
 #include "pbn/sensing/forward_model.hpp"
 #include "pbn/sensing/sensor_config.hpp"
 
@@ -22,15 +24,6 @@ class ScenarioError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-/// What the low-level controller reads as the curvature pair c.
-enum class CurvatureFeedback {
-  kPotential,      ///< the tip configuration's curvature (eq. 3), read through a virtual FBG set at
-                   ///< the tip with the forward model's noise: the paper's simulation (Section V)
-  kReconstructed,  ///< the sensing pipeline's tip curvature (the body at the tip FBG set), as is
-  /// eq. (3) with b0 for the current offsets plus a residual learned where the tip set later
-  /// reads the arc each advance made (PotentialCurvatureEstimator): what the bench can measure
-  kModelCorrected,
-};
 /// Where the guidance law's tip pose comes from.
 enum class PoseFeedback { kReconstructed, kTrue };
 
@@ -102,6 +95,8 @@ struct Scenario {
   Eigen::Matrix4d start_pose() const;
   /// The no-go zones, validated (throws std::invalid_argument naming safety.*).
   NoGoZones no_go_zones() const;
+  /// The low-level loop's end (run.*); max_depth_m is left for the caller to set.
+  CycleRules cycle_rules() const;
 };
 
 /// The paper's Section V scenario with Table IV LADRC parameters (all defaults).

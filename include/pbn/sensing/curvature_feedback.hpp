@@ -1,0 +1,52 @@
+#pragma once
+// The low-level loop's feedback c as the sensing can provide it: one object, selected by
+// curvature_feedback, used by the simulator, the bench controller and the replay alike. It is the
+// InsertionCycle's feedback hook: read() once per low-level tick, note_advance() before each
+// advance (the pipeline's lead-out and the estimator learn what the advance was steered with),
+// on_estimate() after each interrogator sample. Real-time safe after configure().
+
+#include "pbn/control/insertion_cycle.hpp"
+#include "pbn/sensing/pipeline.hpp"
+#include "pbn/sensing/potential_estimator.hpp"
+
+namespace pbn {
+
+/// What the low-level controller reads as the curvature pair c (docs/bench.md compares them).
+enum class CurvatureFeedback : std::uint8_t {
+  kPotential,      ///< the tip configuration's curvature (eq. 3), read through a virtual FBG set at
+                   ///< the tip with the forward model's noise: the paper's simulation (Section V).
+                   ///< An oracle: no bench can read it (the simulator supplies it).
+  kReconstructed,  ///< the sensing pipeline's tip curvature (the body at the tip FBG set), as is
+  /// eq. (3) with b0 for the current offsets plus a residual learned where the tip set later
+  /// reads the arc each advance made (PotentialCurvatureEstimator): what the bench can measure
+  kModelCorrected,
+};
+/// "potential", "reconstructed", "model_corrected".
+const char* to_string(CurvatureFeedback f) noexcept;
+/// Whether a bench can compute it (every mode but the simulator's oracle).
+constexpr bool bench_realizable(CurvatureFeedback f) noexcept { return f != CurvatureFeedback::kPotential; }
+
+class SensedCurvatureFeedback : public CurvatureFeedbackSource {
+ public:
+  /// mode kPotential is accepted for a subclass that supplies the oracle's read().
+  void configure(CurvatureFeedback mode, const PbnModel& model, double residual_alpha, SensingPipeline& pipeline);
+  /// A new insertion (after a tare): the estimator forgets its residual.
+  void reset() noexcept { estimator_.reset(); }
+  /// Each new estimate of the pipeline: the estimator learns from what the tip set read.
+  void on_estimate(const ShapeEstimate& e) noexcept {
+    if (e.deepest_measured_m >= 0.0) estimator_.measure(e.deepest_measured_m, e.tip_curvature);
+  }
+  ptf::Curvature read(const Offsets& o_current) noexcept override;
+  void note_advance(double from_m, double to_m, const ptf::Curvature& c_steer, const Offsets& o) noexcept override;
+
+  CurvatureFeedback mode() const { return mode_; }
+  const PotentialCurvatureEstimator& estimator() const { return estimator_; }
+
+ private:
+  CurvatureFeedback mode_ = CurvatureFeedback::kModelCorrected;
+  const PbnModel* model_ = nullptr;
+  SensingPipeline* pipe_ = nullptr;
+  PotentialCurvatureEstimator estimator_;
+};
+
+}  // namespace pbn
