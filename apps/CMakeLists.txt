@@ -15,4 +15,4 @@ add_executable(pbn-controller pbn_controller.cpp)
 target_link_libraries(pbn-controller PRIVATE pbn::bench pbn_warnings)
 
 add_executable(pbn-virtual-bench pbn_virtual_bench.cpp)
-target_link_libraries(pbn-virtual-bench PRIVATE pbn::bench pbn_warnings)
+target_link_libraries(pbn-virtual-bench PRIVATE pbn::virtual_bench pbn_warnings)

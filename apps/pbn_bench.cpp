@@ -11,7 +11,7 @@
 #include "pbn/sensing/forward_model.hpp"
 #include "pbn/sensing/pipeline.hpp"
 #include "pbn/sim/kinematic_loop.hpp"
-#include "pbn/sim/scenario.hpp"
+#include "pbn/config/scenario.hpp"
 #include "pbn/sim/simulator.hpp"
 
 namespace {

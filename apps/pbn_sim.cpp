@@ -123,7 +123,7 @@ void print_run(const char* label, const SimMetrics& m, bool target) {
 
 int cmd_run(const Args& a) {
   Scenario sc = load_scenario(a.scenario);
-  if (a.seed >= 0) sc.run.seed = static_cast<std::uint64_t>(a.seed);
+  if (a.seed >= 0) sc.sim.seed = static_cast<std::uint64_t>(a.seed);
   const SimResult r = simulate(sc, true);
   make_dir(a.out);
   write_file(a.out + "/metrics.json", metrics_json(r.metrics, sc.target.enabled));

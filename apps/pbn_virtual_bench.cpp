@@ -19,7 +19,7 @@
 #include <string>
 #include <vector>
 
-#include "pbn/bench/virtual_bench.hpp"
+#include "pbn/virtual_bench/virtual_bench.hpp"
 #include "pbn/rt/executive.hpp"
 #include "pbn/units.hpp"
 
@@ -117,7 +117,7 @@ int main(int argc, char** argv) {
   });
   if (!quiet)
     std::fprintf(stderr, "pbn-virtual-bench: 4 EPOS4 nodes on %s, interrogator to %s at %.0f Hz, x%.1f time scale\n",
-                 bus->describe().c_str(), cfg.virtual_bench.interrogator_target.c_str(), cfg.scenario.run.sample_hz, cfg.time_scale);
+                 bus->describe().c_str(), cfg.virtual_bench.interrogator_target.c_str(), cfg.mission.run.sample_hz, cfg.time_scale);
   exec.join();
   std::string js = vb->metrics_json(t);
   // The loop's worst lateness: the e2e tests tell a host stall (either process) from a failure.

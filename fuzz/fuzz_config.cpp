@@ -1,5 +1,5 @@
 // libFuzzer target: the scenario parser and the bench configuration parser (strict TOML with
-// ranges). Every input either parses to a validated configuration or throws ScenarioError /
+// ranges). Every input either parses to a validated configuration or throws ConfigError /
 // std::invalid_argument with a message; nothing else may escape, nothing may crash.
 #include <cstdint>
 #include <cstdlib>
@@ -7,7 +7,7 @@
 #include <string>
 
 #include "pbn/bench/bench_config.hpp"
-#include "pbn/sim/scenario.hpp"
+#include "pbn/config/scenario.hpp"
 
 #ifndef PBN_SOURCE_DIR
 #define PBN_SOURCE_DIR "."
@@ -22,7 +22,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     } else {
       (void)pbn::parse_scenario(text, "fuzz.toml", PBN_SOURCE_DIR "/scenarios");
     }
-  } catch (const pbn::ScenarioError& e) {
+  } catch (const pbn::ConfigError& e) {
     if (std::string(e.what()).empty()) std::abort();
   } catch (const std::invalid_argument& e) {
     if (std::string(e.what()).empty()) std::abort();

@@ -37,19 +37,24 @@ pbn_add_library(safety
   PUBLIC_DEPS Eigen3::Eigen
   PRIVATE_DEPS PkgConfig::CCD)
 
+# pbn::config: the configuration layer. The strict TOML reader (ConfigError with file:line:col,
+# key and range) and scenario files: the Mission (what an insertion needs anywhere) and the
+# Scenario (a Mission plus the simulated plant, noise and seed).
+pbn_add_library(config
+  SOURCES config/scenario.cpp
+  PUBLIC_DEPS pbn::core pbn::sensing pbn::safety tomlplusplus::tomlplusplus)
+
 # pbn::sim: closed-loop simulation.
 pbn_add_library(sim
   SOURCES
     sim/metrics.cpp
     sim/kinematic_loop.cpp
     sim/synthetic_insertion.cpp
-    sim/scenario.cpp
     sim/needle_plant.cpp
     sim/simulator.cpp
     sim/study.cpp
-  PUBLIC_DEPS pbn::core pbn::sensing pbn::safety Threads::Threads
-  PRIVATE_DEPS tomlplusplus::tomlplusplus NLopt::nlopt)
-target_include_directories(pbn_sim PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  PUBLIC_DEPS pbn::core pbn::sensing pbn::safety pbn::config Threads::Threads
+  PRIVATE_DEPS NLopt::nlopt)
 
 # ---- the bench: CAN, CANopen, interrogator, executive, telemetry (LCM) ----
 # LCM 1.3.1 in Debian ships lcm.pc only (it needs glib's .pc files), so the library and lcm-gen
@@ -74,7 +79,9 @@ add_dependencies(pbn_lcmtypes pbn_lcmtypes_cpp)
 target_include_directories(pbn_lcmtypes INTERFACE $<BUILD_INTERFACE:${PBN_LCM_CPP_DIR}> $<BUILD_INTERFACE:${LCM_INCLUDE_DIR}>)
 target_link_libraries(pbn_lcmtypes INTERFACE $<BUILD_INTERFACE:${LCM_LIBRARY}>)
 
-pbn_add_library(bench
+# pbn::drivers: CAN transports, the CANopen master and simulated drives, the interrogator
+# receiver and the real-time executive. They know no needle and no controller.
+pbn_add_library(drivers
   SOURCES
     can/can_bus.cpp
     can/udp_bus.cpp
@@ -86,15 +93,26 @@ pbn_add_library(bench
     interrogator/datagram.cpp
     interrogator/receiver.cpp
     rt/executive.cpp
+  PUBLIC_DEPS Threads::Threads
+  PRIVATE_DEPS PkgConfig::SOCKETCAN)
+
+# pbn::bench: the bench controller (pbn-controller): its configuration, the cycle, telemetry and
+# replay. It links no simulator: it reads the scenario file's Mission only.
+pbn_add_library(bench
+  SOURCES
     bench/bench_config.cpp
     bench/bench_controller.cpp
     bench/telemetry.cpp
     bench/replay.cpp
-    bench/virtual_bench.cpp
-  PUBLIC_DEPS pbn::sim pbn::safety Threads::Threads
-  PRIVATE_DEPS tomlplusplus::tomlplusplus PkgConfig::SOCKETCAN $<BUILD_INTERFACE:pbn_lcmtypes>)
-target_include_directories(pbn_bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  PUBLIC_DEPS pbn::config pbn::drivers pbn::sensing pbn::safety Threads::Threads
+  PRIVATE_DEPS $<BUILD_INTERFACE:pbn_lcmtypes>)
 target_link_libraries(pbn_bench PUBLIC $<BUILD_INTERFACE:${LCM_LIBRARY}> $<INSTALL_INTERFACE:lcm>)
+
+# pbn::virtual_bench: four simulated drives, the simulated needle and an interrogator, for
+# pbn-virtual-bench and the tests; the only bench target that links the simulator.
+pbn_add_library(virtual_bench
+  SOURCES virtual_bench/virtual_bench.cpp
+  PUBLIC_DEPS pbn::bench pbn::sim pbn::drivers)
 
 # The Java jar of the same types, for lcm-spy (CLASSPATH=build/lcmtypes/pbn_lcmtypes.jar).
 find_package(Java COMPONENTS Development)

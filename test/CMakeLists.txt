@@ -62,7 +62,7 @@ set_tests_properties(Bench.E2eHarness.RetriesOnlyRunsThatFailedDuringAHostStall 
 pbn_add_test(canopen pbn::bench)
 pbn_add_test(interrogator pbn::bench)
 pbn_add_test(rt pbn::bench)
-pbn_add_test(bench_controller ALLOC_COUNTER pbn::bench)
+pbn_add_test(bench_controller ALLOC_COUNTER pbn::virtual_bench)
 
 # SocketCAN on a real vcan0: this kernel has no AF_CAN, so the test binary runs in a small VM
 # (../shared/tools/run-in-vcan-vm.sh) with candump, the two bench programs and their files.

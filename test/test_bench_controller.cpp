@@ -6,7 +6,7 @@
 
 #include "alloc_counter.hpp"
 #include "pbn/bench/bench_controller.hpp"
-#include "pbn/bench/virtual_bench.hpp"
+#include "pbn/virtual_bench/virtual_bench.hpp"
 #include "pbn/can/udp_bus.hpp"
 
 using namespace pbn;
@@ -26,7 +26,7 @@ struct InProcessBench {
 
   explicit InProcessBench(int port, std::vector<VirtualFault> faults = {}, const std::vector<NoGoZone>& zones = {})
       : cfg(load_bench_config(std::string(PBN_SOURCE_DIR) + "/config/virtual-bench.toml")) {
-    cfg.scenario.safety.zones = zones;
+    cfg.mission.safety.zones = zones;
     cfg.interrogator.port = port + 2;
     cfg.virtual_bench.interrogator_target = "127.0.0.1:" + std::to_string(port + 2);
     ctl_bus = std::make_unique<can::UdpBus>(port, "127.0.0.1", port + 1);
@@ -114,9 +114,9 @@ TEST(BenchController, APredictedContactWithANoGoZoneStopsTheNeedleBeforeTheAdvan
   z.name = "vessel";
   z.radius_m = 0.3e-3;
   BenchConfig probe = load_bench_config(std::string(PBN_SOURCE_DIR) + "/config/virtual-bench.toml");
-  z.center_m = probe.scenario.start_pose().block<3, 1>(0, 3) + 4e-3 * probe.scenario.start_pose().block<3, 1>(0, 0);
-  probe.scenario.safety.zones = {z};
-  ASSERT_NO_THROW(validate(probe.scenario));
+  z.center_m = probe.mission.start_pose().block<3, 1>(0, 3) + 4e-3 * probe.mission.start_pose().block<3, 1>(0, 0);
+  probe.mission.safety.zones = {z};
+  ASSERT_NO_THROW(validate(probe.mission));
   InProcessBench b(47630, {}, {z});
   while (b.step()) {
   }
@@ -133,7 +133,7 @@ TEST(BenchController, TheScenarioRefusesAReferencePathThroughANoGoZone) {
   z.name = "vessel";
   z.radius_m = 1e-3;
   // On the path: the scenario refuses it at load (the simulator's check).
-  Scenario sc = cfg.scenario;
+  Mission sc = cfg.mission;
   z.center_m = sc.build_path().point(sc.build_path().size() / 2);
   sc.safety.zones = {z};
   EXPECT_THROW(validate(sc), std::invalid_argument);

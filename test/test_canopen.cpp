@@ -109,12 +109,12 @@ struct Rig {
   std::vector<SimulatedDrive> drives;
   DriveNetwork net;
   MasterConfig mc;
-  std::array<DriveConfig, kSegments> dc{};
+  std::array<DriveConfig, kDrives> dc{};
   double t = 0.0, next_sync = 0.0;
   explicit Rig(int port, bool csp_hw = true, Mode mode = Mode::kCyclicSynchronousPosition)
       : master_bus(std::make_unique<can::UdpBus>(port, "127.0.0.1", port + 1)),
         drive_bus(std::make_unique<can::UdpBus>(port + 1, "127.0.0.1", port)) {
-    for (int i = 0; i < kSegments; ++i) {
+    for (int i = 0; i < kDrives; ++i) {
       SimulatedDriveConfig s;
       s.node_id = i + 1;
       s.supports_csp = csp_hw;
@@ -202,7 +202,7 @@ TEST(DriveMaster, HeartbeatLossEmcyAndQuickStopEndInAStoppedDrive) {
   Rig rig(47540);
   ASSERT_TRUE(rig.run_until([&] { return rig.net.all_operational(); }, 3.0));
   for (int k = 1; k <= 20; ++k) {  // moving at 5 mm/s
-    for (int i = 0; i < kSegments; ++i) rig.net.link(i).set_target(0.00005 * k);
+    for (int i = 0; i < kDrives; ++i) rig.net.link(i).set_target(0.00005 * k);
     rig.run_until([] { return false; }, 0.01);
   }
   rig.drives[1].inject_fault(0x2310, false, rig.t, *rig.drive_bus);
@@ -247,7 +247,7 @@ TEST(DriveMaster, BusOffFaultsEveryDrive) {
   rig.drive_bus->send(e);
   rig.run_until([] { return false; }, 0.01);
   EXPECT_EQ(rig.master_bus->state(), can::BusState::kBusOff);
-  for (int i = 0; i < kSegments; ++i) EXPECT_EQ(rig.net.link(i).status().fault, DriveFault::kBusOff);
+  for (int i = 0; i < kDrives; ++i) EXPECT_EQ(rig.net.link(i).status().fault, DriveFault::kBusOff);
 }
 
 TEST(DriveMaster, AStepBeyondTheFollowingWindowFaultsTheDrive) {

@@ -1,5 +1,5 @@
 // Scenario files: strict TOML loading, errors that name file, line, key and range.
-#include "pbn/sim/scenario.hpp"
+#include "pbn/config/scenario.hpp"
 
 #include <fstream>
 
@@ -13,7 +13,7 @@ const std::string kDir = std::string(PBN_SOURCE_DIR) + "/scenarios/";
 std::string error_of(const std::string& text) {
   try {
     parse_scenario(text, "s.toml");
-  } catch (const ScenarioError& e) {
+  } catch (const ConfigError& e) {
     return e.what();
   }
   return "";
@@ -107,7 +107,7 @@ TEST(Scenario, WrittenTomlReadsBackToTheSameScenario) {
     EXPECT_EQ(b.target.enabled, a.target.enabled);
     EXPECT_LT((b.start_offset_m - a.start_offset_m).norm(), 1e-15);
     EXPECT_EQ(b.sections.size(), a.sections.size());
-    EXPECT_EQ(b.run.seed, a.run.seed);
+    EXPECT_EQ(b.sim.seed, a.sim.seed);
     EXPECT_DOUBLE_EQ(b.controller.authority_fraction, a.controller.authority_fraction);
   }
 }
@@ -120,7 +120,7 @@ TEST(Scenario, ACsvPathIsReadRelativeToTheScenarioFile) {
   }
   const Scenario s = load_scenario(dir + "/csv.toml");
   EXPECT_NEAR(s.build_path().length_m(), 0.06, 1e-12);
-  EXPECT_THROW(load_scenario(dir + "/missing.toml"), ScenarioError);
+  EXPECT_THROW(load_scenario(dir + "/missing.toml"), ConfigError);
 }
 
 }  // namespace

@@ -71,7 +71,7 @@ TEST(Simulator, TheSameSeedGivesTheSameRunAndAnotherSeedAnother) {
   const SimMetrics a = simulate(sc, false).metrics, b = simulate(sc, false).metrics;
   EXPECT_EQ(a.mean_m, b.mean_m);
   EXPECT_EQ(a.duration_s, b.duration_s);
-  sc.run.seed = 2;
+  sc.sim.seed = 2;
   EXPECT_NE(simulate(sc, false).metrics.mean_m, a.mean_m);
 }
 
@@ -91,7 +91,7 @@ TEST(Simulator, ATemperatureDriftAfterTheTareLeavesTheTrackingAlone) {
   // to all cores of a set, which eq. (17) puts in eps0.
   Scenario sc = default_scenario();
   const SimMetrics still = simulate(sc, false).metrics;
-  sc.run.temperature_drift_K_per_min = 3.0;
+  sc.sim.temperature_drift_K_per_min = 3.0;
   const SimMetrics warm = simulate(sc, false).metrics;
   EXPECT_TRUE(warm.physics_ok());
   EXPECT_LT(warm.true_mean_m, still.true_mean_m + 0.03e-3);
@@ -113,7 +113,7 @@ TEST(Simulator, ACalibrationFileFromARunReplacesTheTare) {
   EXPECT_LT(again.metrics.true_mean_m, 0.17e-3);
   EXPECT_EQ(again.metrics.sensing.rejected_samples, 0);
   for (int f = 0; f < 4; ++f) EXPECT_NEAR(again.fbg_reference.nm[f][0][0], tared.fbg_reference.nm[f][0][0], 1e-9);
-  with_file.run.seed = 7;
+  with_file.sim.seed = 7;
   const SimResult stale = simulate(with_file, false);
   EXPECT_TRUE(stale.metrics.physics_ok());
   EXPECT_GT(stale.metrics.true_mean_m, 1e-3);
@@ -123,7 +123,7 @@ TEST(Simulator, ACalibrationFileFromARunReplacesTheTare) {
   try {
     load_scenario(::testing::TempDir() + "/bad_ref.toml");
     FAIL();
-  } catch (const ScenarioError& e) {
+  } catch (const ConfigError& e) {
     EXPECT_NE(std::string(e.what()).find("sensor.reference_file"), std::string::npos) << e.what();
   }
 }

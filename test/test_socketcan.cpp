@@ -62,8 +62,8 @@ TEST(SocketCan, TheMasterBootsFourDrivesOnVcan0AndCandumpSeesTheSequence) {
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
   can::SocketCanBus master("vcan0"), drives_bus("vcan0");
   std::vector<canopen::SimulatedDrive> drives;
-  std::array<canopen::DriveConfig, kSegments> dc{};
-  for (int i = 0; i < kSegments; ++i) {
+  std::array<canopen::DriveConfig, canopen::kDrives> dc{};
+  for (int i = 0; i < canopen::kDrives; ++i) {
     canopen::SimulatedDriveConfig s;
     s.node_id = i + 1;
     drives.emplace_back(s);

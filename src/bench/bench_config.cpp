@@ -4,15 +4,15 @@
 #include <sstream>
 
 #include "pbn/units.hpp"
-#include "sim/toml_reader.hpp"
+#include "pbn/config/toml_reader.hpp"
 
 namespace pbn {
 
-using detail::Reader;
+using config::Reader;
 using units::mm_to_m;
 
 BenchConfig parse_bench_config(const std::string& text, const std::string& name, const std::string& base_dir) {
-  const toml::table root = detail::parse_toml(text, name);
+  const toml::table root = config::parse_toml(text, name);
   Reader r(root, name);
   r.check_keys(root, "", {"scenario", "time_scale", "executive", "can", "drives", "interrogator", "lcm", "safety", "virtual_bench"});
   BenchConfig c;
@@ -20,14 +20,14 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
   std::string scen;
   if (!r.string(&root, "", "scenario", scen, {}))
     r.fail(nullptr, "'scenario' (the scenario file with the controller, path and sensor) is required");
-  const std::string scen_path = scen.empty() || scen[0] == '/' ? scen : base_dir + "/" + scen;
-  c.scenario = load_scenario(scen_path);
-  if (c.scenario.target.enabled) r.fail(root.get("scenario"), "scenario: the bench follows a [path]; target mode is simulator-only");
+  c.scenario_file = scen.empty() || scen[0] == '/' ? scen : base_dir + "/" + scen;
+  c.mission = load_mission(c.scenario_file);
+  if (c.mission.target.enabled) r.fail(root.get("scenario"), "scenario: the bench follows a [path]; target mode is simulator-only");
   r.number(&root, "", "time_scale", c.time_scale, 1.0, 20.0);
   // The simulator's virtual FBG at the tip has no bench counterpart: the model-corrected estimate
-  // (PotentialCurvatureEstimator) stands in for "potential" (docs/bench.md).
-  if (c.scenario.run.curvature_feedback == CurvatureFeedback::kPotential)
-    c.scenario.run.curvature_feedback = CurvatureFeedback::kModelCorrected;
+  // (PotentialCurvatureEstimator) stands in for "potential" (docs/bench.md); the controller says so.
+  c.requested_feedback = c.mission.run.curvature_feedback;
+  if (!bench_realizable(c.mission.run.curvature_feedback)) c.mission.run.curvature_feedback = CurvatureFeedback::kModelCorrected;
   double v = 0.0;
 
   if (const toml::table* e = r.table("executive", {"rate_hz", "priority", "cpu", "lock_memory"})) {
@@ -85,11 +85,11 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
     c.drives[static_cast<std::size_t>(i)] = d;
     c.drives[static_cast<std::size_t>(i)].node_id = ids[static_cast<std::size_t>(i)];
   }
-  const double o_max = c.scenario.controller.needle.o_max_m;
+  const double o_max = c.mission.controller.needle.o_max_m;
   if (d.min_position_m > -o_max)
     r.fail(root.get("drives"), "drives.min_position_mm = " + Reader::fmt(units::m_to_mm(d.min_position_m)) + " must be at most -o_max = " +
                                    Reader::fmt(-units::m_to_mm(o_max)) + " mm: at the entry Algorithm 2 retracts a segment by up to o_max");
-  const ProgrammingConfig& pg = c.scenario.controller.programming;
+  const ProgrammingConfig& pg = c.mission.controller.programming;
   if (std::max(pg.nu_s_mps, pg.nu_all_mps) > d.max_speed_mps)
     r.fail(root.get("drives"), "drives.max_speed_mm_s = " + Reader::fmt(units::m_to_mm(d.max_speed_mps)) +
                                    " is below the scenario's programming speeds (nu_s, nu_all up to " +
@@ -111,8 +111,8 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
     r.fail(root.get("interrogator"), "interrogator.min_nm must be below interrogator.max_nm");
   if (c.watchdog.silence_fault_s <= c.watchdog.freshness_s)
     r.fail(root.get("interrogator"), "interrogator.silence_fault_s must exceed interrogator.freshness_ms");
-  c.interrogator.limits.channels = c.scenario.sensor.cores;
-  c.watchdog.sample_hz = c.scenario.run.sample_hz;
+  c.interrogator.limits.channels = c.mission.sensor.cores;
+  c.watchdog.sample_hz = c.mission.run.sample_hz;
 
   if (const toml::table* t = r.table("lcm", {"url", "shape_hz", "drives_hz", "stats_hz"})) {
     r.string(t, "lcm", "url", c.lcm.url, {});
@@ -157,8 +157,14 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
   return c;
 }
 
+std::string bench_feedback_note(const BenchConfig& cfg) {
+  if (cfg.requested_feedback == cfg.mission.run.curvature_feedback) return "";
+  return cfg.scenario_file + ": sensor.curvature_feedback = \"" + to_string(cfg.requested_feedback) +
+         "\" is the simulator's oracle (no bench can read it); the bench uses \"" + to_string(cfg.mission.run.curvature_feedback) + "\"";
+}
+
 BenchConfig load_bench_config(const std::string& file) {
-  const detail::ConfigFile f = detail::read_config_file(file, "bench configuration");
+  const config::ConfigFile f = config::read_config_file(file, "bench configuration");
   return parse_bench_config(f.text, file, f.dir);
 }
 

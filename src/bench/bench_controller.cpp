@@ -47,10 +47,9 @@ void copy4(double* d, const Offsets& o) {
 void BenchController::configure(const BenchConfig& cfg, can::Bus& bus, interrogator::Receiver& receiver, TelemetryRing& ring,
                                 const ReferenceWavelengths* reference) {
   cfg_ = cfg;
-  const Scenario& sc = cfg_.scenario;
+  const Mission& sc = cfg_.mission;
   path_.emplace(sc.build_path());
-  CycleRules rules = sc.cycle_rules();
-  rules.max_depth_m = sc.run.insertion_m > 0.0 ? sc.run.insertion_m : 1.1 * path_->length_m();
+  const CycleRules rules = sc.cycle_rules(&*path_);
   model_.configure(sc.controller.needle);
   ReferenceWavelengths ref = reference ? *reference : ReferenceWavelengths::nominal(sc.sensor);
   if (!reference && !sc.reference_file.empty()) ref = ReferenceWavelengths::load(sc.reference_file, sc.sensor);
@@ -159,7 +158,7 @@ void BenchController::on_sample(double t) noexcept {
   // Metrics: the reconstructed tip's distance to the path (Table III's e_pos).
   const double e_pos = path_->closest_point(e.tip_pose.block<3, 1>(0, 3)).distance_m;
   metrics_.final_e_m = e_pos;
-  if (e.tip_depth_m >= cfg_.scenario.run.settle_m && (state_ == BenchState::kProgramming || state_ == BenchState::kAdvancing)) {
+  if (e.tip_depth_m >= cfg_.mission.run.settle_m && (state_ == BenchState::kProgramming || state_ == BenchState::kAdvancing)) {
     metrics_.sum_e += e_pos;
     metrics_.sum_e2 += e_pos * e_pos;
     metrics_.max_e = std::max(metrics_.max_e, e_pos);
@@ -349,7 +348,7 @@ void BenchController::end_tick(double t) noexcept {
   tick_active_ = false;
   Offsets p, v;
   const TipProgram& prog = seq_.last_program();
-  seq_.controller().programmer().state_at(prog, std::min(cfg_.scenario.controller.adrc.h_s, prog.programming_s), p, v);
+  seq_.controller().programmer().state_at(prog, std::min(cfg_.mission.controller.adrc.h_s, prog.programming_s), p, v);
   s_cmd_ = p;
   const Offsets o_after = relative_offsets(actual_distal());
   seq_.observe(o_after);  // the ESO with the achieved u (anti-windup on the physical input)
@@ -378,7 +377,7 @@ bool BenchController::setpoints(double t, Offsets& p, Offsets& v) noexcept {
     return true;
   }
   if (state_ == BenchState::kAdvancing) {
-    const double nu = cfg_.scenario.controller.programming.nu_all_mps;
+    const double nu = cfg_.mission.controller.programming.nu_all_mps;
     const double ds = std::min(adv_len_, nu * (t - adv_t0_));
     p = adv_start_ + Offsets::Constant(ds);
     v = Offsets::Constant(ds < adv_len_ ? nu : 0.0);
@@ -391,7 +390,7 @@ bool BenchController::setpoints(double t, Offsets& p, Offsets& v) noexcept {
 
 bool BenchController::guard(double t, const Offsets& p, const Offsets& v, const Offsets& l) noexcept {
   const PbnModel& model = model_;
-  const double o_max = cfg_.scenario.controller.needle.o_max_m;
+  const double o_max = cfg_.mission.controller.needle.o_max_m;
   const Offsets o = relative_offsets(p);
   const char* why = nullptr;
   char* detail = guard_text_;
@@ -405,7 +404,7 @@ bool BenchController::guard(double t, const Offsets& p, const Offsets& v, const 
   }
   if (why == nullptr) {
     const double vmax =
-        std::max(cfg_.scenario.controller.programming.nu_s_mps, cfg_.scenario.controller.programming.nu_all_mps) * cfg_.safety.speed_margin;
+        std::max(cfg_.mission.controller.programming.nu_s_mps, cfg_.mission.controller.programming.nu_all_mps) * cfg_.safety.speed_margin;
     const double step = (p - s_sent_).cwiseAbs().maxCoeff(), elapsed = std::max(t - sent_t_, 0.0);
     if (step > vmax * elapsed + 1e-9) {
       why = "speed limit";
@@ -521,7 +520,7 @@ bool BenchController::cycle(double t) noexcept {
         pipe_.reset();
         feedback_.reset();
         if (TelemetryRecord* r = claim(TelemetryRecord::kReference, t)) {
-          const SensorConfig& sc = cfg_.scenario.sensor;
+          const SensorConfig& sc = cfg_.mission.sensor;
           const ReferenceWavelengths& ref = pipe_.assigner().reference();
           r->reference.fibers = sc.fibers, r->reference.gratings = sc.gratings, r->reference.cores = sc.cores;
           int k = 0;
@@ -560,9 +559,9 @@ bool BenchController::cycle(double t) noexcept {
         break;
       }
       if (state_ == BenchState::kProgramming) {
-        if (tick_active_ && t - tick_t0_ >= cfg_.scenario.controller.adrc.h_s - 1e-9) end_tick(t);
+        if (tick_active_ && t - tick_t0_ >= cfg_.mission.controller.adrc.h_s - 1e-9) end_tick(t);
       } else {
-        const double nu = cfg_.scenario.controller.programming.nu_all_mps;
+        const double nu = cfg_.mission.controller.programming.nu_all_mps;
         const Offsets target = adv_start_ + Offsets::Constant(adv_len_);
         if (nu * (t - adv_t0_) >= adv_len_) {
           if (!settling_) settling_ = true, settle_t0_ = t;

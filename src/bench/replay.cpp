@@ -55,7 +55,7 @@ bool plausible_reference(const lcm::LogEvent& ev) {
 ReplayReport replay_log(const BenchConfig& cfg, const std::string& file) {
   lcm::LogFile log(file, "r");
   if (!log.good()) throw std::runtime_error(file + ": cannot read the LCM log");
-  const Scenario& sc = cfg.scenario;
+  const Mission& sc = cfg.mission;
   const ReferencePath path = sc.build_path();
   // The same objects as the bench controller: the pipeline, the feedback and the cycle.
   PbnModel model;
@@ -64,8 +64,7 @@ ReplayReport replay_log(const BenchConfig& cfg, const std::string& file) {
   pipe->configure(sc.sensor, ReferenceWavelengths::nominal(sc.sensor), sc.start_pose());
   SensedCurvatureFeedback feedback;
   feedback.configure(sc.run.curvature_feedback, model, sc.run.residual_alpha, *pipe);
-  CycleRules rules = sc.cycle_rules();
-  rules.max_depth_m = sc.run.insertion_m > 0.0 ? sc.run.insertion_m : 1.1 * path.length_m();
+  const CycleRules rules = sc.cycle_rules(&path);
   auto seq = std::make_unique<InsertionCycle>();
   seq->configure(sc.controller, &path, rules, feedback);
   bool advancing = false;

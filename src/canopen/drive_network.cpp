@@ -6,8 +6,8 @@
 
 namespace pbn::canopen {
 
-void DriveNetwork::configure(const MasterConfig& master, const std::array<DriveConfig, kSegments>& drives, can::Bus& bus) {
-  for (int i = 0; i < kSegments; ++i) {
+void DriveNetwork::configure(const MasterConfig& master, const std::array<DriveConfig, kDrives>& drives, can::Bus& bus) {
+  for (int i = 0; i < kDrives; ++i) {
     for (int j = 0; j < i; ++j)
       if (drives[static_cast<std::size_t>(i)].node_id == drives[static_cast<std::size_t>(j)].node_id)
         throw std::invalid_argument("drives.node_ids: node " + std::to_string(drives[static_cast<std::size_t>(i)].node_id) +
@@ -89,7 +89,7 @@ bool DriveNetwork::all_operational() const noexcept {
 bool DriveNetwork::any_fault() const noexcept { return first_fault() >= 0; }
 
 int DriveNetwork::first_fault() const noexcept {
-  for (int i = 0; i < kSegments; ++i) {
+  for (int i = 0; i < kDrives; ++i) {
     const LinkPhase p = links_[static_cast<std::size_t>(i)].status().phase;
     if (p == LinkPhase::kFault || p == LinkPhase::kFailed) return i;
   }

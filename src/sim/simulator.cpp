@@ -49,23 +49,20 @@ SimResult simulate(const Scenario& sc, bool keep) {
   const double nu_all = sc.controller.programming.nu_all_mps;
   const double o_max = sc.controller.needle.o_max_m;
   const Eigen::Matrix4d entry = sc.start_pose();
-  std::mt19937_64 rng(sc.run.seed);
+  std::mt19937_64 rng(sc.sim.seed);
 
   // Goal and stop depth.
   Eigen::Vector3d target = sc.target.start_m, target_read_prev = target;
   const Eigen::Vector3d path_end = target_mode ? Eigen::Vector3d::Zero() : path->end();
-  const double max_depth = sc.run.insertion_m > 0.0 ? sc.run.insertion_m
-                           : target_mode            ? 1.3 * (target - entry.block<3, 1>(0, 3)).norm() + 0.02
-                                                    : 1.1 * path->length_m();
-  CycleRules rules = sc.cycle_rules();
-  rules.max_depth_m = max_depth;
+  const CycleRules rules = sc.cycle_rules(target_mode ? nullptr : &*path);
+  const double max_depth = rules.max_depth_m;
 
   // Sensing, tared as on the bench (references off nominal by up to 0.2 nm).
   FbgForwardModel fwd;
   SensingPipeline pipe;
   std::optional<ReferenceWavelengths> loaded;
   if (!sc.reference_file.empty()) loaded = ReferenceWavelengths::load(sc.reference_file, sc.sensor);
-  prepare_simulated_sensor(sc.sensor, sc.noise, entry, sc.run.seed + 1, 50, fwd, pipe, loaded ? &*loaded : nullptr);
+  prepare_simulated_sensor(sc.sensor, sc.noise, entry, sc.sim.seed + 1, 50, fwd, pipe, loaded ? &*loaded : nullptr);
   res.fbg_reference = pipe.assigner().reference();
   InterrogatorSample sample;
 
@@ -134,9 +131,9 @@ SimResult simulate(const Scenario& sc, bool keep) {
   auto sense_until = [&](double t_end, const auto& pos_at) {
     while (next_sample_t < t_end - 1e-12) {
       const Offsets p = pos_at(next_sample_t);
-      if (sc.run.temperature_drift_K_per_min != 0.0) {  // the gratings warm or cool after the tare
+      if (sc.sim.temperature_drift_K_per_min != 0.0) {  // the gratings warm or cool after the tare
         FbgNoiseConfig drifting = sc.noise;
-        drifting.temperature_offset_K += sc.run.temperature_drift_K_per_min * next_sample_t / 60.0;
+        drifting.temperature_offset_K += sc.sim.temperature_drift_K_per_min * next_sample_t / 60.0;
         fwd.set_noise(drifting);
       }
       fwd.sample(shape, p, sample);
@@ -169,7 +166,7 @@ SimResult simulate(const Scenario& sc, bool keep) {
   last_potential_reading = potential(s, 0.0);
   seq.reset(last_potential_reading);
   for (;;) {
-    const Eigen::Matrix4d pose_est = sc.run.pose_feedback == PoseFeedback::kTrue ? F.pose() : pipe.estimate().tip_pose;
+    const Eigen::Matrix4d pose_est = sc.sim.pose_feedback == PoseFeedback::kTrue ? F.pose() : pipe.estimate().tip_pose;
     const Eigen::Vector3d goal = target_mode ? target : path_end;
     // Target mode: the target read once per cycle, optionally extrapolated.
     const Eigen::Vector3d aim = sc.target.predict ? Eigen::Vector3d(2.0 * target - target_read_prev) : target;

@@ -53,7 +53,7 @@ MonteCarloResult run_montecarlo(const Scenario& sc, int n, std::uint64_t first_s
       for (int k; (k = next++) < n;) {
         try {
           Scenario s = sc;
-          s.run.seed = first_seed + static_cast<std::uint64_t>(k);
+          s.sim.seed = first_seed + static_cast<std::uint64_t>(k);
           r.metrics[static_cast<std::size_t>(k)] = simulate(s, false).metrics;
         } catch (const std::exception& e) {
           const std::lock_guard<std::mutex> lock(err_mutex);

@@ -1,19 +1,22 @@
 #pragma once
-// The bench configuration (TOML, docs/bench.md): which scenario (controller, path, sensor,
-// no-go zones; the virtual bench also takes its plant and noise), the executive's rate, the CAN
+// The bench configuration (TOML, docs/bench.md): which scenario file holds the mission (controller,
+// path, sensor, no-go zones; the virtual bench loads its plant and noise from the same file, the
+// controller reads none of them), the executive's rate, the CAN
 // bus and the four drives, the interrogator's UDP port and allowed source, LCM, and the
 // virtual bench's hardware model. Strict like scenarios: every error names the file, line, key
-// and allowed range; values are converted to SI here.
+// and allowed range (ConfigError); values are converted to SI here.
 
 #include <array>
 #include <string>
 
-#include "pbn/canopen/drive.hpp"
+#include "pbn/canopen/drive_network.hpp"
 #include "pbn/interrogator/receiver.hpp"
+#include "pbn/config/scenario.hpp"
 #include "pbn/rt/executive.hpp"
-#include "pbn/sim/scenario.hpp"
 
 namespace pbn {
+
+static_assert(canopen::kDrives == kSegments, "one drive per needle segment");
 
 struct InterrogatorWatchdog {
   double freshness_s = 0.15;     ///< no valid sample for this long: hold (nothing moves)
@@ -49,7 +52,10 @@ struct VirtualBenchConfig {
 
 struct BenchConfig {
   std::string file;
-  Scenario scenario;
+  std::string scenario_file;  ///< the scenario file (absolute, or relative to the working directory)
+  Mission mission;            ///< its mission: all that the bench controller reads of it
+  /// The feedback the scenario asked for (mission.run.curvature_feedback is what the bench uses).
+  CurvatureFeedback requested_feedback = CurvatureFeedback::kModelCorrected;
   double time_scale = 1.0;  ///< physical seconds per wall second (> 1 only with the udp: bus)
   rt::ExecutiveConfig executive;
   std::string bus = "udp:47001:127.0.0.1:47002";
@@ -62,12 +68,18 @@ struct BenchConfig {
   LcmConfig lcm;
   BenchSafety safety;
   VirtualBenchConfig virtual_bench;
-  /// The executive's physical period [s] and its wall period.
+  /// The executive's period in physical time [s].
   double physical_period_s() const { return 1.0 / executive.rate_hz; }
 };
 
-/// Loads a bench configuration; throws ScenarioError "FILE:LINE:COL: KEY ...".
+/// Loads a bench configuration; throws ConfigError "FILE:LINE:COL: KEY ...".
+/// The curvature feedback "potential" (the simulator's oracle) has no bench counterpart; a
+/// mission that asks for it runs on the bench with "model_corrected" and bench_feedback_note()
+/// says so.
 BenchConfig load_bench_config(const std::string& file);
 BenchConfig parse_bench_config(const std::string& text, const std::string& name, const std::string& base_dir);
+/// "" or the sentence that tells the operator which feedback the bench uses instead of the
+/// mission's (for the controller's start-up output).
+std::string bench_feedback_note(const BenchConfig& cfg);
 
 }  // namespace pbn

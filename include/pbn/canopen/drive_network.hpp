@@ -1,14 +1,16 @@
 #pragma once
-// The CANopen master for the needle's four drives on one bus: receives and dispatches every
+// The CANopen master for four drives on one bus: receives and dispatches every
 // frame, supervises the bus state, and sends each CAN cycle's RPDOs, then SYNC, and the master's
 // heartbeat. Real-time safe after configure().
 
 #include <array>
 
 #include "pbn/canopen/drive.hpp"
-#include "pbn/needle/pbn_model.hpp"
 
 namespace pbn::canopen {
+
+/// The drives on the bus (one per needle segment; the bench checks the two agree).
+constexpr int kDrives = 4;
 
 struct NetworkCounters {
   std::uint64_t syncs = 0, frames_in = 0, foreign_frames = 0, error_frames = 0;
@@ -17,7 +19,7 @@ struct NetworkCounters {
 class DriveNetwork {
  public:
   /// Validates every drive (distinct node ids) and installs the bus's receive filters.
-  void configure(const MasterConfig& master, const std::array<DriveConfig, kSegments>& drives, can::Bus& bus);
+  void configure(const MasterConfig& master, const std::array<DriveConfig, kDrives>& drives, can::Bus& bus);
   /// Starts every drive's boot sequence.
   void begin(double t) noexcept;
   /// Drains the receive queue (at most max_frames), dispatches, runs each link's timeouts.
@@ -42,7 +44,7 @@ class DriveNetwork {
 
  private:
   MasterConfig master_;
-  std::array<DriveLink, kSegments> links_{};
+  std::array<DriveLink, kDrives> links_{};
   can::Bus* bus_ = nullptr;
   double next_heartbeat_s_ = 0.0;
   NetworkCounters counters_;

@@ -5,9 +5,10 @@
 #include <array>
 #include <cstdint>
 
-#include "pbn/sensing/sensor_config.hpp"
-
 namespace pbn {
+
+constexpr int kMaxChannels = 8;           ///< interrogator channels (one per fiber core)
+constexpr int kMaxPeaksPerChannel = 128;  ///< peaks one channel can report in a sample
 
 struct InterrogatorSample {
   std::uint64_t sequence = 0;     ///< source sample number

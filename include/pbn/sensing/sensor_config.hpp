@@ -8,14 +8,13 @@
 #include <string>
 
 #include "pbn/needle/pbn_model.hpp"
+#include "pbn/sensing/interrogator_sample.hpp"
 
 namespace pbn {
 
 constexpr int kMaxFibers = kSegments;  ///< one fiber per segment
 constexpr int kMaxCores = 6;           ///< off-centre cores of a 7-core MCF
 constexpr int kMaxGratings = 16;       ///< FBG sets per fiber
-constexpr int kMaxChannels = 8;
-constexpr int kMaxPeaksPerChannel = 128;
 
 /// Where fiber j sits in segment j, and its wavelength band.
 struct FiberConfig {

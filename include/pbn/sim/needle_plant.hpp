@@ -12,7 +12,7 @@
 #include "pbn/geometry/ptf.hpp"
 #include "pbn/needle/pbn_model.hpp"
 #include "pbn/sensing/forward_model.hpp"
-#include "pbn/sim/scenario.hpp"
+#include "pbn/config/scenario.hpp"
 
 namespace pbn {
 

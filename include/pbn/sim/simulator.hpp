@@ -18,7 +18,7 @@
 #include <vector>
 
 #include "pbn/sensing/pipeline.hpp"
-#include "pbn/sim/scenario.hpp"
+#include "pbn/config/scenario.hpp"
 
 namespace pbn {
 

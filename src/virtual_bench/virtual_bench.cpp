@@ -1,4 +1,4 @@
-#include "pbn/bench/virtual_bench.hpp"
+#include "pbn/virtual_bench/virtual_bench.hpp"
 
 #include <netinet/in.h>
 #include <sys/socket.h>
@@ -80,13 +80,14 @@ class VirtualBench::Gate final : public can::Bus {
 
 VirtualBench::VirtualBench(const BenchConfig& cfg, can::Bus& bus, const Impairments& imp, std::vector<VirtualFault> faults)
     : cfg_(cfg),
+      world_(load_scenario(cfg.scenario_file)),
       gate_(new Gate(bus)),
       raw_(bus),
       imp_(imp),
       faults_(std::move(faults)),
-      path_(cfg.scenario.build_path()),
+      path_(world_.build_path()),
       net_rng_(imp.seed) {
-  const Scenario& sc = cfg_.scenario;
+  const Scenario& sc = world_;
   const std::string& tgt = cfg_.virtual_bench.interrogator_target;
   const auto colon = tgt.rfind(':');
   target_.sin_family = AF_INET;
@@ -118,11 +119,11 @@ VirtualBench::VirtualBench(const BenchConfig& cfg, can::Bus& bus, const Impairme
   model_.configure(sc.controller.needle);
   truth_discrepancy_.configure(model_);
   const Eigen::Matrix4d entry = sc.start_pose();
-  std::mt19937_64 rng(sc.run.seed);
-  const double max_depth = (sc.run.insertion_m > 0 ? sc.run.insertion_m : 1.1 * path_.length_m()) + 0.02;
+  std::mt19937_64 rng(sc.sim.seed);
+  const double max_depth = sc.max_depth_m(&path_) + 0.02;
   plant_.configure(sc.plant, model_, entry, max_depth + 0.01, rng);
   SensingPipeline unused;  // prepare_simulated_sensor also tares a pipeline; the controller tares its own
-  prepare_simulated_sensor(sc.sensor, sc.noise, entry, sc.run.seed + 1, 1, fwd_, unused);
+  prepare_simulated_sensor(sc.sensor, sc.noise, entry, sc.sim.seed + 1, 1, fwd_, unused);
   shape_ = plant_.shape();
   dt_ = 1.0 / cfg_.virtual_bench.rate_hz;
   sample_dt_ = 1.0 / sc.run.sample_hz;
@@ -243,7 +244,7 @@ bool VirtualBench::drives_stopped() const {
 }
 
 std::string VirtualBench::metrics_json(double t) const {
-  const double settle = cfg_.scenario.run.settle_m;
+  const double settle = world_.run.settle_m;
   double sum = 0, sum2 = 0, mx = 0;
   long n = 0;
   for (const TruthRow& r : rows_)

@@ -1,4 +1,4 @@
-#include "pbn/sim/scenario.hpp"
+#include "pbn/config/scenario.hpp"
 
 #include <toml++/toml.h>
 
@@ -12,12 +12,12 @@
 
 #include "pbn/paper.hpp"
 #include "pbn/units.hpp"
-#include "sim/toml_reader.hpp"
+#include "pbn/config/toml_reader.hpp"
 
 namespace pbn {
 namespace {
 
-using detail::Reader;
+using config::Reader;
 
 using units::deg_to_rad;
 using units::m_to_mm;
@@ -40,26 +40,33 @@ Scenario default_scenario() {
   return s;
 }
 
-ReferencePath Scenario::build_path() const {
+ReferencePath Mission::build_path() const {
   if (!csv.empty()) return ReferencePath::from_csv(csv, sample_m);
   return ReferencePath::from_sections(sections, paper::start_pose(), sample_m);
 }
 
-CycleRules Scenario::cycle_rules() const {
+double Mission::max_depth_m(const ReferencePath* path) const {
+  if (run.insertion_m > 0.0) return run.insertion_m;
+  if (path != nullptr) return 1.1 * path->length_m();
+  return 1.3 * (target.start_m - start_pose().block<3, 1>(0, 3)).norm() + 0.02;
+}
+
+CycleRules Mission::cycle_rules(const ReferencePath* path) const {
   CycleRules r;
+  r.max_depth_m = max_depth_m(path);
   r.llc_tolerance_per_m = run.llc_tolerance_per_m;
   r.llc_min_s = run.llc_min_s;
   r.max_programming_s = run.max_programming_s;
   return r;
 }
 
-NoGoZones Scenario::no_go_zones() const {
+NoGoZones Mission::no_go_zones() const {
   NoGoZones z;
   z.configure(safety.zones, safety.needle_radius_m, safety.margin_m);
   return z;
 }
 
-Eigen::Matrix4d Scenario::start_pose() const {
+Eigen::Matrix4d Mission::start_pose() const {
   // Sections and targets start at the paper's pose; a CSV path at its own first chord.
   Eigen::Matrix4d X = !target.enabled && !csv.empty() ? build_path().start_pose() : paper::start_pose();
   if (has_heading) {
@@ -73,7 +80,7 @@ Eigen::Matrix4d Scenario::start_pose() const {
   return X;
 }
 
-void validate(const Scenario& s) {
+void validate(const Mission& s) {
   s.sensor.validate();
   if (s.target.enabled) {
     Controller c;
@@ -85,7 +92,6 @@ void validate(const Scenario& s) {
     if (s.run.settle_m >= path.length_m())
       throw std::invalid_argument("run.settle_mm must be below the path length " + Reader::fmt(m_to_mm(path.length_m())) + " mm");
   }
-  if (!(s.plant.b > 0.0)) throw std::invalid_argument("needle.b must be > 0");
   const NoGoZones zones = s.no_go_zones();
   if (!s.target.enabled && !zones.empty()) {
     const ReferencePath path = s.build_path();
@@ -98,6 +104,11 @@ void validate(const Scenario& s) {
             " mm");
     }
   }
+}
+
+void validate(const Scenario& s) {
+  validate(s.mission());
+  if (!(s.plant.b > 0.0)) throw std::invalid_argument("needle.b must be > 0");
   const StabilityReport rep = analyse_stability(s.controller.adrc, s.plant.b / s.controller.adrc.b0);
   if (!rep.discrete_stable)
     throw std::invalid_argument("needle.b: the true gain b / b0 = " + Reader::fmt(s.plant.b / s.controller.adrc.b0) +
@@ -106,7 +117,7 @@ void validate(const Scenario& s) {
 }
 
 Scenario parse_scenario(const std::string& text, const std::string& name, const std::string& base_dir) {
-  const toml::table root = detail::parse_toml(text, name);
+  const toml::table root = config::parse_toml(text, name);
   Reader r(root, name);
   r.check_keys(root, "", {"path", "start", "target", "needle", "controller", "sensor", "disturbance", "run", "safety"});
   Scenario s = default_scenario();
@@ -267,7 +278,7 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
       s.sensor.wavelength_noise_pm = std::max(v, 0.1);
     }
     r.number(se, "sensor", "temperature_offset_K", s.noise.temperature_offset_K, -100.0, 100.0);
-    r.number(se, "sensor", "temperature_drift_K_per_min", s.run.temperature_drift_K_per_min, -10.0, 10.0);
+    r.number(se, "sensor", "temperature_drift_K_per_min", s.sim.temperature_drift_K_per_min, -10.0, 10.0);
     r.number(se, "sensor", "drop_probability", s.noise.drop_probability, 0.0, 1.0, false, true);
     r.number(se, "sensor", "spurious_per_channel", s.noise.spurious_per_channel, 0.0, 100.0);
     double d[4];
@@ -295,7 +306,7 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
                                                           : CurvatureFeedback::kModelCorrected;
     r.number(se, "sensor", "residual_alpha", s.run.residual_alpha, 0.0, 1.0, true);
     if (r.string(se, "sensor", "pose_feedback", str, {"reconstructed", "true"}))
-      s.run.pose_feedback = str == "true" ? PoseFeedback::kTrue : PoseFeedback::kReconstructed;
+      s.sim.pose_feedback = str == "true" ? PoseFeedback::kTrue : PoseFeedback::kReconstructed;
   }
 
   // [disturbance]
@@ -315,7 +326,7 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
           r.table("run", {"seed", "settle_mm", "insertion_mm", "sample_hz", "max_programming_s", "llc_tolerance_per_m", "llc_min_s"})) {
     if (const toml::node* n = ru->get("seed")) {
       if (!n->is_integer() || n->value<std::int64_t>().value() < 0) r.fail(n, "run.seed must be a non-negative integer");
-      s.run.seed = static_cast<std::uint64_t>(n->value<std::int64_t>().value());
+      s.sim.seed = static_cast<std::uint64_t>(n->value<std::int64_t>().value());
     }
     if (r.number(ru, "run", "settle_mm", v, 0.0, 1e5)) s.run.settle_m = mm_to_m(v);
     if (r.number(ru, "run", "insertion_mm", v, 0.0, 1e5, true)) s.run.insertion_m = mm_to_m(v);
@@ -412,9 +423,11 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
 }
 
 Scenario load_scenario(const std::string& file) {
-  const detail::ConfigFile f = detail::read_config_file(file, "scenario file");
+  const config::ConfigFile f = config::read_config_file(file, "scenario file");
   return parse_scenario(f.text, file, f.dir);
 }
+
+Mission load_mission(const std::string& file) { return load_scenario(file).mission(); }
 
 std::string to_toml(const Scenario& s) {
   std::ostringstream o;
@@ -469,7 +482,7 @@ std::string to_toml(const Scenario& s) {
   if (c.authority_fraction > 0.0) o << "authority_fraction = " << c.authority_fraction << "\n";
   if (c.guidance.sphere_radius_max_m > 0.0) o << "sphere_radius_max_mm = " << m_to_mm(c.guidance.sphere_radius_max_m) << "\n";
   o << "\n[sensor]\nwavelength_noise_pm = " << s.noise.wavelength_noise_pm << "\ntemperature_offset_K = " << s.noise.temperature_offset_K
-    << "\ntemperature_drift_K_per_min = " << s.run.temperature_drift_K_per_min << "\ndrop_probability = " << s.noise.drop_probability
+    << "\ntemperature_drift_K_per_min = " << s.sim.temperature_drift_K_per_min << "\ndrop_probability = " << s.noise.drop_probability
     << "\nspurious_per_channel = " << s.noise.spurious_per_channel << "\ndead_core = [" << s.noise.dead_core[0] << ", "
     << s.noise.dead_core[1] << ", " << s.noise.dead_core[2] << ", " << s.noise.dead_core[3]
     << "]\ngrating_average = " << (s.sensor.grating_reads_mean ? "true" : "false")
@@ -482,12 +495,12 @@ std::string to_toml(const Scenario& s) {
         : s.run.curvature_feedback == CurvatureFeedback::kReconstructed ? "reconstructed"
                                                                         : "model_corrected")
     << "\"\nresidual_alpha = " << s.run.residual_alpha << "\npose_feedback = \""
-    << (s.run.pose_feedback == PoseFeedback::kTrue ? "true" : "reconstructed") << "\"\n";
+    << (s.sim.pose_feedback == PoseFeedback::kTrue ? "true" : "reconstructed") << "\"\n";
   o << "\n[disturbance]\nbias_per_m = " << s.plant.bias_per_m << "\nbias_correlation_mm = " << m_to_mm(s.plant.bias_correlation_m) << "\n";
   if (s.plant.layer_depth_m >= 0.0) o << "layer_depth_mm = " << m_to_mm(s.plant.layer_depth_m) << "\n";
   o << "layer_step_per_m = [" << s.plant.layer_step_per_m.x() << ", " << s.plant.layer_step_per_m.y() << "]\nlayer_b = " << s.plant.layer_b
     << "\ntendon_per_m_per_mm = " << s.plant.tendon_per_m_per_mm << "\n";
-  o << "\n[run]\nseed = " << s.run.seed << "\nsettle_mm = " << m_to_mm(s.run.settle_m) << "\n";
+  o << "\n[run]\nseed = " << s.sim.seed << "\nsettle_mm = " << m_to_mm(s.run.settle_m) << "\n";
   if (s.run.insertion_m > 0.0) o << "insertion_mm = " << m_to_mm(s.run.insertion_m) << "\n";
   o << "sample_hz = " << s.run.sample_hz << "\nmax_programming_s = " << s.run.max_programming_s
     << "\nllc_tolerance_per_m = " << s.run.llc_tolerance_per_m << "\nllc_min_s = " << s.run.llc_min_s << "\n";

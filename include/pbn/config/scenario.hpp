@@ -1,14 +1,20 @@
 #pragma once
-// Simulation scenarios in TOML (the keys of ../shared/scenarios/README.md, plus pbn's own, each
-// with a documented default; docs/scenarios.md lists them all). Loading is strict: an unknown
-// key, a wrong type or a value out of range is an error naming the file, the line, the key and
-// the allowed range. Values are converted to SI here and nowhere else.
+// Scenario files in TOML (the keys of ../shared/scenarios/README.md, plus pbn's own, each with a
+// documented default; docs/scenarios.md lists them all). One file holds two things:
+//   Mission    what an insertion needs wherever it runs: the path or target, the start, the
+//              controller, the sensor, the low-level loop's rules, the no-go zones. The bench
+//              controller reads only this.
+//   Scenario   a Mission plus what only a simulation has: the plant (true gain, disturbances),
+//              the FBG noise, the seed. The simulator and the virtual bench read it.
+// Loading is strict: an unknown key, a wrong type or a value out of range is a ConfigError
+// naming the file, the line, the key and the allowed range. Values are converted to SI here and
+// nowhere else.
 
 #include <Eigen/Core>
-#include <stdexcept>
 #include <string>
 #include <vector>
 
+#include "pbn/config/config_error.hpp"
 #include "pbn/control/controller.hpp"
 #include "pbn/control/insertion_cycle.hpp"
 #include "pbn/geometry/reference_path.hpp"
@@ -18,11 +24,6 @@
 #include "pbn/sensing/sensor_config.hpp"
 
 namespace pbn {
-
-class ScenarioError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
 
 /// Where the guidance law's tip pose comes from.
 enum class PoseFeedback { kReconstructed, kTrue };
@@ -39,9 +40,15 @@ struct PlantConfig {
                                                                ///< the leading segment's fiber side [1/m per mm]
 };
 
-struct RunConfig {
-  double temperature_drift_K_per_min = 0.0;  ///< the gratings' temperature drifts at this rate after the tare
+/// What only a simulation has besides the plant and the noise.
+struct SimulationConfig {
   std::uint64_t seed = 1;
+  double temperature_drift_K_per_min = 0.0;  ///< the gratings' temperature drifts at this rate after the tare
+  PoseFeedback pose_feedback = PoseFeedback::kReconstructed;
+};
+
+/// The insertion's rules ([run] and the feedback keys of [sensor]).
+struct RunConfig {
   double settle_m = 0.020;            ///< metrics from this depth on (Table III: 20 mm)
   double insertion_m = 0.0;           ///< stop depth; 0: 1.1 x the path length (or 130 mm for targets)
   double sample_hz = 50.0;            ///< the interrogator's rate
@@ -49,7 +56,6 @@ struct RunConfig {
   double llc_tolerance_per_m = 0.05;  ///< the low-level loop ends when |c^d - c| is below this...
   double llc_min_s = 0.0;             ///< ...and at least this long has passed
   CurvatureFeedback curvature_feedback = CurvatureFeedback::kPotential;
-  PoseFeedback pose_feedback = PoseFeedback::kReconstructed;
   double residual_alpha = 0.05;  ///< kModelCorrected: the residual filter's weight per sample
 };
 
@@ -69,7 +75,8 @@ struct SafetyConfig {
   std::vector<NoGoZone> zones;
 };
 
-struct Scenario {
+/// What an insertion needs wherever it runs (the bench controller reads nothing else).
+struct Mission {
   std::string file;  ///< where it was loaded from ("" when built in code)
   // path
   std::vector<PathSection> sections;
@@ -83,8 +90,6 @@ struct Scenario {
   SensorConfig sensor;
   /// Reference wavelengths to load (absolute path) instead of taring; "" = tare.
   std::string reference_file;
-  FbgNoiseConfig noise;
-  PlantConfig plant;
   RunConfig run;
   SafetyConfig safety;
 
@@ -95,20 +100,36 @@ struct Scenario {
   Eigen::Matrix4d start_pose() const;
   /// The no-go zones, validated (throws std::invalid_argument naming safety.*).
   NoGoZones no_go_zones() const;
-  /// The low-level loop's end (run.*); max_depth_m is left for the caller to set.
-  CycleRules cycle_rules() const;
+  /// The depth the lead segment never passes [m]: run.insertion_mm, or 1.1 x the path's length,
+  /// or (target mode, path == nullptr) 1.3 x the target's distance + 20 mm.
+  double max_depth_m(const ReferencePath* path) const;
+  /// The low-level loop's end (run.*) and max_depth_m(path).
+  CycleRules cycle_rules(const ReferencePath* path) const;
+};
+
+/// A Mission and the simulated world it runs in.
+struct Scenario : Mission {
+  FbgNoiseConfig noise;
+  PlantConfig plant;
+  SimulationConfig sim;
+  /// The mission alone (what a bench controller is given).
+  const Mission& mission() const { return *this; }
 };
 
 /// The paper's Section V scenario with Table IV LADRC parameters (all defaults).
 Scenario default_scenario();
-/// Loads and validates a scenario file. Throws ScenarioError "FILE:LINE:COL: KEY ...".
+/// Loads and validates a scenario file. Throws ConfigError "FILE:LINE:COL: KEY ...".
 Scenario load_scenario(const std::string& file);
+/// The mission of a scenario file (every key is still validated).
+Mission load_mission(const std::string& file);
 /// The same from TOML text (`name` is used in messages).
 Scenario parse_scenario(const std::string& toml_text, const std::string& name, const std::string& base_dir = ".");
 /// Writes a scenario as TOML that load_scenario() reads back to the same values.
 std::string to_toml(const Scenario& s);
-/// Dry-run validation of every component (controller, sensor, path, stability); throws
+/// Dry-run validation of every component (controller, sensor, path, no-go zones); throws
 /// std::invalid_argument naming the key.
+void validate(const Mission& m);
+/// The mission's checks and the plant's (the true gain, the sampled loop's stability).
 void validate(const Scenario& s);
 
 }  // namespace pbn

@@ -65,6 +65,7 @@ class VirtualBench {
   void send_datagram(const std::uint8_t* b, std::size_t n);
   class Gate;
   BenchConfig cfg_;
+  Scenario world_;  ///< the bench configuration's scenario file: the mission and its plant and noise
   std::unique_ptr<Gate> gate_;
   can::Bus& raw_;
   Impairments imp_;

@@ -1,7 +1,8 @@
 #pragma once
-// pbn's strict TOML reader (internal): every access names "table.key"; unknown keys, wrong
-// types and values out of range are errors "FILE:LINE:COL: KEY ... allowed [lo, hi]". Scenario
-// files (sim/scenario.cpp) and the bench configuration (bench/bench_config.cpp) share it.
+// pbn's strict TOML reader, the configuration layer's one parser: every access names
+// "table.key"; unknown keys, wrong types and values out of range are ConfigErrors
+// "FILE:LINE:COL: KEY ... allowed [lo, hi]". Scenario files (config/scenario.cpp) and bench
+// configurations (bench/bench_config.cpp) both read through it. Not for the real-time path.
 
 #include <toml++/toml.h>
 
@@ -13,9 +14,9 @@
 #include <string>
 #include <vector>
 
-#include "pbn/sim/scenario.hpp"
+#include "pbn/config/config_error.hpp"
 
-namespace pbn::detail {
+namespace pbn::config {
 
 /// A configuration file's text and its folder (relative paths inside it resolve against that).
 struct ConfigFile {
@@ -23,21 +24,21 @@ struct ConfigFile {
 };
 inline ConfigFile read_config_file(const std::string& file, const char* what) {
   std::ifstream in(file);
-  if (!in) throw ScenarioError(file + ": cannot open the " + what);
+  if (!in) throw ConfigError(file + ": cannot open the " + what);
   std::stringstream ss;
   ss << in.rdbuf();
   const auto slash = file.find_last_of('/');
   return {ss.str(), slash == std::string::npos ? "." : file.substr(0, slash)};
 }
 
-/// Parses TOML text; a syntax error becomes ScenarioError "NAME:LINE:COL: what".
+/// Parses TOML text; a syntax error becomes ConfigError "NAME:LINE:COL: what".
 inline toml::table parse_toml(const std::string& text, const std::string& name) {
   try {
     return toml::parse(text, name);
   } catch (const toml::parse_error& e) {
     std::ostringstream os;
     os << name << ':' << e.source().begin.line << ':' << e.source().begin.column << ": " << e.description();
-    throw ScenarioError(os.str());
+    throw ConfigError(os.str());
   }
 }
 
@@ -51,7 +52,7 @@ class Reader {
     os << name_;
     if (n != nullptr && n->source().begin.line > 0) os << ':' << n->source().begin.line << ':' << n->source().begin.column;
     os << ": " << msg;
-    throw ScenarioError(os.str());
+    throw ConfigError(os.str());
   }
 
   const toml::table* table(const std::string& t, const std::set<std::string>& allowed) {
@@ -160,4 +161,4 @@ class Reader {
   std::string name_;
 };
 
-}  // namespace pbn::detail
+}  // namespace pbn::config
