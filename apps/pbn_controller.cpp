@@ -23,6 +23,7 @@
 #include "pbn/bench/bench_controller.hpp"
 #include "pbn/bench/replay.hpp"
 #include "pbn/can/can_bus.hpp"
+#include "pbn/json_writer.hpp"
 #include "pbn/units.hpp"
 
 namespace {
@@ -45,29 +46,33 @@ double realtime_s() {
 }
 
 std::string metrics_json(const pbn::BenchMetrics& m, const pbn::BenchController& c, const pbn::interrogator::ReceiverCounters& rc,
-                         const pbn::rt::ExecutiveStats& loop, double epoch, double scale) {
+                         const pbn::rt::ExecutiveStats& loop, double epoch, double scale, const pbn::BenchConfig& cfg) {
   using pbn::units::m_to_mm;
-  char buf[3072];
   const double n = m.e_samples > 0 ? static_cast<double>(m.e_samples) : 1.0;
-  const double mean = m.sum_e / n, var = std::max(0.0, m.sum_e2 / n - mean * mean);
-  std::snprintf(buf, sizeof buf,
-                "{\n  \"state\": \"%s\",\n  \"exit_code\": %d,\n  \"mean_mm\": %.6f,\n  \"std_mm\": %.6f,\n  \"max_mm\": %.6f,\n"
-                "  \"target_mm\": %.6f,\n  \"goal_distance_mm\": %.6f,\n  \"depth_mm\": %.4f,\n  \"duration_s\": %.3f,\n"
-                "  \"programming_s\": %.3f,\n  \"advance_s\": %.3f,\n  \"held_s\": %.3f,\n  \"cycles\": %d,\n  \"llc_ticks\": %d,\n"
-                "  \"saturated_ticks\": %d,\n  \"holds\": %d,\n  \"guard_rejections\": %d,\n  \"stopped_by_rule\": %s,\n"
-                "  \"fault_t_s\": %.4f,\n  \"safe_t_s\": %.4f,\n  \"fault\": \"%s\",\n  \"samples\": %ld,\n"
-                "  \"datagrams\": {\"received\": %llu, \"accepted\": %llu, \"invalid\": %llu, \"wrong_source\": %llu, \"lost\": %llu, "
-                "\"stale\": %llu, \"duplicates\": %llu},\n  \"loop_overruns\": %llu,\n  \"loop_max_late_ms\": %.3f,\n"
-                "  \"epoch_unix_s\": %.6f,\n  \"time_scale\": %.3f\n}\n",
-                pbn::to_string(c.state()), c.exit_code(), m_to_mm(mean), m_to_mm(std::sqrt(var)), m_to_mm(m.max_e), m_to_mm(m.final_e_m),
-                m_to_mm(m.goal_distance_m), m_to_mm(m.depth_m), m.duration_s, m.programming_s, m.advance_s, m.held_s, m.cycles, m.llc_ticks,
-                m.saturated_ticks, m.holds, m.guard_rejections, m.stopped_by_rule ? "true" : "false", m.fault_t_s, m.safe_t_s,
-                c.state() == pbn::BenchState::kFault ? c.fault_message() : "", m.e_samples, static_cast<unsigned long long>(rc.datagrams),
-                static_cast<unsigned long long>(rc.accepted), static_cast<unsigned long long>(rc.invalid),
-                static_cast<unsigned long long>(rc.wrong_source), static_cast<unsigned long long>(rc.lost),
-                static_cast<unsigned long long>(rc.stale), static_cast<unsigned long long>(rc.duplicates),
-                static_cast<unsigned long long>(loop.overruns), loop.latency.max_ns() * 1e-6, epoch, scale);
-  return buf;
+  const double mean = m.sum_e_m / n, var = std::max(0.0, m.sum_e2_m2 / n - mean * mean);
+  const bool fault = c.state() == pbn::BenchState::kFault;
+  pbn::JsonWriter w;
+  w.begin_object().string("state", pbn::to_string(c.state())).integer("exit_code", c.exit_code());
+  w.string("curvature_feedback", pbn::to_string(cfg.mission.run.curvature_feedback));
+  w.fixed("mean_mm", m_to_mm(mean), 6).fixed("std_mm", m_to_mm(std::sqrt(var)), 6).fixed("max_mm", m_to_mm(m.max_e_m), 6);
+  w.fixed("target_mm", m_to_mm(m.final_e_m), 6).fixed("goal_distance_mm", m_to_mm(m.goal_distance_m), 6);
+  w.fixed("depth_mm", m_to_mm(m.depth_m), 4).fixed("duration_s", m.duration_s, 3).fixed("programming_s", m.programming_s, 3);
+  w.fixed("advance_s", m.advance_s, 3).fixed("held_s", m.held_s, 3).integer("cycles", m.cycles).integer("llc_ticks", m.llc_ticks);
+  w.integer("saturated_ticks", m.saturated_ticks).integer("holds", m.holds).integer("guard_rejections", m.guard_rejections);
+  w.boolean("stopped_by_rule", m.stopped_by_rule).fixed("fault_t_s", m.fault_t_s, 4).fixed("safe_t_s", m.safe_t_s, 4);
+  w.string("fault", fault ? c.fault_message() : "").integer("samples", m.e_samples);
+  w.begin_object("datagrams")
+      .integer("received", static_cast<long long>(rc.datagrams))
+      .integer("accepted", static_cast<long long>(rc.accepted))
+      .integer("invalid", static_cast<long long>(rc.invalid))
+      .integer("wrong_source", static_cast<long long>(rc.wrong_source))
+      .integer("lost", static_cast<long long>(rc.lost))
+      .integer("stale", static_cast<long long>(rc.stale))
+      .integer("duplicates", static_cast<long long>(rc.duplicates))
+      .end_object();
+  w.integer("loop_overruns", static_cast<long long>(loop.overruns)).fixed("loop_max_late_ms", loop.latency.max_ns() * 1e-6, 3);
+  w.fixed("epoch_unix_s", epoch, 6).fixed("time_scale", scale, 3).end_object();
+  return w.str();
 }
 
 }  // namespace
@@ -124,6 +129,8 @@ static int run(int argc, char** argv) {
     return pbn::exit_code::kConfig;
   }
   if (url_given) cfg.lcm.url = lcm_url;
+  if (const std::string note = pbn::bench_feedback_note(cfg); !note.empty() && !quiet && replay.empty())
+    std::fprintf(stderr, "pbn-controller: note: %s\n", note.c_str());
 
   if (!replay.empty()) {
     try {
@@ -171,7 +178,7 @@ static int run(int argc, char** argv) {
       t0 = now_ns;
       epoch = realtime_s();
       stats = &exec.stats();
-      bench.set_loop_stats(stats);
+      bench.set_loop_stats(stats, &exec.setup());
       bench.begin(0.0);
     }
     return bench.cycle(static_cast<double>(now_ns - t0) * 1e-9 * scale);
@@ -223,20 +230,21 @@ static int run(int argc, char** argv) {
   pub->stop();
   const pbn::rt::ExecutiveStats& st = exec.stats();
   const int code = bench.exit_code();
-  const std::string mj = metrics_json(bench.metrics(), bench, rx->counters(), st, epoch, scale);
+  const std::string mj = metrics_json(bench.metrics(), bench, rx->counters(), st, epoch, scale, cfg);
   if (!out.empty()) {
     std::ofstream(out + "/controller_metrics.json") << mj;
   }
   if (!quiet) {
     std::fprintf(stderr, "pbn-controller: %s (exit %d)%s%s\n", pbn::to_string(bench.state()), code,
                  bench.state() == pbn::BenchState::kFault ? ": " : "",
-                 bench.state() == pbn::BenchState::kFault ? bench.fault_message() : "");
+                 bench.state() == pbn::BenchState::kFault ? bench.fault_message().c_str() : "");
     std::fprintf(
         stderr,
         "pbn-controller: loop %llu cycles, %llu overruns, wake-up latency median %.1f us, p99 %.1f us, p99.9 %.1f us, max %.1f us; "
         "telemetry %llu published, %llu dropped\n",
-        static_cast<unsigned long long>(st.cycles), static_cast<unsigned long long>(st.overruns), st.latency.quantile(0.5) * 1e-3,
-        st.latency.quantile(0.99) * 1e-3, st.latency.quantile(0.999) * 1e-3, st.latency.max_ns() * 1e-3,
+        static_cast<unsigned long long>(st.cycles), static_cast<unsigned long long>(st.overruns),
+        pbn::units::ns_to_us(st.latency.quantile(0.5)), pbn::units::ns_to_us(st.latency.quantile(0.99)),
+        pbn::units::ns_to_us(st.latency.quantile(0.999)), pbn::units::ns_to_us(st.latency.max_ns()),
         static_cast<unsigned long long>(pub->published()), static_cast<unsigned long long>(ring.dropped()));
     std::printf("%s", mj.c_str());
   }

@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "pbn/json_writer.hpp"
 #include "pbn/paper.hpp"
 #include "pbn/sim/simulator.hpp"
 #include "pbn/sim/study.hpp"
@@ -189,7 +190,8 @@ int cmd_paper(const Args& a) {
   std::printf("(pbn: reconstructed tip, as Table III; the true tip in brackets)\n\n");
   std::printf("%-11s %-6s %16s %16s %16s %16s %10s %9s\n", "", "", "mean [mm]", "std [mm]", "max [mm]", "target [mm]", "settle",
               "time [s]");
-  std::string json = "{\n  \"seeds\": " + std::to_string(a.seeds) + ",\n  \"controllers\": {\n";
+  JsonWriter json;
+  json.begin_object().integer("seeds", a.seeds).begin_object("controllers");
   make_dir(out);
   for (int k = 0; k < 2; ++k) {
     const Scenario sc = paper_scenario(k == 1);
@@ -212,13 +214,14 @@ int cmd_paper(const Args& a) {
     }
     std::printf(" %7.1f mm %9.1f\n", summary_mean(mc, "settle_depth_mm"), summary_mean(mc, "duration_s"));
     if (mc.physics_failures > 0) std::printf("            %d runs broke their physics checks\n", mc.physics_failures);
-    json += std::string("    \"") + rows[k].name + "\": {\"paper\": {\"mean_mm\": " + std::to_string(rows[k].paper[0]) +
-            ", \"std_mm\": " + std::to_string(rows[k].paper[1]) + ", \"max_mm\": " + std::to_string(rows[k].paper[2]) +
-            ", \"target_mm\": " + std::to_string(rows[k].paper[3]) + "},\n      \"pbn\": " + montecarlo_json(mc, false) + "    }" +
-            (k == 0 ? "," : "") + "\n";
+    json.begin_object(rows[k].name).begin_object("paper");
+    json.number("mean_mm", rows[k].paper[0]).number("std_mm", rows[k].paper[1]).number("max_mm", rows[k].paper[2]);
+    json.number("target_mm", rows[k].paper[3]).end_object();
+    write_montecarlo(json, mc, false, "pbn");
+    json.end_object();
   }
-  json += "  }\n}\n";
-  write_file(out + "/paper.json", json);
+  json.end_object().end_object();
+  write_file(out + "/paper.json", json.str());
   std::printf("\nwrote %s/paper.json\n", out.c_str());
   return 0;
 }

@@ -13,6 +13,7 @@ pbn_add_library(core
     control/controller.cpp
     control/insertion_cycle.cpp
     paper.cpp
+    json_writer.cpp
   PUBLIC_DEPS Eigen3::Eigen
   PRIVATE_DEPS NLopt::nlopt)
 
@@ -34,7 +35,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(CCD REQUIRED IMPORTED_TARGET ccd)
 pbn_add_library(safety
   SOURCES safety/no_go.cpp
-  PUBLIC_DEPS Eigen3::Eigen
+  PUBLIC_DEPS pbn::core
   PRIVATE_DEPS PkgConfig::CCD)
 
 # pbn::config: the configuration layer. The strict TOML reader (ConfigError with file:line:col,
@@ -93,6 +94,7 @@ pbn_add_library(drivers
     interrogator/datagram.cpp
     interrogator/receiver.cpp
     rt/executive.cpp
+    rt/deferred_text.cpp
   PUBLIC_DEPS Threads::Threads
   PRIVATE_DEPS PkgConfig::SOCKETCAN)
 
@@ -101,6 +103,9 @@ pbn_add_library(drivers
 pbn_add_library(bench
   SOURCES
     bench/bench_config.cpp
+    bench/bench_state.cpp
+    bench/command_guard.cpp
+    bench/telemetry_pack.cpp
     bench/bench_controller.cpp
     bench/telemetry.cpp
     bench/replay.cpp

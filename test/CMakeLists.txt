@@ -38,6 +38,8 @@ pbn_add_test(curvature_fit pbn::sensing)
 pbn_add_test(peak_assignment pbn::sensing)
 pbn_add_test(shape_memory pbn::sensing)
 pbn_add_test(sensing_pipeline ALLOC_COUNTER pbn::sim)
+pbn_add_test(curvature_feedback ALLOC_COUNTER pbn::sensing)
+pbn_add_test(no_go ALLOC_COUNTER pbn::safety)
 
 pbn_add_test(scenario pbn::sim)
 pbn_add_test(simulator pbn::sim)
@@ -62,7 +64,9 @@ set_tests_properties(Bench.E2eHarness.RetriesOnlyRunsThatFailedDuringAHostStall 
 pbn_add_test(canopen pbn::bench)
 pbn_add_test(interrogator pbn::bench)
 pbn_add_test(rt pbn::bench)
+pbn_add_test(deferred_text ALLOC_COUNTER pbn::drivers)
 pbn_add_test(bench_controller ALLOC_COUNTER pbn::virtual_bench)
+pbn_add_test(bench_parts ALLOC_COUNTER pbn::bench)
 
 # SocketCAN on a real vcan0: this kernel has no AF_CAN, so the test binary runs in a small VM
 # (../shared/tools/run-in-vcan-vm.sh) with candump, the two bench programs and their files.

@@ -151,7 +151,7 @@ struct Rig {
 
 TEST(DriveMaster, BootsFourDrivesToOperationEnabledAndFollowsCspTargets) {
   Rig rig(47500);
-  ASSERT_TRUE(rig.run_until([&] { return rig.net.all_operational(); }, 3.0)) << rig.net.link(0).status().message;
+  ASSERT_TRUE(rig.run_until([&] { return rig.net.all_operational(); }, 3.0)) << rig.net.link(0).status().describe();
   EXPECT_LT(rig.t, 0.5) << "NMT reset communication gets a prompt boot-up";
   for (const auto& d : rig.drives) {
     EXPECT_EQ(d.state(), DriveState::kOperationEnabled);
@@ -170,7 +170,7 @@ TEST(DriveMaster, BootsFourDrivesToOperationEnabledAndFollowsCspTargets) {
 
 TEST(DriveMaster, AnEpos2InProfilePositionModeFollowsThroughTheSetpointHandshake) {
   Rig rig(47510, false, Mode::kProfilePosition);
-  ASSERT_TRUE(rig.run_until([&] { return rig.net.all_operational(); }, 3.0)) << rig.net.link(0).status().message;
+  ASSERT_TRUE(rig.run_until([&] { return rig.net.all_operational(); }, 3.0)) << rig.net.link(0).status().describe();
   EXPECT_EQ(rig.drives[2].mode(), 1);
   for (int k = 1; k <= 5; ++k) {
     rig.net.link(2).set_target(0.0005 * k);
@@ -185,15 +185,15 @@ TEST(DriveMaster, CspOnAnEpos2IsRefusedNamingTheNodeAndTheObject) {
   const DriveStatus& s = rig.net.link(rig.net.first_fault()).status();
   EXPECT_EQ(s.fault, DriveFault::kModeUnsupported);
   EXPECT_EQ(s.phase, LinkPhase::kFailed);
-  EXPECT_NE(std::string(s.message).find("node 1"), std::string::npos) << s.message;
-  EXPECT_NE(std::string(s.message).find("0x6502"), std::string::npos) << s.message;
+  EXPECT_NE(s.describe().find("node 1"), std::string::npos) << s.describe();
+  EXPECT_NE(s.describe().find("0x6502"), std::string::npos) << s.describe();
 }
 
 TEST(DriveMaster, ASilentDriveFailsTheBootWithTheStepAndTheAttempts) {
   Rig rig(47530);
   rig.drives[3].set_silent(true);
   ASSERT_TRUE(rig.run_until([&] { return rig.net.link(3).status().phase == LinkPhase::kFailed; }, 10.0));
-  const std::string m = rig.net.link(3).status().message;
+  const std::string m = rig.net.link(3).status().describe();
   EXPECT_NE(m.find("node 4: boot"), std::string::npos) << m;
   EXPECT_NE(m.find("3 attempts"), std::string::npos) << m;
 }
@@ -208,7 +208,7 @@ TEST(DriveMaster, HeartbeatLossEmcyAndQuickStopEndInAStoppedDrive) {
   rig.drives[1].inject_fault(0x2310, false, rig.t, *rig.drive_bus);
   ASSERT_TRUE(rig.run_until([&] { return rig.net.any_fault(); }, 0.05)) << "an EMCY within a cycle";
   EXPECT_EQ(rig.net.link(1).status().fault, DriveFault::kDriveFault);
-  EXPECT_NE(std::string(rig.net.link(1).status().message).find("0x2310"), std::string::npos);
+  EXPECT_NE(std::string(rig.net.link(1).status().describe()).find("0x2310"), std::string::npos);
   rig.net.quick_stop_all();
   ASSERT_TRUE(rig.run_until([&] { return rig.net.all_safe(); }, 1.0));
   EXPECT_EQ(rig.drives[0].state(), DriveState::kQuickStopActive);
@@ -228,13 +228,13 @@ TEST(DriveMaster, FaultResetIsAVerifiedRisingEdge) {
   rig.drives[0].inject_fault(0x4210, false, rig.t, *rig.drive_bus);  // transient
   ASSERT_TRUE(rig.run_until([&] { return rig.net.any_fault(); }, 0.1));
   EXPECT_EQ(rig.net.fault_reset_all(rig.t), 1);
-  ASSERT_TRUE(rig.run_until([&] { return rig.net.link(0).operational(); }, 2.0)) << rig.net.link(0).status().message;
+  ASSERT_TRUE(rig.run_until([&] { return rig.net.link(0).operational(); }, 2.0)) << rig.net.link(0).status().describe();
   // A persistent fault: the reset is refused by the drive and reported.
   rig.drives[0].inject_fault(0x7320, true, rig.t, *rig.drive_bus);
   ASSERT_TRUE(rig.run_until([&] { return rig.net.any_fault(); }, 0.1));
   rig.net.fault_reset_all(rig.t);
   ASSERT_TRUE(rig.run_until([&] { return rig.net.link(0).status().fault == DriveFault::kResetFailed; }, 2.0));
-  EXPECT_NE(std::string(rig.net.link(0).status().message).find("still set"), std::string::npos) << rig.net.link(0).status().message;
+  EXPECT_NE(std::string(rig.net.link(0).status().describe()).find("still set"), std::string::npos) << rig.net.link(0).status().describe();
 }
 
 TEST(DriveMaster, BusOffFaultsEveryDrive) {
@@ -244,7 +244,7 @@ TEST(DriveMaster, BusOffFaultsEveryDrive) {
   e.flags = can::Frame::kError;
   e.id = can::err::kBusOff;
   e.len = 8;
-  rig.drive_bus->send(e);
+  ASSERT_EQ(rig.drive_bus->send(e), can::SendStatus::kOk);
   rig.run_until([] { return false; }, 0.01);
   EXPECT_EQ(rig.master_bus->state(), can::BusState::kBusOff);
   for (int i = 0; i < kDrives; ++i) EXPECT_EQ(rig.net.link(i).status().fault, DriveFault::kBusOff);

@@ -7,6 +7,8 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <iterator>
+#include <utility>
 #include <vector>
 
 #include "pbn/bench/replay.hpp"
@@ -48,17 +50,65 @@ TEST(FuzzRegressions, LcmLogsThatCrashedOrHungTheReplayAreReadSafely) {
   }
 }
 
-TEST(FuzzRegressions, DatagramsAndCanFramesThatCrashedTheDecodersAreRefused) {
-  for (const std::string& f : inputs("datagram-")) {
-    const std::string b = slurp(f);
+// Hostile datagrams written from docs/interrogator-datagram.md (not by pbn's encoder), one per
+// refusal reason, and one valid: each is decoded to exactly its verdict, and nothing it holds
+// reaches the sample when refused.
+TEST(FuzzRegressions, HostileInterrogatorDatagramsAreRefusedForTheirOwnReason) {
+  using interrogator::DatagramError;
+  const std::pair<const char*, DatagramError> expected[] = {
+      {"ok", DatagramError::kOk},
+      {"too-short", DatagramError::kTooShort},
+      {"too-long", DatagramError::kTooLong},
+      {"bad-magic", DatagramError::kBadMagic},
+      {"bad-version", DatagramError::kBadVersion},
+      {"bad-header-length", DatagramError::kBadHeaderLength},
+      {"bad-channel-count", DatagramError::kBadChannelCount},
+      {"too-many-peaks", DatagramError::kTooManyPeaks},
+      {"length-mismatch", DatagramError::kLengthMismatch},
+      {"bad-crc", DatagramError::kBadCrc},
+      {"unknown-flags", DatagramError::kUnknownFlags},
+      {"interrogator-error", DatagramError::kInterrogatorError},
+      {"channel-status", DatagramError::kChannelStatus},
+      {"non-finite", DatagramError::kNonFinite},
+      {"out-of-band", DatagramError::kOutOfBand},
+      {"not-ascending", DatagramError::kNotAscending},
+  };
+  const auto files = inputs("datagram-");
+  ASSERT_EQ(files.size(), std::size(expected)) << "one input per reason in fuzz/regressions";
+  for (const auto& [name, want] : expected) {
+    const std::string b = slurp(std::string(PBN_SOURCE_DIR) + "/fuzz/regressions/datagram-" + name);
+    ASSERT_FALSE(b.empty()) << name;
     InterrogatorSample s;
     interrogator::DatagramHeader h;
-    (void)interrogator::decode_datagram(reinterpret_cast<const std::uint8_t*>(b.data()), b.size(), {}, s, h);
+    interrogator::DatagramLimits limits;
+    limits.channels = 4;
+    const DatagramError got = interrogator::decode_datagram(reinterpret_cast<const std::uint8_t*>(b.data()), b.size(), limits, s, h);
+    EXPECT_EQ(got, want) << name << ": " << interrogator::to_string(got);
+    if (want == DatagramError::kOk) {
+      EXPECT_EQ(s.channels, 4);
+      EXPECT_EQ(s.peak_count[0], 2);
+      EXPECT_DOUBLE_EQ(s.peaks_nm[1][1], 1534.5);
+      EXPECT_EQ(h.sample_number, 1234u);
+      EXPECT_EQ(h.timestamp_ns, 5678);
+    }
   }
-  for (const std::string& f : inputs("canopen-")) {
+}
+
+// Hostile CAN-over-UDP datagrams written from docs/bench.md's wire format.
+TEST(FuzzRegressions, HostileCanOverUdpDatagramsAreRefusedWhole) {
+  const auto files = inputs("canopen-");
+  ASSERT_EQ(files.size(), 10u);
+  for (const std::string& f : files) {
     const std::string b = slurp(f);
     can::Frame out[can::kUdpMaxFrames];
-    (void)can::decode_udp_frames(reinterpret_cast<const std::uint8_t*>(b.data()), b.size(), out);
+    const int n = can::decode_udp_frames(reinterpret_cast<const std::uint8_t*>(b.data()), b.size(), out);
+    if (f.find("canopen-ok-") != std::string::npos) {
+      ASSERT_EQ(n, 1) << f;
+      EXPECT_EQ(out[0].id, 0x181u);
+      EXPECT_EQ(out[0].len, 8);
+      EXPECT_EQ(out[0].data[7], 7);
+    } else {
+      EXPECT_EQ(n, -1) << f << " must be refused";
+    }
   }
-  SUCCEED();
 }

@@ -156,7 +156,8 @@ TEST(Simulator, MonteCarloOnTwoThreadsEqualsOneThread) {
   ASSERT_EQ(a.metrics.size(), 4u);
   for (std::size_t i = 0; i < 4; ++i) EXPECT_EQ(a.metrics[i].target_m, b.metrics[i].target_m);
   EXPECT_EQ(a.physics_failures, 0);
-  EXPECT_NE(montecarlo_json(a, true).find("\"target_mm\": {\"mean\""), std::string::npos);
+  EXPECT_EQ(montecarlo_json(a, true), montecarlo_json(b, true));
+  EXPECT_NE(montecarlo_json(a, true).find("\"target_mm\": {\n      \"mean\": "), std::string::npos) << montecarlo_json(a, true);
 }
 
 TEST(Simulator, TuningImprovesOrKeepsTheCostAndWritesALoadableScenario) {

@@ -86,7 +86,7 @@ TEST(SocketCan, TheMasterBootsFourDrivesOnVcan0AndCandumpSeesTheSequence) {
     net.poll(t);
     if (t >= next_sync) net.cycle(t), next_sync += mc.sync_period_s;
   }
-  ASSERT_TRUE(net.all_operational()) << net.link(0).status().message;
+  ASSERT_TRUE(net.all_operational()) << net.link(0).status().describe();
   EXPECT_EQ(net.counters().foreign_frames, 0u) << "the kernel filters keep NMT, SYNC and RPDOs out";
   EXPECT_EQ(master.counters().tx_queue_full, 0u);
   std::this_thread::sleep_for(std::chrono::milliseconds(200));

@@ -44,13 +44,13 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
     r.string(t, "can", "virtual_bus", c.virtual_bus, {});
     r.number(t, "can", "cycle_hz", c.can_cycle_hz, 10.0, 1000.0);
     if (r.number(t, "can", "master_node_id", v, 1.0, 127.0)) c.master.master_node_id = static_cast<int>(v);
-    if (r.number(t, "can", "master_heartbeat_ms", v, 5.0, 1000.0)) c.master.master_heartbeat_s = v * 1e-3;
-    if (r.number(t, "can", "drive_heartbeat_ms", v, 5.0, 1000.0)) c.master.drive_heartbeat_s = v * 1e-3;
+    if (r.number(t, "can", "master_heartbeat_ms", v, 5.0, 1000.0)) c.master.master_heartbeat_s = units::ms_to_s(v);
+    if (r.number(t, "can", "drive_heartbeat_ms", v, 5.0, 1000.0)) c.master.drive_heartbeat_s = units::ms_to_s(v);
     r.number(t, "can", "heartbeat_loss_factor", c.master.heartbeat_loss_factor, 1.5, 10.0);
-    if (r.number(t, "can", "consumer_timeout_ms", v, 10.0, 5000.0)) c.master.consumer_timeout_s = v * 1e-3;
+    if (r.number(t, "can", "consumer_timeout_ms", v, 10.0, 5000.0)) c.master.consumer_timeout_s = units::ms_to_s(v);
     r.number(t, "can", "boot_timeout_s", c.master.boot_timeout_s, 0.01, 60.0);
     if (r.number(t, "can", "boot_attempts", v, 1.0, 10.0)) c.master.boot_attempts = static_cast<int>(v);
-    if (r.number(t, "can", "sdo_timeout_ms", v, 1.0, 5000.0)) c.master.sdo_timeout_s = v * 1e-3;
+    if (r.number(t, "can", "sdo_timeout_ms", v, 1.0, 5000.0)) c.master.sdo_timeout_s = units::ms_to_s(v);
     if (r.number(t, "can", "sdo_attempts", v, 1.0, 10.0)) c.master.sdo_attempts = static_cast<int>(v);
     r.number(t, "can", "enable_timeout_s", c.master.enable_timeout_s, 0.01, 60.0);
     if (r.number(t, "can", "feedback_timeout_cycles", v, 1.0, 100.0)) c.master.feedback_timeout_cycles = static_cast<int>(v);
@@ -103,7 +103,7 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
     if (r.number(t, "interrogator", "source_port", v, 0.0, 65535.0)) c.interrogator.source_port = static_cast<int>(v);
     r.number(t, "interrogator", "min_nm", c.interrogator.limits.min_nm, 1000.0, 2000.0);
     r.number(t, "interrogator", "max_nm", c.interrogator.limits.max_nm, 1000.0, 2000.0);
-    if (r.number(t, "interrogator", "freshness_ms", v, 1.0, 10000.0)) c.watchdog.freshness_s = v * 1e-3;
+    if (r.number(t, "interrogator", "freshness_ms", v, 1.0, 10000.0)) c.watchdog.freshness_s = units::ms_to_s(v);
     r.number(t, "interrogator", "silence_fault_s", c.watchdog.silence_fault_s, 0.01, 600.0);
     if (r.number(t, "interrogator", "tare_samples", v, 1.0, 10000.0)) c.watchdog.tare_samples = static_cast<int>(v);
   }
@@ -132,8 +132,8 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
                                                        "supports_csp", "rate_hz"})) {
     r.string(t, "virtual_bench", "interrogator_target", c.virtual_bench.interrogator_target, {});
     r.string(t, "virtual_bench", "interrogator_source", c.virtual_bench.interrogator_source, {});
-    if (r.number(t, "virtual_bench", "lag_time_constant_ms", v, 0.0, 1000.0, true)) c.virtual_bench.lag_time_constant_s = v * 1e-3;
-    if (r.number(t, "virtual_bench", "boot_time_ms", v, 0.0, 60000.0)) c.virtual_bench.boot_time_s = v * 1e-3;
+    if (r.number(t, "virtual_bench", "lag_time_constant_ms", v, 0.0, 1000.0, true)) c.virtual_bench.lag_time_constant_s = units::ms_to_s(v);
+    if (r.number(t, "virtual_bench", "boot_time_ms", v, 0.0, 60000.0)) c.virtual_bench.boot_time_s = units::ms_to_s(v);
     r.boolean(t, "virtual_bench", "supports_csp", c.virtual_bench.supports_csp);
     r.number(t, "virtual_bench", "rate_hz", c.virtual_bench.rate_hz, 100.0, 20000.0);
   }
@@ -155,6 +155,19 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
     r.fail(root.get(msg.rfind("can.", 0) == 0 ? "can" : "drives"), msg);
   }
   return c;
+}
+
+CommandGuardConfig BenchConfig::command_guard() const {
+  CommandGuardConfig g;
+  const ControllerConfig& c = mission.controller;
+  g.o_max_m = c.needle.o_max_m;
+  g.offset_tolerance_m = safety.offset_tolerance_m;
+  g.max_speed_mps = std::max(c.programming.nu_s_mps, c.programming.nu_all_mps) * safety.speed_margin;
+  for (std::size_t k = 0; k < kSegments; ++k) {
+    g.min_position_m[k] = drives[k].min_position_m;
+    g.max_position_m[k] = drives[k].max_position_m;
+  }
+  return g;
 }
 
 std::string bench_feedback_note(const BenchConfig& cfg) {

@@ -1,4 +1,5 @@
 #include "pbn/bench/telemetry.hpp"
+#include "pbn/units.hpp"
 
 #include <lcm/lcm-cpp.hpp>
 
@@ -132,9 +133,10 @@ void TelemetryPublisher::start() {
               for (int i = 0; i < 3; ++i) m.points_m[static_cast<std::size_t>(k)][static_cast<std::size_t>(i)] = r.shape.pts[k][i];
             I.publish(channel::kShape, m);
             if (I.shape_csv)
-              *I.shape_csv << r.t_s << ',' << r.state << ',' << 1e3 * m.tip_depth_m << ',' << 1e3 * m.tip_position_m[0] << ','
-                           << 1e3 * m.tip_position_m[1] << ',' << 1e3 * m.tip_position_m[2] << ',' << 1e3 * m.e_pos_m << ','
-                           << m.tip_curvature_per_m[0] << ',' << m.tip_curvature_per_m[1] << '\n';
+              *I.shape_csv << r.t_s << ',' << to_string(r.state) << ',' << units::m_to_mm(m.tip_depth_m) << ','
+                           << units::m_to_mm(m.tip_position_m[0]) << ',' << units::m_to_mm(m.tip_position_m[1]) << ','
+                           << units::m_to_mm(m.tip_position_m[2]) << ',' << units::m_to_mm(m.e_pos_m) << ',' << m.tip_curvature_per_m[0]
+                           << ',' << m.tip_curvature_per_m[1] << '\n';
             break;
           }
           case TelemetryRecord::kController: {
@@ -142,7 +144,7 @@ void TelemetryPublisher::start() {
             pbn::controller_state_t m;
             m.utime = ut;
             m.t_s = r.t_s;
-            m.state = r.state;
+            m.state = to_string(r.state);
             m.kind = c.kind;
             m.cycle = c.cycle;
             m.tick = c.tick;
@@ -169,10 +171,10 @@ void TelemetryPublisher::start() {
             if (I.decisions_csv) {
               static const char* kinds[] = {"start", "guide", "command", "observe", "advance"};
               std::ofstream& o = *I.decisions_csv;
-              o << r.t_s << ',' << r.state << ',' << (c.kind >= 0 && c.kind <= 4 ? kinds[c.kind] : "?") << ',' << c.cycle << ',' << c.tick
-                << ',' << c.cd[0] << ',' << c.cd[1] << ',' << c.c_meas[0] << ',' << c.c_meas[1] << ',' << c.u[0] << ',' << c.u[1];
-              for (int i = 0; i < 4; ++i) o << ',' << 1e3 * c.od[i];
-              for (int i = 0; i < 4; ++i) o << ',' << 1e3 * c.l_set[i];
+              o << r.t_s << ',' << to_string(r.state) << ',' << (c.kind >= 0 && c.kind <= 4 ? kinds[c.kind] : "?") << ',' << c.cycle << ','
+                << c.tick << ',' << c.cd[0] << ',' << c.cd[1] << ',' << c.c_meas[0] << ',' << c.c_meas[1] << ',' << c.u[0] << ',' << c.u[1];
+              for (int i = 0; i < 4; ++i) o << ',' << units::m_to_mm(c.od[i]);
+              for (int i = 0; i < 4; ++i) o << ',' << units::m_to_mm(c.l_set[i]);
               o << ',' << (c.saturated ? 1 : 0) << '\n';
             }
             break;
@@ -206,10 +208,10 @@ void TelemetryPublisher::start() {
             pbn::event_t m;
             m.utime = ut;
             m.t_s = r.t_s;
-            m.severity = r.event.severity;
-            m.code = r.event.code;
-            m.state = r.state;
-            m.text = r.event.text;
+            m.severity = static_cast<std::int8_t>(r.event.severity);
+            m.code = r.event.code != nullptr ? r.event.code : "";
+            m.state = to_string(r.state);
+            m.text = r.event.text.str();  // the one place an event's text is formatted
             I.publish(channel::kEvent, m);
             if (I.echo)
               std::fprintf(stderr, "[%9.3f s] %-7s %-22s %s\n", r.t_s,

@@ -1,4 +1,5 @@
 #include "pbn/canopen/drive.hpp"
+#include "pbn/units.hpp"
 
 #include <cmath>
 #include <cstdarg>
@@ -102,8 +103,9 @@ void DriveLink::configure(const DriveConfig& d, const MasterConfig& m) {
           ? "supported drive modes 0x6502: no cyclic synchronous position (mode 8); set drives.mode = \"ppm\" for an EPOS2"
           : "supported drive modes 0x6502: no profile position (mode 1)",
       1u << (mode - 1));
-  add(Step::kWrite, od::kProducerHeartbeat, 0, u32(m.drive_heartbeat_s * 1e3), 2, "producer heartbeat time 0x1017");
-  add(Step::kWrite, od::kConsumerHeartbeat, 1, (static_cast<std::uint32_t>(m.master_node_id) << 16) | u32(m.consumer_timeout_s * 1e3), 4,
+  add(Step::kWrite, od::kProducerHeartbeat, 0, u32(units::s_to_ms(m.drive_heartbeat_s)), 2, "producer heartbeat time 0x1017");
+  add(Step::kWrite, od::kConsumerHeartbeat, 1,
+      (static_cast<std::uint32_t>(m.master_node_id) << 16) | u32(units::s_to_ms(m.consumer_timeout_s)), 4,
       "consumer heartbeat time 0x1016:01");
   add(Step::kWrite, od::kModes, 0, mode, 1, "modes of operation 0x6060");
   add(Step::kRead, od::kModesDisplay, 0, mode, 1, "modes of operation display 0x6061 differs from 0x6060", 0xFF);
@@ -117,7 +119,7 @@ void DriveLink::configure(const DriveConfig& d, const MasterConfig& m) {
   add(Step::kWrite, od::kSoftwareLimits, 2, static_cast<std::uint32_t>(u.to_increments(d.max_position_m)), 4,
       "software position limit max 0x607D:02");
   if (d.mode == Mode::kCyclicSynchronousPosition) {
-    add(Step::kWrite, od::kInterpolationPeriod, 1, u32(m.sync_period_s * 1e3), 1, "interpolation period 0x60C2:01");
+    add(Step::kWrite, od::kInterpolationPeriod, 1, u32(units::s_to_ms(m.sync_period_s)), 1, "interpolation period 0x60C2:01");
     add(Step::kWrite, od::kInterpolationPeriod, 2, 0xFD, 1, "interpolation period index 0x60C2:02");
   }
   const std::uint32_t rpdo = kRpdo1Base + id, tpdo = kTpdo1Base + id;
@@ -146,11 +148,9 @@ void DriveLink::enter(LinkPhase p, double t) noexcept {
 void DriveLink::failf(DriveFault f, const char* fmt, ...) noexcept {
   if (st_.fault == DriveFault::kNone) {
     st_.fault = f;
-    int used = std::snprintf(st_.message, sizeof st_.message, "node %d: ", cfg_.node_id);
-    if (used < 0) used = 0;
     va_list ap;
     va_start(ap, fmt);
-    std::vsnprintf(st_.message + used, sizeof st_.message - static_cast<std::size_t>(used), fmt, ap);
+    st_.message.vset_prefixed("node %d: ", cfg_.node_id, fmt, ap);  // recorded; formatted off the real-time path
     va_end(ap);
   }
   const bool boot = st_.phase == LinkPhase::kWaitBoot || st_.phase == LinkPhase::kConfigure || st_.phase == LinkPhase::kStart ||
@@ -293,7 +293,7 @@ void DriveLink::tick(double t, can::Bus& bus) noexcept {
         const Step& s = steps_[static_cast<std::size_t>(step_)];
         if (attempts_ >= master_.sdo_attempts) {
           failf(DriveFault::kSdoTimeout, "configure: SDO %s 0x%04X:%02X (%s) timed out (%d attempts of %.0f ms)",
-                s.kind == Step::kWrite ? "write" : "read", s.index, s.sub, s.what, attempts_, master_.sdo_timeout_s * 1e3);
+                s.kind == Step::kWrite ? "write" : "read", s.index, s.sub, s.what, attempts_, units::s_to_ms(master_.sdo_timeout_s));
         } else {
           ++attempts_;
           ++st_.sdo_retries;
@@ -328,7 +328,7 @@ void DriveLink::tick(double t, can::Bus& bus) noexcept {
     case LinkPhase::kFaultReset:
       if (reset_stage_ >= 3 && st_.feedback_valid && !(st_.statusword & sw::kFault)) {
         st_.fault = DriveFault::kNone;
-        st_.message[0] = '\0';
+        st_.message.clear();
         reset_stage_ = 0;
         enter(LinkPhase::kEnable, t);
       } else if (waited > master_.enable_timeout_s) {

@@ -42,7 +42,7 @@ void InsertionCycle::reset(const ptf::Curvature& c0) noexcept {
   cd_ = cd_reach_ = ptf::Curvature::Zero();
   c_meas_ = c0;
   u_ach_ = ptf::Curvature::Zero();
-  o_before_ = Offsets::Zero();
+  o_before_ = o_after_ = Offsets::Zero();
   prog_ = TipProgram{};
   t_prog_ = remaining_s_ = 0.0;
   ticks_ = 0;
@@ -75,12 +75,12 @@ TickAction InsertionCycle::tick(const Offsets& o_current, const Offsets* s_from)
   // The loop's end, in this order: out of time (the last reading stays the steering c), then the
   // feedback is read, then convergence to the reachable c^d once the last plan has run out.
   const bool timed_out = t_prog_ >= rules_.max_programming_s - 1e-12 || ticks_ >= rules_.max_ticks;
+  o_before_ = o_current;
   if (!timed_out) {
     c_meas_ = feedback_->read(o_current);
     const bool converged = ticks_ > 0 && remaining_s_ <= 1e-12 && t_prog_ >= rules_.llc_min_s - 1e-12 &&
                            (cd_reach_ - c_meas_).norm() < rules_.llc_tolerance_per_m;
     if (!converged) {
-      o_before_ = o_current;
       const LlcResult& r = ctl_.llc_command(c_meas_, o_current);  // eq. (7)-(13)
       if (r.qp.saturated) ++counters_.saturated_ticks;
       ticked_ = true;
@@ -99,6 +99,7 @@ TickAction InsertionCycle::tick(const Offsets& o_current, const Offsets* s_from)
 void InsertionCycle::observe(const Offsets& o_after, bool executed) noexcept {
   if (!ticked_) return;
   ticked_ = false;
+  o_after_ = o_after;
   u_ach_ = ctl_.achieved_input(o_before_, o_after);
   ctl_.llc_observe(c_meas_, u_ach_);  // eq. (9)/(10) with the achieved u (anti-windup on the physical input)
   remaining_s_ = executed ? std::max(0.0, prog_.programming_s - h_s_) : 0.0;

@@ -1,5 +1,7 @@
 #include "pbn/safety/no_go.hpp"
 
+#include "pbn/geometry/ptf.hpp"
+
 #include <ccd/ccd.h>
 
 #include <Eigen/Dense>
@@ -145,6 +147,18 @@ NoGoHit NoGoZones::check_chain(const Eigen::Vector3d* p, int n) const noexcept {
     }
   }
   if (n == 1) return check_capsule(p[0], p[0], radius_);
+  return NoGoHit{};
+}
+
+NoGoHit NoGoZones::check_arc(const Eigen::Matrix4d& pose, const Eigen::Vector2d& c, double length_m, double step_m) const noexcept {
+  ptf::Frame F = ptf::Frame::from_pose(pose);
+  const int n = std::max(1, static_cast<int>(std::ceil(length_m / step_m)));
+  for (int k = 0; k < n; ++k) {
+    const Eigen::Vector3d a = F.p;
+    ptf::advance(F, c, length_m / n);
+    const NoGoHit h = check_capsule(a, F.p, radius_);
+    if (h.hit) return h;
+  }
   return NoGoHit{};
 }
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <Eigen/Geometry>
 #include <optional>
 #include <random>
@@ -9,6 +10,7 @@
 
 #include "pbn/sensing/pipeline.hpp"
 #include "pbn/control/insertion_cycle.hpp"
+#include "pbn/json_writer.hpp"
 #include "pbn/sensing/curvature_feedback.hpp"
 #include "pbn/sim/metrics.hpp"
 #include "pbn/sim/needle_plant.hpp"
@@ -71,7 +73,7 @@ SimResult simulate(const Scenario& sc, bool keep) {
   CurvatureFitter fitter;
   fitter.configure(sc.sensor);
   const double lambda_mid = 0.5 * (sc.sensor.nominal_nm(0, 0) + sc.sensor.nominal_nm(sc.sensor.fibers - 1, sc.sensor.gratings - 1));
-  const double strain_sigma = sc.noise.wavelength_noise_pm * 1e-3 / (lambda_mid * sc.sensor.gauge_factor);
+  const double strain_sigma = units::pm_to_nm(sc.noise.wavelength_noise_pm) / (lambda_mid * sc.sensor.gauge_factor);
   std::normal_distribution<double> strain_noise(0.0, 1.0);
   const double mount0 = sc.sensor.fiber[0].mount_rad;
   const Eigen::Matrix2d to_needle = Eigen::Rotation2Dd(mount0).toRotationMatrix();
@@ -239,6 +241,7 @@ SimResult simulate(const Scenario& sc, bool keep) {
   // One last sample at the final pose.
   sense_until(t + 1e-9 + sample_dt, [&](double) { return s; });
 
+  M.curvature_feedback = sc.run.curvature_feedback;
   M.duration_s = t;
   M.depth_m = depth;
   M.sensing = pipe.counters();
@@ -265,40 +268,36 @@ SimResult simulate(const Scenario& sc, bool keep) {
   return res;
 }
 
-namespace {
-std::string num(double v_mm) {
-  if (!std::isfinite(v_mm)) return "null";
-  std::ostringstream os;
-  os.precision(6);
-  os << v_mm;
-  return os.str();
+void write_metrics(JsonWriter& w, const SimMetrics& m, bool target_mode, const char* key) {
+  auto mm = [&](const char* k, double v) { w.number(k, m_to_mm(v)); };
+  auto mm_or_null = [&](const char* k, double v) { v < 0 ? w.null(k) : w.number(k, m_to_mm(v)); };
+  w.begin_object(key).string("mode", target_mode ? "target" : "path").string("curvature_feedback", to_string(m.curvature_feedback));
+  mm("mean_mm", m.mean_m), mm("std_mm", m.std_m), mm("max_mm", m.max_m), mm("target_mm", m.target_m);
+  mm("goal_distance_mm", m.goal_distance_m);
+  mm("true_mean_mm", m.true_mean_m), mm("true_std_mm", m.true_std_m), mm("true_max_mm", m.true_max_m);
+  mm("true_target_mm", m.true_target_m), mm("true_goal_distance_mm", m.true_goal_distance_m);
+  w.number("duration_s", m.duration_s).number("programming_s", m.programming_s).number("advance_s", m.advance_s);
+  w.integer("cycles", m.cycles).integer("llc_ticks", m.llc_ticks).integer("saturated_ticks", m.saturated_ticks);
+  mm("depth_mm", m.depth_m), mm("max_offset_mm", m.max_offset_m);
+  w.integer("permissibility_violations", m.permissibility_violations).integer("offset_violations", m.offset_violations);
+  w.integer("reachability_violations", m.reachability_violations);
+  mm_or_null("settle_depth_mm", m.settle_depth_m), mm("settled_mean_mm", m.settled_mean_m), mm("settled_max_mm", m.settled_max_m);
+  mm_or_null("recon_settle_depth_mm", m.recon_settle_depth_m);
+  w.boolean("stopped_by_rule", m.stopped_by_rule);
+  w.begin_object("sensing")
+      .integer("samples", static_cast<long long>(m.sensing.samples))
+      .integer("rejected_samples", static_cast<long long>(m.sensing.rejected_samples))
+      .integer("invalid_sets", static_cast<long long>(m.sensing.invalid_sets))
+      .integer("missing_peaks", static_cast<long long>(m.sensing.peaks.missing))
+      .integer("unassigned_peaks", static_cast<long long>(m.sensing.peaks.unassigned))
+      .end_object();
+  w.end_object();
 }
-}  // namespace
 
 std::string metrics_json(const SimMetrics& m, bool target_mode) {
-  std::ostringstream o;
-  auto mm = [](double v) { return num(m_to_mm(v)); };
-  o << "{\n"
-    << "  \"mode\": \"" << (target_mode ? "target" : "path") << "\",\n"
-    << "  \"mean_mm\": " << mm(m.mean_m) << ",\n  \"std_mm\": " << mm(m.std_m) << ",\n  \"max_mm\": " << mm(m.max_m)
-    << ",\n  \"target_mm\": " << mm(m.target_m) << ",\n  \"goal_distance_mm\": " << mm(m.goal_distance_m) << ",\n"
-    << "  \"true_mean_mm\": " << mm(m.true_mean_m) << ",\n  \"true_std_mm\": " << mm(m.true_std_m)
-    << ",\n  \"true_max_mm\": " << mm(m.true_max_m) << ",\n  \"true_target_mm\": " << mm(m.true_target_m)
-    << ",\n  \"true_goal_distance_mm\": " << mm(m.true_goal_distance_m) << ",\n"
-    << "  \"duration_s\": " << num(m.duration_s) << ",\n  \"programming_s\": " << num(m.programming_s)
-    << ",\n  \"advance_s\": " << num(m.advance_s) << ",\n"
-    << "  \"cycles\": " << m.cycles << ",\n  \"llc_ticks\": " << m.llc_ticks << ",\n  \"saturated_ticks\": " << m.saturated_ticks
-    << ",\n  \"depth_mm\": " << mm(m.depth_m) << ",\n  \"max_offset_mm\": " << mm(m.max_offset_m) << ",\n"
-    << "  \"permissibility_violations\": " << m.permissibility_violations << ",\n  \"offset_violations\": " << m.offset_violations
-    << ",\n  \"reachability_violations\": " << m.reachability_violations << ",\n"
-    << "  \"settle_depth_mm\": " << (m.settle_depth_m < 0 ? "null" : mm(m.settle_depth_m))
-    << ",\n  \"settled_mean_mm\": " << mm(m.settled_mean_m) << ",\n  \"settled_max_mm\": " << mm(m.settled_max_m)
-    << ",\n  \"recon_settle_depth_mm\": " << (m.recon_settle_depth_m < 0 ? "null" : mm(m.recon_settle_depth_m)) << ",\n"
-    << "  \"stopped_by_rule\": " << (m.stopped_by_rule ? "true" : "false") << ",\n"
-    << "  \"sensing\": {\"samples\": " << m.sensing.samples << ", \"rejected_samples\": " << m.sensing.rejected_samples
-    << ", \"invalid_sets\": " << m.sensing.invalid_sets << ", \"missing_peaks\": " << m.sensing.peaks.missing
-    << ", \"unassigned_peaks\": " << m.sensing.peaks.unassigned << "}\n}\n";
-  return o.str();
+  JsonWriter w;
+  write_metrics(w, m, target_mode);
+  return w.str();
 }
 
 std::string trajectory_csv(const std::vector<SimSample>& rows) {
@@ -315,7 +314,11 @@ std::string trajectory_csv(const std::vector<SimSample>& rows) {
       << r.c_meas.y() << ',' << r.c_true.x() << ',' << r.c_true.y();
     for (int i = 0; i < 4; ++i) o << ',' << m_to_mm(r.o(i));
     for (int i = 0; i < 4; ++i) o << ',' << m_to_mm(r.insertion(i));
-    for (int i = 0; i < 3; ++i) o << ',' << (std::isfinite(r.target_m(i)) ? num(m_to_mm(r.target_m(i))) : "");
+    for (int i = 0; i < 3; ++i) {
+      char b[32] = "";
+      if (std::isfinite(r.target_m(i))) std::snprintf(b, sizeof b, "%.6g", m_to_mm(r.target_m(i)));  // empty in path mode
+      o << ',' << b;
+    }
     o << ',' << (r.phase == 0 ? "programming" : "advancing") << '\n';
   }
   return o.str();

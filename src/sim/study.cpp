@@ -1,5 +1,7 @@
 #include "pbn/sim/study.hpp"
 
+#include "pbn/json_writer.hpp"
+
 #include <nlopt.h>
 
 #include <algorithm>
@@ -90,29 +92,21 @@ MonteCarloResult run_montecarlo(const Scenario& sc, int n, std::uint64_t first_s
   return r;
 }
 
-std::string montecarlo_json(const MonteCarloResult& r, bool target_mode) {
-  std::ostringstream o;
-  o.precision(6);
-  auto num = [](double v) {
-    std::ostringstream t;
-    t.precision(6);
-    if (std::isfinite(v))
-      t << v;
-    else
-      t << "null";
-    return t.str();
-  };
-  o << "{\n  \"mode\": \"" << (target_mode ? "target" : "path") << "\",\n  \"runs\": " << r.runs
-    << ",\n  \"physics_failures\": " << r.physics_failures << ",\n  \"metrics\": {\n";
-  for (std::size_t i = 0; i < r.summary.size(); ++i) {
-    const MetricSummary& s = r.summary[i];
-    o << "    \"" << s.name << "\": {\"mean\": " << num(s.mean) << ", \"std\": " << num(s.std) << ", \"min\": " << num(s.min)
-      << ", \"max\": " << num(s.max) << "}" << (i + 1 < r.summary.size() ? "," : "") << "\n";
-  }
+void write_montecarlo(JsonWriter& w, const MonteCarloResult& r, bool target_mode, const char* key) {
+  w.begin_object(key).string("mode", target_mode ? "target" : "path").integer("runs", r.runs);
+  w.integer("physics_failures", r.physics_failures).begin_object("metrics");
+  for (const MetricSummary& s : r.summary)
+    w.begin_object(s.name.c_str()).number("mean", s.mean).number("std", s.std).number("min", s.min).number("max", s.max).end_object();
+  w.end_object();
   int never = 0;
   for (const SimMetrics& m : r.metrics) never += m.settle_depth_m < 0 ? 1 : 0;
-  o << "  },\n  \"never_settled\": " << never << "\n}\n";
-  return o.str();
+  w.integer("never_settled", never).end_object();
+}
+
+std::string montecarlo_json(const MonteCarloResult& r, bool target_mode) {
+  JsonWriter w;
+  write_montecarlo(w, r, target_mode);
+  return w.str();
 }
 
 double tuning_cost_mm(const Scenario& sc, int seeds) {

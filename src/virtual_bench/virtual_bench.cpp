@@ -12,6 +12,7 @@
 #include <stdexcept>
 
 #include "pbn/interrogator/datagram.hpp"
+#include "pbn/json_writer.hpp"
 #include "pbn/needle/permissibility.hpp"
 #include "pbn/sim/synthetic_insertion.hpp"
 #include "pbn/units.hpp"
@@ -255,18 +256,15 @@ std::string VirtualBench::metrics_json(double t) const {
   for (const auto& d : drives_) states += std::string(states.empty() ? "" : ", ") + canopen::to_string(d.state());
   unsigned following = 0;
   for (const auto& d : drives_) following += d.following_error_faults();
-  char js[1600];
-  std::snprintf(
-      js, sizeof js,
-      "{\n  \"true_mean_mm\": %.6f,\n  \"true_std_mm\": %.6f,\n  \"true_max_mm\": %.6f,\n  \"true_target_mm\": %.6f,\n"
-      "  \"true_goal_distance_mm\": %.6f,\n  \"depth_mm\": %.4f,\n  \"duration_s\": %.3f,\n  \"datagrams_sent\": %ld,\n"
-      "  \"datagrams_dropped\": %ld,\n  \"datagrams_duplicated\": %ld,\n  \"datagrams_reordered\": %ld,\n  \"datagrams_corrupted\": %ld,\n"
-      "  \"drives_stopped\": %s,\n  \"drive_states\": \"%s\",\n  \"first_fault_t_s\": %.4f,\n  \"permissibility_violation_20um\": %s,\n"
-      "  \"following_error_faults\": %u\n}\n",
-      m_to_mm(mean), m_to_mm(sd), m_to_mm(mx), m_to_mm(path_.closest_point(tip).distance_m), m_to_mm((tip - path_.end()).norm()),
-      m_to_mm(plant_.depth_m()), t, sent_, dropped_, dup_, reord_, corrupted_, drives_stopped() ? "true" : "false", states.c_str(),
-      first_fault_t_, perm_violation_ ? "true" : "false", following);
-  return js;
+  JsonWriter w;
+  w.begin_object().fixed("true_mean_mm", m_to_mm(mean), 6).fixed("true_std_mm", m_to_mm(sd), 6).fixed("true_max_mm", m_to_mm(mx), 6);
+  w.fixed("true_target_mm", m_to_mm(path_.closest_point(tip).distance_m), 6);
+  w.fixed("true_goal_distance_mm", m_to_mm((tip - path_.end()).norm()), 6).fixed("depth_mm", m_to_mm(plant_.depth_m()), 4);
+  w.fixed("duration_s", t, 3).integer("datagrams_sent", sent_).integer("datagrams_dropped", dropped_);
+  w.integer("datagrams_duplicated", dup_).integer("datagrams_reordered", reord_).integer("datagrams_corrupted", corrupted_);
+  w.boolean("drives_stopped", drives_stopped()).string("drive_states", states).fixed("first_fault_t_s", first_fault_t_, 4);
+  w.boolean("permissibility_violation_20um", perm_violation_).integer("following_error_faults", following).end_object();
+  return w.str();
 }
 
 }  // namespace pbn

@@ -9,6 +9,7 @@
 #include <array>
 #include <string>
 
+#include "pbn/bench/command_guard.hpp"
 #include "pbn/canopen/drive_network.hpp"
 #include "pbn/interrogator/receiver.hpp"
 #include "pbn/config/scenario.hpp"
@@ -68,6 +69,8 @@ struct BenchConfig {
   LcmConfig lcm;
   BenchSafety safety;
   VirtualBenchConfig virtual_bench;
+  /// The command guard's limits: o_max, max(nu_s, nu_all) x the speed margin, the drives' limits.
+  CommandGuardConfig command_guard() const;
   /// The executive's period in physical time [s].
   double physical_period_s() const { return 1.0 / executive.rate_hz; }
 };

@@ -2,8 +2,9 @@
 // Telemetry from the real-time cycle to LCM: the cycle fills fixed-size records and pushes them
 // through a wait-free SPSC ring; a non-real-time thread turns them into pbn LCM messages
 // (lcmtypes/), publishes them on the LCM URL and, optionally, into the controller's own LCM log
-// file, and prints events for the operator. Records carry plain arrays only (no Eigen, no
-// strings), so a push is a memcpy.
+// file, and prints events for the operator. Records carry numbers, enums and plain arrays only
+// (no Eigen, no formatted text: an event's text is a DeferredText, formatted by the publisher),
+// so a push is a memcpy and the real-time side formats nothing.
 
 #include <array>
 #include <atomic>
@@ -12,6 +13,8 @@
 #include <string>
 #include <thread>
 
+#include "pbn/bench/bench_state.hpp"
+#include "pbn/rt/deferred_text.hpp"
 #include "pbn/rt/spsc_ring.hpp"
 
 namespace pbn {
@@ -38,6 +41,9 @@ struct ShapeRecord {
   int n;
   double pts[kTelemetryShapePoints][3];
 };
+/// Which decision a ControllerRecord logs (controller_state_t.KIND_*).
+enum class DecisionKind : std::int8_t { kStart = 0, kGuide = 1, kCommand = 2, kObserve = 3, kAdvance = 4 };
+
 struct ControllerRecord {
   std::int8_t kind;
   int cycle, tick;
@@ -52,9 +58,9 @@ struct DrivesRecord {
   std::int64_t tx, rx, tx_full, err_frames;
 };
 struct EventRecord {
-  std::int8_t severity;
-  char code[32];
-  char text[224];
+  Severity severity;
+  const char* code;       ///< a literal: "state", "fault", "command-guard", ...
+  rt::DeferredText text;  ///< formatted by the publisher
 };
 struct StatsRecord {
   double rate_hz;
@@ -68,7 +74,7 @@ struct TelemetryRecord {
   enum Kind : std::uint8_t { kPeaks, kReference, kShape, kController, kDrives, kEvent, kStats, kEnd };
   Kind kind = kEvent;
   double t_s = 0.0;
-  char state[16] = {};  ///< the insertion state's name
+  BenchState state = BenchState::kConnect;  ///< the insertion state when the record was made
   union {
     PeaksRecord peaks;
     ReferenceRecord reference;

@@ -66,7 +66,7 @@ class Bus {
   /// list receives everything. Non-real-time.
   virtual void set_filters(const std::vector<Filter>& filters) = 0;
   /// Queues one frame; never blocks.
-  virtual SendStatus send(const Frame& f) noexcept = 0;
+  [[nodiscard]] virtual SendStatus send(const Frame& f) noexcept = 0;
   /// Takes one received frame (error frames included, flags kError); false when none is waiting.
   virtual bool receive(Frame& f) noexcept = 0;
   /// A file descriptor that becomes readable when a frame arrives (for poll in tests and tools).

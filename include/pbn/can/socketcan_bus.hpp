@@ -17,7 +17,7 @@ class SocketCanBus final : public Bus {
   SocketCanBus& operator=(const SocketCanBus&) = delete;
 
   void set_filters(const std::vector<Filter>& filters) override;
-  SendStatus send(const Frame& f) noexcept override;
+  [[nodiscard]] SendStatus send(const Frame& f) noexcept override;
   bool receive(Frame& f) noexcept override;
   int fd() const noexcept override { return fd_; }
   bool restart(std::string& why) override;

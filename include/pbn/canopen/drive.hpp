@@ -14,6 +14,7 @@
 
 #include "pbn/can/can_bus.hpp"
 #include "pbn/canopen/codec.hpp"
+#include "pbn/rt/deferred_text.hpp"
 
 namespace pbn::canopen {
 
@@ -90,8 +91,10 @@ struct DriveStatus {
   double last_heartbeat_s = -1.0, last_feedback_s = -1.0;
   std::uint16_t last_emcy = 0;
   std::uint32_t emcy_count = 0, sdo_retries = 0;
-  int standstill = 0;      ///< consecutive TPDOs with an unchanged position
-  char message[192] = {};  ///< the first fault, naming the node and the step
+  int standstill = 0;        ///< consecutive TPDOs with an unchanged position
+  rt::DeferredText message;  ///< the first fault, naming the node and the step (recorded, not formatted)
+  /// The first fault's text (formats: not for the real-time path).
+  std::string describe() const { return message.str(); }
 };
 
 class DriveLink {

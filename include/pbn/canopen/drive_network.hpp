@@ -28,7 +28,7 @@ class DriveNetwork {
   void cycle(double t) noexcept;
   /// Every drive to quick stop (the safe state on any fault).
   void quick_stop_all() noexcept;
-  /// Fault reset of every faulted drive (operator command).
+  /// Fault reset of every faulted drive; the number of drives a reset was started on.
   int fault_reset_all(double t) noexcept;
 
   bool all_operational() const noexcept;

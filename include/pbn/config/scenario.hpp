@@ -67,7 +67,7 @@ struct TargetConfig {
   bool predict = true;         ///< extrapolate the target one cycle ahead (pbn; the paper did not)
 };
 
-/// No-go zones (docs/safety.md): the simulator refuses a path through them; the bench checks
+/// No-go zones (docs/bench.md, "Safety"): the simulator refuses a path through them; the bench checks
 /// the reconstructed needle and each planned advance against them.
 struct SafetyConfig {
   double needle_radius_m = 1.25e-3;  ///< the PBN's outer radius (2.5 mm diameter)

@@ -116,7 +116,8 @@ class InsertionCycle {
   const ptf::Curvature& cd_reachable() const { return cd_reach_; }  ///< c^d made reachable [1/m]
   const ptf::Curvature& c_meas() const { return c_meas_; }          ///< the feedback's last c [1/m]
   const ptf::Curvature& u_achieved() const { return u_ach_; }       ///< the last observer input [1/m]
-  const Offsets& o_before() const { return o_before_; }             ///< the offsets the last command started from [m]
+  const Offsets& o_before() const { return o_before_; }             ///< the offsets the last tick started from [m]
+  const Offsets& o_after() const { return o_after_; }               ///< the offsets the last observe() was given [m]
   const TipProgram& last_program() const { return prog_; }
   const LlcResult& last_llc() const { return ctl_.last_llc(); }
   int ticks() const { return ticks_; }              ///< in this cycle
@@ -134,7 +135,7 @@ class InsertionCycle {
   CycleCounters counters_;
   ptf::Curvature cd_ = ptf::Curvature::Zero(), cd_reach_ = ptf::Curvature::Zero(), c_meas_ = ptf::Curvature::Zero();
   ptf::Curvature u_ach_ = ptf::Curvature::Zero();
-  Offsets o_before_ = Offsets::Zero();
+  Offsets o_before_ = Offsets::Zero(), o_after_ = Offsets::Zero();
   TipProgram prog_;
   double t_prog_ = 0.0, remaining_s_ = 0.0, h_s_ = 0.0;
   int ticks_ = 0;

@@ -81,7 +81,7 @@ class TipProgrammer {
   /// Algorithm 2 from distal positions s [m] to the offsets o_desired [m] (keeping the leading
   /// tip where it is), then the advance by advance_m. The schedule is verified by sampling;
   /// a violation gives kNotPermissible and the caller must not execute it. Never throws.
-  TipProgram plan(const Offsets& s, const Offsets& o_desired, double advance_m) const noexcept;
+  [[nodiscard]] TipProgram plan(const Offsets& s, const Offsets& o_desired, double advance_m) const noexcept;
 
   /// Positions and velocities at time t_s since the start of the program (phases, then advance).
   void state_at(const TipProgram& program, double t_s, Offsets& position_m, Offsets& velocity_mps) const noexcept;

@@ -21,7 +21,7 @@ class SpscRing {
   SpscRing& operator=(const SpscRing&) = delete;
 
   /// Producer: copies v in; false (and counts a drop) when full.
-  bool push(const T& v) noexcept {
+  [[nodiscard]] bool push(const T& v) noexcept {
     const std::size_t h = head_.load(std::memory_order_relaxed);
     if (h - tail_.load(std::memory_order_acquire) >= cap_) {
       dropped_.fetch_add(1, std::memory_order_relaxed);
@@ -32,7 +32,7 @@ class SpscRing {
     return true;
   }
   /// Producer: a slot to fill in place, then commit(); nullptr (and a drop) when full.
-  T* claim() noexcept {
+  [[nodiscard]] T* claim() noexcept {
     const std::size_t h = head_.load(std::memory_order_relaxed);
     if (h - tail_.load(std::memory_order_acquire) >= cap_) {
       dropped_.fetch_add(1, std::memory_order_relaxed);

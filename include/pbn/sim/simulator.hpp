@@ -22,6 +22,8 @@
 
 namespace pbn {
 
+class JsonWriter;
+
 /// One row of trajectory.csv (one per interrogator sample).
 struct SimSample {
   double t_s = 0.0;
@@ -40,6 +42,7 @@ struct SimSample {
 };
 
 struct SimMetrics {
+  CurvatureFeedback curvature_feedback = CurvatureFeedback::kPotential;  ///< what the low-level loop read
   // Table III, reconstructed tip, depth >= settle (NaN in target mode). target: e_pos (the
   // nearest-point error) at the final tip; in target mode the distance to the target.
   double mean_m = 0, std_m = 0, max_m = 0, target_m = 0;
@@ -73,6 +76,8 @@ SimResult simulate(const Scenario& scenario, bool keep_trajectory = true);
 
 /// metrics.json text for a result (keys of ../shared/scenarios/README.md, in mm and s).
 std::string metrics_json(const SimMetrics& m, bool target_mode);
+/// The same object into w (as the value of key inside an object, or at the top).
+void write_metrics(JsonWriter& w, const SimMetrics& m, bool target_mode, const char* key = nullptr);
 /// trajectory.csv text.
 std::string trajectory_csv(const std::vector<SimSample>& rows);
 

@@ -10,6 +10,8 @@
 
 namespace pbn {
 
+class JsonWriter;
+
 /// Mean, spread and range of one metric over the runs.
 struct MetricSummary {
   std::string name;  ///< as in metrics.json (mm or s)
@@ -29,6 +31,8 @@ MonteCarloResult run_montecarlo(const Scenario& scenario, int n, std::uint64_t f
                                 const std::function<void(int, int)>& progress = {});
 /// summary.json text.
 std::string montecarlo_json(const MonteCarloResult& r, bool target_mode);
+/// The same object into w (as the value of key inside an object, or at the top).
+void write_montecarlo(JsonWriter& w, const MonteCarloResult& r, bool target_mode, const char* key = nullptr);
 
 /// Tuning (`pbn-sim tune`): NLopt's BOBYQA (derivative-free, bounded; the cost is noisy
 /// and non-smooth, so the paper's interior-point method has no gradient to use) over

@@ -57,7 +57,6 @@ class VirtualBench {
   const std::vector<std::string>& events() const { return events_; }
   /// JSON with the true tip's errors, the datagram counts and the drives' final state.
   std::string metrics_json(double t) const;
-  double first_fault_t() const { return first_fault_t_; }
   bool drives_stopped() const;
 
  private:

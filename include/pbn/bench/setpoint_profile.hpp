@@ -1,0 +1,84 @@
+#pragma once
+// The setpoints the four drives follow, as functions of time: a tick's Algorithm 2 plan while
+// the tip is programmed, the advance by m at nu_all, or rest. It owns the phase's start time
+// (shifted by a hold, so that motion continues exactly where it stopped) and the advance's
+// arrival test (within a position tolerance, or a settle timeout). Real-time safe.
+
+#include <algorithm>
+
+#include "pbn/control/tip_programming.hpp"
+
+namespace pbn {
+
+enum class AdvanceProgress : std::uint8_t {
+  kMoving,    ///< the ramp has not reached the advance's end
+  kSettling,  ///< it has; the drives are not there yet
+  kReached,   ///< every segment within the tolerance of the end: the profile rests there
+  kTimedOut,  ///< not reached within the settle timeout
+};
+
+class SetpointProfile {
+ public:
+  /// programmer must outlive the profile.
+  void configure(const TipProgrammer& programmer, double nu_all_mps, double position_tolerance_m, double settle_timeout_s) noexcept {
+    programmer_ = &programmer;
+    nu_all_mps_ = nu_all_mps;
+    tolerance_m_ = position_tolerance_m;
+    settle_timeout_s_ = settle_timeout_s;
+    stop();
+  }
+  /// A tick's plan runs from time t (plan must stay valid while it runs).
+  void program(const TipProgram& plan, double t_s) noexcept { phase_ = Phase::kProgram, plan_ = &plan, t0_s_ = t_s, moving_ = true; }
+  /// The tick of period h that started the plan is over.
+  [[nodiscard]] bool tick_elapsed(double t_s, double h_s) const noexcept { return phase_ == Phase::kProgram && t_s - t0_s_ >= h_s - 1e-9; }
+  /// The advance of every segment by length_m from distal positions from_m, from time t.
+  void advance(const Offsets& from_m, double length_m, double t_s) noexcept {
+    phase_ = Phase::kAdvance, from_m_ = from_m, length_m_ = length_m, t0_s_ = t_s, settling_ = false, moving_ = true;
+  }
+  [[nodiscard]] AdvanceProgress advance_progress(double t_s, const Offsets& actual_distal_m) noexcept {
+    if (phase_ != Phase::kAdvance || nu_all_mps_ * (t_s - t0_s_) < length_m_) return AdvanceProgress::kMoving;
+    if (!settling_) settling_ = true, settle_t0_s_ = t_s;
+    if ((actual_distal_m - advance_end()).cwiseAbs().maxCoeff() <= tolerance_m_) {
+      stop();
+      return AdvanceProgress::kReached;
+    }
+    return t_s - settle_t0_s_ > settle_timeout_s_ ? AdvanceProgress::kTimedOut : AdvanceProgress::kSettling;
+  }
+  Offsets advance_end() const noexcept { return from_m_ + Offsets::Constant(length_m_); }
+  /// Time since the phase began [s].
+  double elapsed_s(double t_s) const noexcept { return t_s - t0_s_; }
+  /// A hold of held_s ended: the phase continues where it stopped.
+  void shift(double held_s) noexcept {
+    t0_s_ += held_s;
+    settle_t0_s_ += held_s;
+  }
+  /// Nothing moves any more (the end, a fault, an abort).
+  void stop() noexcept { phase_ = Phase::kRest, moving_ = false; }
+  bool moving() const noexcept { return moving_; }
+
+  /// The setpoint at t: positions p [m] and velocities v [m/s]; at rest, rest_m.
+  void at(double t_s, const Offsets& rest_m, Offsets& p, Offsets& v) const noexcept {
+    if (phase_ == Phase::kProgram) {
+      programmer_->state_at(*plan_, std::min(t_s - t0_s_, plan_->programming_s), p, v);
+    } else if (phase_ == Phase::kAdvance) {
+      const double ds = std::min(length_m_, nu_all_mps_ * (t_s - t0_s_));
+      p = from_m_ + Offsets::Constant(ds);
+      v = Offsets::Constant(ds < length_m_ ? nu_all_mps_ : 0.0);
+    } else {
+      p = rest_m;
+      v.setZero();
+    }
+  }
+
+ private:
+  enum class Phase : std::uint8_t { kRest, kProgram, kAdvance };
+  const TipProgrammer* programmer_ = nullptr;
+  const TipProgram* plan_ = nullptr;
+  Phase phase_ = Phase::kRest;
+  Offsets from_m_ = Offsets::Zero();
+  double nu_all_mps_ = 0.0, tolerance_m_ = 0.0, settle_timeout_s_ = 0.0;
+  double length_m_ = 0.0, t0_s_ = 0.0, settle_t0_s_ = 0.0;
+  bool settling_ = false, moving_ = false;
+};
+
+}  // namespace pbn

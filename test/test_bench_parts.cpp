@@ -1,0 +1,238 @@
+// The bench controller's parts, each on its own: the command guard, the setpoint profile, the
+// tare's hand-over, the telemetry ring's claim/commit and its sink, the JSON writer of the output
+// files, and the bench configuration's errors.
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <string>
+
+#include "alloc_counter.hpp"
+#include "pbn/bench/bench_config.hpp"
+#include "pbn/bench/command_guard.hpp"
+#include "pbn/bench/setpoint_profile.hpp"
+#include "pbn/bench/tare_mailbox.hpp"
+#include "pbn/bench/telemetry_pack.hpp"
+#include "pbn/json_writer.hpp"
+#include "pbn/paper.hpp"
+#include "test_util.hpp"
+
+namespace pbn {
+namespace {
+
+const std::string kConfig = std::string(PBN_SOURCE_DIR) + "/config/virtual-bench.toml";
+
+struct Guard {
+  PbnModel model;
+  CommandGuard guard;
+  std::array<double, kSegments> home{};
+  Guard() {
+    model.configure(paper::table4_ladrc().needle);
+    guard.configure(model, load_bench_config(kConfig).command_guard());
+  }
+};
+
+TEST(CommandGuard, AStepFasterThanTheProgrammingSpeedIsRefusedAndSaysByHowMuch) {
+  Guard g;
+  g.guard.reset(Offsets::Zero(), 0.0);
+  Offsets p = Offsets::Constant(0.0), v = Offsets::Zero();
+  p(0) = 1e-3;  // 1 mm in 10 ms
+  test::AllocationScope scope;
+  EXPECT_FALSE(g.guard.check(0.01, p, v, p, g.home));
+  EXPECT_EQ(scope.count(), 0u) << "the check runs in the real-time cycle";
+  const std::string why = g.guard.why().str();
+  EXPECT_NE(why.find("speed limit: a setpoint step of 1.0000 mm in 10.00 ms"), std::string::npos) << why;
+  EXPECT_EQ(g.guard.rejections(), 1);
+}
+
+TEST(CommandGuard, OffsetsBeyondOMaxSoftwareLimitsAndNonFiniteSetpointsAreRefused) {
+  Guard g;
+  const double o_max = paper::table4_ladrc().needle.o_max_m;
+  Offsets p = Offsets::Zero(), v = Offsets::Zero();
+  p(1) = -(o_max + 1e-3);
+  g.guard.reset(p, 0.0);
+  EXPECT_FALSE(g.guard.check(1.0, p, v, p, g.home));
+  EXPECT_NE(g.guard.why().str().find("offset beyond o_max"), std::string::npos) << g.guard.why().str();
+  p.setConstant(0.3);  // 300 mm: level, slow enough after 1000 s, beyond the 150 mm limit
+  g.guard.reset(p, 0.0);
+  EXPECT_FALSE(g.guard.check(1000.0, p, v, p, g.home));
+  EXPECT_NE(g.guard.why().str().find("software limit: segment 1 setpoint 300.000 mm"), std::string::npos) << g.guard.why().str();
+  p.setZero();
+  p(2) = std::nan("");
+  EXPECT_FALSE(g.guard.check(1000.0, p, v, p, g.home));
+  EXPECT_NE(g.guard.why().str().find("non-finite"), std::string::npos);
+  p.setZero();
+  g.guard.reset(p, 0.0);
+  EXPECT_TRUE(g.guard.check(0.01, p, v, p, g.home));
+  EXPECT_TRUE(g.guard.why().empty());
+}
+
+TEST(SetpointProfile, AnAdvanceRampsAtNuAllHoldsTimeShiftedAndEndsWhenTheDrivesArrive) {
+  PbnModel model;
+  model.configure(paper::table4_ladrc().needle);
+  TipProgrammer programmer;
+  programmer.configure(model, paper::table4_ladrc().programming);
+  SetpointProfile prof;
+  prof.configure(programmer, 1e-3, 20e-6, 2.0);
+  const Offsets start = Offsets::Constant(0.010);
+  prof.advance(start, 0.005, 10.0);  // 5 mm at 1 mm/s from t = 10 s
+  Offsets p, v;
+  prof.at(12.0, start, p, v);
+  EXPECT_NEAR(p(0), 0.012, 1e-12);
+  EXPECT_DOUBLE_EQ(v(3), 1e-3);
+  prof.shift(3.0);  // held for 3 s: the ramp continues where it stopped
+  prof.at(15.0, start, p, v);
+  EXPECT_NEAR(p(0), 0.012, 1e-12);
+  EXPECT_EQ(prof.advance_progress(16.0, start), AdvanceProgress::kMoving);
+  EXPECT_EQ(prof.advance_progress(19.0, start), AdvanceProgress::kSettling) << "the drives are still at the start";
+  EXPECT_EQ(prof.advance_progress(21.5, start), AdvanceProgress::kTimedOut);
+  EXPECT_EQ(prof.advance_progress(21.5, prof.advance_end() + Offsets::Constant(10e-6)), AdvanceProgress::kReached);
+  EXPECT_FALSE(prof.moving());
+  prof.at(30.0, prof.advance_end(), p, v);
+  EXPECT_EQ(v, Offsets::Zero());
+}
+
+TEST(SetpointProfile, AProgrammingTickFollowsAlgorithmTwosPlanAndEndsAfterH) {
+  PbnModel model;
+  model.configure(paper::table4_ladrc().needle);
+  TipProgrammer programmer;
+  programmer.configure(model, paper::table4_ladrc().programming);
+  SetpointProfile prof;
+  prof.configure(programmer, 1e-3, 20e-6, 2.0);
+  Offsets od = Offsets::Zero();
+  od(0) = 1e-3;
+  const TipProgram plan = programmer.plan(Offsets::Zero(), od, 5e-3);
+  ASSERT_TRUE(plan.ok());
+  prof.program(plan, 1.0);
+  Offsets p, v, q, w;
+  const double t = 1.0 + 0.5 * plan.programming_s;
+  prof.at(t, Offsets::Zero(), p, v);
+  programmer.state_at(plan, t - 1.0, q, w);  // the same elapsed time, to the last bit
+  EXPECT_EQ(p, q);
+  EXPECT_NE(p, Offsets::Zero());
+  EXPECT_FALSE(prof.tick_elapsed(1.05, 0.1));
+  EXPECT_TRUE(prof.tick_elapsed(1.1, 0.1));
+}
+
+TEST(TareMailbox, TheCycleCollectsTheMainThreadComputesAndLoadedReferencesNeedNoTare) {
+  const BenchConfig cfg = load_bench_config(kConfig);
+  TareMailbox tare;
+  tare.configure(cfg.mission.sensor, 3);
+  tare.begin(false);
+  EXPECT_EQ(tare.state(), TareState::kIdle);
+  tare.begin(true);
+  EXPECT_EQ(tare.state(), TareState::kCollecting);
+  // Samples at the nominal wavelengths of a straight needle.
+  InterrogatorSample s;
+  const ReferenceWavelengths nominal = ReferenceWavelengths::nominal(cfg.mission.sensor);
+  s.channels = cfg.mission.sensor.cores;
+  for (int c = 0; c < cfg.mission.sensor.cores; ++c)
+    for (int f = 0; f < cfg.mission.sensor.fibers; ++f)
+      for (int g = 0; g < cfg.mission.sensor.gratings; ++g)
+        s.add_peak(c, nominal.nm[static_cast<std::size_t>(f)][static_cast<std::size_t>(c)][static_cast<std::size_t>(g)]);
+  {
+    test::AllocationScope scope;
+    for (int k = 0; k < 3; ++k) tare.add(s);
+    EXPECT_EQ(scope.count(), 0u);
+  }
+  EXPECT_EQ(tare.state(), TareState::kFull);
+  tare.service();
+  ASSERT_EQ(tare.state(), TareState::kDone);
+  EXPECT_NEAR(tare.result().nm[0][0][0], nominal.nm[0][0][0], 1e-9);
+  EXPECT_EQ(tare.samples_taken(), 3);
+}
+
+TEST(Telemetry, ClaimAndCommitPassRecordsInOrderAndAFullRingDropsAndCounts) {
+  TelemetryRing ring(4);
+  telemetry::Sink sink;
+  sink.attach(ring);
+  sink.set_epoch(100.0);
+  static const std::string zone = "vessel \"A\"";
+  {
+    test::AllocationScope scope;
+    for (int k = 0; k < 6; ++k)
+      sink.event(100.5 + k, BenchState::kAdvancing, Severity::kWarning, "paused", "zone %s, k = %d", zone.c_str(), k);
+    EXPECT_EQ(scope.count(), 0u) << "events are recorded, not formatted";
+  }
+  EXPECT_GE(sink.dropped(), 2u);
+  TelemetryRecord r;
+  ASSERT_TRUE(ring.pop(r));
+  EXPECT_EQ(r.kind, TelemetryRecord::kEvent);
+  EXPECT_DOUBLE_EQ(r.t_s, 0.5);
+  EXPECT_EQ(r.state, BenchState::kAdvancing);
+  EXPECT_EQ(r.event.text.str(), "zone vessel \"A\", k = 0");
+  ASSERT_TRUE(ring.pop(r));
+  EXPECT_EQ(r.event.text.str(), "zone vessel \"A\", k = 1");
+}
+
+TEST(Telemetry, LoopStatisticsCarryTheRealSchedulingAndMemoryLocking) {
+  rt::ExecutiveStats x;
+  x.cycles = 7;
+  rt::ExecutiveSetup setup;
+  setup.fifo = true;
+  setup.memory_locked = false;
+  interrogator::ReceiverCounters rc;
+  StatsRecord s{};
+  telemetry::pack_stats(s, x, &setup, 1000.0, rc, 3);
+  EXPECT_TRUE(s.fifo);
+  EXPECT_FALSE(s.locked);
+  EXPECT_EQ(s.cycles, 7);
+  EXPECT_EQ(s.dropped, 3);
+  telemetry::pack_stats(s, x, nullptr, 1000.0, rc, 3);
+  EXPECT_FALSE(s.fifo) << "unknown set-up: not claimed";
+}
+
+TEST(JsonWriter, EscapesEveryStringAndWritesNonFiniteNumbersAsNull) {
+  JsonWriter w;
+  w.begin_object()
+      .string("fault", "no-go zone 0 (\"vessel\")\n\tC:\\path \x01")
+      .number("mean_mm", 0.0971234567)
+      .fixed("t_s", 1.5, 3)
+      .number("nan", std::nan(""))
+      .begin_array("empty")
+      .end_array()
+      .begin_object("counts")
+      .integer("lost", -3)
+      .boolean("ok", true)
+      .end_object()
+      .end_object();
+  EXPECT_EQ(w.str(),
+            "{\n  \"fault\": \"no-go zone 0 (\\\"vessel\\\")\\n\\tC:\\\\path \\u0001\",\n  \"mean_mm\": 0.0971235,\n  \"t_s\": 1.500,\n"
+            "  \"nan\": null,\n  \"empty\": [],\n  \"counts\": {\n    \"lost\": -3,\n    \"ok\": true\n  }\n}\n");
+  JsonWriter open;
+  open.begin_object();
+  EXPECT_THROW((void)open.str(), std::logic_error);
+}
+
+std::string bench_config_error(const std::string& text) {
+  try {
+    (void)parse_bench_config(text, "bad.toml", std::string(PBN_SOURCE_DIR) + "/config");
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(BenchConfig, ErrorsNameTheFileTheLineTheKeyAndTheAllowedRange) {
+  const std::string head = "scenario = \"../scenarios/paper-ladrc.toml\"\n";
+  const std::string drives = "[drives]\nmax_speed_mm_s = 8\n";
+  EXPECT_EQ(bench_config_error(head + "[can]\ncycle_hz = 5000\n"),
+            "bad.toml:3:12: can.cycle_hz = 5000 is out of range: allowed [10, 1000]");
+  EXPECT_NE(bench_config_error(head + "[drives]\nspeed = 3\n").find("bad.toml:3:9: unknown key 'drives.speed'"), std::string::npos);
+  EXPECT_NE(bench_config_error(head + "[drives]\nmin_position_mm = 0\n").find("drives.min_position_mm = 0 must be at most -o_max"),
+            std::string::npos);
+  EXPECT_NE(bench_config_error("time_scale = 2\n").find("'scenario'"), std::string::npos);
+  EXPECT_NE(
+      bench_config_error(head + drives + "[interrogator]\nfreshness_ms = 900\nsilence_fault_s = 0.5\n").find("silence_fault_s must exceed"),
+      std::string::npos);
+}
+
+TEST(BenchConfig, TheSimulatorsOracleFeedbackIsReplacedOnTheBenchAndTheOperatorIsTold) {
+  const BenchConfig cfg = parse_bench_config("scenario = \"../scenarios/paper-ladrc.toml\"\n[drives]\nmax_speed_mm_s = 8\n", "b.toml",
+                                             std::string(PBN_SOURCE_DIR) + "/config");
+  EXPECT_EQ(cfg.requested_feedback, CurvatureFeedback::kPotential);
+  EXPECT_EQ(cfg.mission.run.curvature_feedback, CurvatureFeedback::kModelCorrected);
+  EXPECT_NE(bench_feedback_note(cfg).find("\"potential\" is the simulator's oracle"), std::string::npos) << bench_feedback_note(cfg);
+}
+
+}  // namespace
+}  // namespace pbn
