@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "pbn/sim/synthetic_insertion.hpp"
+#include "pbn/units.hpp"
 
 namespace {
 
@@ -79,7 +80,7 @@ int main(int argc, char** argv) {
           cfg.sensor.wavelength_noise_pm = std::max(noise_pm, 0.1);
           cfg.seed = static_cast<std::uint64_t>(k) + 1;
           const SyntheticInsertionResult r = run_synthetic_insertion(shape, cfg);
-          pos[static_cast<std::size_t>(k)] = r.tip_error_m * 1e3;
+          pos[static_cast<std::size_t>(k)] = units::m_to_mm(r.tip_error_m);
           curv[static_cast<std::size_t>(k)] = r.tip_curvature_error_per_m;
         }
       });

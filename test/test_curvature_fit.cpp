@@ -72,7 +72,7 @@ TEST(CurvatureFit, RedundantCoresReduceTheVarianceAndAResidualInflatesIt) {
   const CurvatureFit four = fitter.fit(e, {{1, 1, 1, 1, 0, 0}}, 1.75e-6);
   const CurvatureFit three = fitter.fit(e, {{1, 1, 1, 0, 0, 0}}, 1.75e-6);
   EXPECT_LT(four.variance, three.variance);
-  // 1.75 microstrain per core is about 0.05 1/m per core (docs/paper-notes.md): a few 1e-3 (1/m)^2.
+  // 1.75 microstrain per core is about 0.05 1/m per core (../shared/docs/paper-notes.md): a few 1e-3 (1/m)^2.
   EXPECT_GT(four.variance, 1e-4);
   EXPECT_LT(four.variance, 1e-2);
   auto bad = e;

@@ -177,7 +177,7 @@ TEST(Nlgl, TableIIPathFromThePaperStartSteersBackTowardThePath) {
   EXPECT_EQ(r.n, 1);  // the sphere around the off-path start crosses the path once, forward
   EXPECT_LT(r.cd.x(), 0.0);
   EXPECT_LT(r.cd.y(), 0.0);
-  // docs/paper-notes.md: about 90 1/m in the first cycle.
+  // ../shared/docs/paper-notes.md: about 90 1/m in the first cycle.
   EXPECT_NEAR(r.cd.norm(), 90.0, 15.0);
 }
 

@@ -36,7 +36,7 @@ TEST(ReferencePath, TableIIEndPointMatchesAnIndependentCompositionOfItsThreeArcs
   const ReferencePath path = paper::table2_path();
   const Eigen::Vector3d expected = compose_arcs(paper::table2_sections());
   EXPECT_LT(test::max_abs_diff(path.end(), expected), 1e-12);
-  // docs/paper-notes.md: "ends near (26.5, 14.9, 114.5) mm".
+  // ../shared/docs/paper-notes.md: "ends near (26.5, 14.9, 114.5) mm".
   EXPECT_NEAR(path.end().x(), 26.5e-3, 0.05e-3);
   EXPECT_NEAR(path.end().y(), 14.9e-3, 0.05e-3);
   EXPECT_NEAR(path.end().z(), 114.5e-3, 0.05e-3);

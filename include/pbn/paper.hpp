@@ -17,7 +17,7 @@ ReferencePath table2_path(double sample_m = ReferencePath::kDefaultSampleM);
 Eigen::Matrix4d start_pose();
 
 /// Table IV, NLGL-LADRC: r 5 mm, kp 2.48, Q = I, h 0.076 s, o_max 30 mm, w0 1.32, m 5 mm, and
-/// Table V's nu_s 5.5 mm/s, nu_all 1 mm/s. eta is not in the paper: 3 (1/m)/mm (docs/paper-notes.md).
+/// Table V's nu_s 5.5 mm/s, nu_all 1 mm/s. eta is not in the paper: 3 (1/m)/mm (../shared/docs/paper-notes.md).
 ControllerConfig table4_ladrc();
 /// Table IV, NLGL-NADRC: r 4 mm, kp 3.4, h 0.11 s, alpha1 0.7, alpha2 0.45, delta 0.56, beta1 1.74.
 ControllerConfig table4_nadrc();

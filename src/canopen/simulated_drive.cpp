@@ -1,4 +1,5 @@
 #include "pbn/canopen/simulated_drive.hpp"
+#include "pbn/units.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -318,10 +319,10 @@ void SimulatedDrive::step(double t, double dt, can::Bus& bus) noexcept {
   const std::uint32_t producer_ms = get(od::kProducerHeartbeat, 0);
   if (producer_ms > 0 && t >= next_heartbeat_s_) {
     send(heartbeat(static_cast<std::uint8_t>(cfg_.node_id), nmt_), bus);
-    next_heartbeat_s_ = t + producer_ms * 1e-3;
+    next_heartbeat_s_ = t + units::ms_to_s(producer_ms);
   }
   const std::uint32_t consumer = get(od::kConsumerHeartbeat, 1);
-  const double consumer_s = (consumer & 0xFFFF) * 1e-3;
+  const double consumer_s = units::ms_to_s(consumer & 0xFFFF);
   if (consumer_s > 0.0 && last_master_hb_s_ >= 0.0 && t - last_master_hb_s_ > consumer_s) {
     last_master_hb_s_ = -1.0;
     fault(0x8130, t, bus);

@@ -1,4 +1,5 @@
 #include "pbn/control/tip_programming.hpp"
+#include "pbn/units.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -22,9 +23,9 @@ const char* to_string(PlanStatus s) noexcept {
 
 void TipProgrammer::configure(const PbnModel& model, const ProgrammingConfig& c) {
   if (!(c.nu_s_mps > 0.0) || !std::isfinite(c.nu_s_mps))
-    throw std::invalid_argument("controller.nu_s_mm_s must be > 0 (got " + std::to_string(c.nu_s_mps * 1e3) + ")");
+    throw std::invalid_argument("controller.nu_s_mm_s must be > 0 (got " + std::to_string(units::m_to_mm(c.nu_s_mps)) + ")");
   if (!(c.nu_all_mps > 0.0) || !std::isfinite(c.nu_all_mps))
-    throw std::invalid_argument("controller.nu_all_mm_s must be > 0 (got " + std::to_string(c.nu_all_mps * 1e3) + ")");
+    throw std::invalid_argument("controller.nu_all_mm_s must be > 0 (got " + std::to_string(units::m_to_mm(c.nu_all_mps)) + ")");
   if (c.samples_per_phase < 2 || c.samples_per_phase > 1000)
     throw std::invalid_argument("controller.samples_per_phase must be in [2, 1000]");
   model_ = &model;

@@ -1,4 +1,5 @@
 #include "pbn/sensing/forward_model.hpp"
+#include "pbn/units.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -42,7 +43,7 @@ void FbgForwardModel::sample(const ShapeFunction& shape, const Offsets& depth, I
   out.clear();
   out.channels = cfg_.cores;
   out.sequence = sequence_++;
-  std::normal_distribution<double> noise(0.0, noise_.wavelength_noise_pm * 1e-3);
+  std::normal_distribution<double> noise(0.0, units::pm_to_nm(noise_.wavelength_noise_pm));
   std::uniform_real_distribution<double> u(0.0, 1.0);
   const double thermal = noise_.thermal_sensitivity_per_K * noise_.temperature_offset_K;
   for (int f = 0; f < cfg_.fibers; ++f) {

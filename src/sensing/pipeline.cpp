@@ -1,4 +1,5 @@
 #include "pbn/sensing/pipeline.hpp"
+#include "pbn/units.hpp"
 
 #include <cmath>
 
@@ -17,7 +18,7 @@ void SensingPipeline::configure(const SensorConfig& cfg, const ReferenceWaveleng
   }
   // One core's strain noise from the wavelength noise (eq. 16) at the middle of the bands.
   const double mid_nm = 0.5 * (cfg.nominal_nm(0, 0) + cfg.nominal_nm(cfg.fibers - 1, cfg.gratings - 1));
-  strain_sigma_ = cfg.wavelength_noise_pm * 1e-3 / (mid_nm * cfg.gauge_factor);
+  strain_sigma_ = units::pm_to_nm(cfg.wavelength_noise_pm) / (mid_nm * cfg.gauge_factor);
   for (int c = 0; c < cfg.cores; ++c) {
     core_cos_[static_cast<std::size_t>(c)] = std::cos(cfg.core_angles_rad[static_cast<std::size_t>(c)]);
     core_sin_[static_cast<std::size_t>(c)] = std::sin(cfg.core_angles_rad[static_cast<std::size_t>(c)]);

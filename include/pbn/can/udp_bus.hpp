@@ -1,6 +1,6 @@
 #pragma once
 // CAN-over-UDP: the frames of a CAN bus carried in UDP datagrams between two processes (the
-// controller and pbn-virtual-bench) on machines without AF_CAN. docs/can-over-udp.md has the
+// controller and pbn-virtual-bench) on machines without AF_CAN. docs/bench.md ("CAN-over-UDP") has the
 // wire format; each datagram holds 1-32 frames in SocketCAN's id encoding.
 
 #include <cstddef>
@@ -31,7 +31,7 @@ class UdpBus final : public Bus {
   UdpBus& operator=(const UdpBus&) = delete;
 
   void set_filters(const std::vector<Filter>& filters) override;
-  SendStatus send(const Frame& f) noexcept override;
+  [[nodiscard]] SendStatus send(const Frame& f) noexcept override;
   bool receive(Frame& f) noexcept override;
   int fd() const noexcept override { return fd_; }
   bool restart(std::string& why) override;

@@ -49,7 +49,7 @@ class PbnModel {
   /// The segment diagonally opposite segment i in the cross-section (D of Algorithm 2).
   int diagonal(int i) const { return diagonal_[static_cast<std::size_t>(i)]; }
   /// True when every diagonal pair has opposite bending directions (the paper's layout): the
-  /// offset QP then has the closed-form solution of OffsetQp::Method::kExact.
+  /// offset QP then has the closed-form solution of QpMethod::kExact.
   bool antipodal() const { return antipodal_; }
 
   /// eq. (3) integrated without disturbance: c = b eta Pi o.
