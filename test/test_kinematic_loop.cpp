@@ -66,7 +66,8 @@ TEST(KinematicLoop, TrackingMetricsFollowTableIIIDefinitions) {
   EXPECT_NEAR(m.mean_m, 0.2e-3, 1e-15);
   EXPECT_NEAR(m.max_m, 0.3e-3, 1e-15);
   EXPECT_NEAR(m.settle_depth_m, 0.02, 1e-15);  // first sample after the last one >= 0.5 mm
-  EXPECT_DOUBLE_EQ(m.target_m, 0.4e-3);
+  EXPECT_DOUBLE_EQ(m.target_m, 0.1e-3) << "e_pos at the final tip";
+  EXPECT_DOUBLE_EQ(m.goal_distance_m, 0.4e-3);
 }
 
 }  // namespace

@@ -9,10 +9,11 @@
 
 namespace pbn {
 
-TrackingMetrics tracking_metrics(const std::vector<KinematicSample>& samples, double settle_m, double target_m) {
+TrackingMetrics tracking_metrics(const std::vector<KinematicSample>& samples, double settle_m, double goal_distance_m) {
   TrackingMetrics m;
-  m.target_m = target_m;
+  m.goal_distance_m = goal_distance_m;
   if (samples.empty()) return m;
+  m.target_m = samples.back().e_pos_m;  // docs/simulator.md: target_mm is e_pos at the final tip
   std::vector<double> depth, err;
   for (const KinematicSample& s : samples) depth.push_back(s.depth_m), err.push_back(s.e_pos_m);
   const ErrorStats e = error_stats(depth, err, settle_m);

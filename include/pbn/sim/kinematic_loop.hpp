@@ -41,7 +41,8 @@ struct KinematicSample {
 
 struct TrackingMetrics {
   double mean_m = 0.0, std_m = 0.0, max_m = 0.0;  ///< e_pos over depth >= settle (Table III)
-  double target_m = 0.0;                          ///< |final tip - goal| (path end or target)
+  double target_m = 0.0;         ///< e_pos at the final tip (Table III's "target", as in the simulator and the bench)
+  double goal_distance_m = 0.0;  ///< |final tip - path end|
   double settle_depth_m = -1.0;                   ///< depth after which e_pos stays < 0.5 mm; -1 if never
   int samples = 0;
 };
@@ -58,7 +59,7 @@ struct KinematicLoopResult {
 };
 
 /// Table III metrics of e_pos over the samples at depth >= settle_m.
-TrackingMetrics tracking_metrics(const std::vector<KinematicSample>& samples, double settle_m, double target_m);
+TrackingMetrics tracking_metrics(const std::vector<KinematicSample>& samples, double settle_m, double goal_distance_m);
 
 /// Runs the ideal closed loop along `path` until the path end lies on the tip's normal plane
 /// (Section VI's stop rule) or insertion_m is reached.
