@@ -83,29 +83,23 @@ JsonWriter& JsonWriter::end_array() {
   return *this;
 }
 
-JsonWriter& JsonWriter::number(const char* key, double v, int digits) {
+JsonWriter& JsonWriter::real(const char* key, double v, const char* conversion, int precision) {
   value_prefix(key);
   if (!std::isfinite(v)) {
     out_ += "null";
     return *this;
   }
-  char b[40];
-  std::snprintf(b, sizeof b, "%.*g", digits, v);
+  char b[400];  // %.*f of 1e308 with a few decimals fits
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wformat-nonliteral"
+  std::snprintf(b, sizeof b, conversion, precision, v);
+#pragma GCC diagnostic pop
   out_ += b;
   return *this;
 }
 
-JsonWriter& JsonWriter::fixed(const char* key, double v, int decimals) {
-  value_prefix(key);
-  if (!std::isfinite(v)) {
-    out_ += "null";
-    return *this;
-  }
-  char b[64];
-  std::snprintf(b, sizeof b, "%.*f", decimals, v);
-  out_ += b;
-  return *this;
-}
+JsonWriter& JsonWriter::number(const char* key, double v, int digits) { return real(key, v, "%.*g", digits); }
+JsonWriter& JsonWriter::fixed(const char* key, double v, int decimals) { return real(key, v, "%.*f", decimals); }
 
 JsonWriter& JsonWriter::integer(const char* key, long long v) {
   value_prefix(key);

@@ -66,13 +66,21 @@ TEST(CommandGuard, OffsetsBeyondOMaxSoftwareLimitsAndNonFiniteSetpointsAreRefuse
   EXPECT_TRUE(g.guard.why().empty());
 }
 
-TEST(SetpointProfile, AnAdvanceRampsAtNuAllHoldsTimeShiftedAndEndsWhenTheDrivesArrive) {
+// A profile at nu_all 1 mm/s, 20 um tolerance, 2 s settle timeout, on the paper's programmer.
+struct Profile {
   PbnModel model;
-  model.configure(paper::table4_ladrc().needle);
   TipProgrammer programmer;
-  programmer.configure(model, paper::table4_ladrc().programming);
   SetpointProfile prof;
-  prof.configure(programmer, 1e-3, 20e-6, 2.0);
+  Profile() {
+    model.configure(paper::table4_ladrc().needle);
+    programmer.configure(model, paper::table4_ladrc().programming);
+    prof.configure(programmer, 1e-3, 20e-6, 2.0);
+  }
+};
+
+TEST(SetpointProfile, AnAdvanceRampsAtNuAllHoldsTimeShiftedAndEndsWhenTheDrivesArrive) {
+  Profile f;
+  SetpointProfile& prof = f.prof;
   const Offsets start = Offsets::Constant(0.010);
   prof.advance(start, 0.005, 10.0);  // 5 mm at 1 mm/s from t = 10 s
   Offsets p, v;
@@ -92,12 +100,9 @@ TEST(SetpointProfile, AnAdvanceRampsAtNuAllHoldsTimeShiftedAndEndsWhenTheDrivesA
 }
 
 TEST(SetpointProfile, AProgrammingTickFollowsAlgorithmTwosPlanAndEndsAfterH) {
-  PbnModel model;
-  model.configure(paper::table4_ladrc().needle);
-  TipProgrammer programmer;
-  programmer.configure(model, paper::table4_ladrc().programming);
-  SetpointProfile prof;
-  prof.configure(programmer, 1e-3, 20e-6, 2.0);
+  Profile f;
+  SetpointProfile& prof = f.prof;
+  const TipProgrammer& programmer = f.programmer;
   Offsets od = Offsets::Zero();
   od(0) = 1e-3;
   const TipProgram plan = programmer.plan(Offsets::Zero(), od, 5e-3);
