@@ -67,6 +67,7 @@ pbn_add_test(rt pbn::bench)
 pbn_add_test(deferred_text ALLOC_COUNTER pbn::drivers)
 pbn_add_test(bench_controller ALLOC_COUNTER pbn::virtual_bench)
 pbn_add_test(bench_parts ALLOC_COUNTER pbn::bench)
+target_link_libraries(test_bench_parts PRIVATE pbn_lcmtypes)
 
 # SocketCAN on a real vcan0: this kernel has no AF_CAN, so the test binary runs in a small VM
 # (../shared/tools/run-in-vcan-vm.sh) with candump, the two bench programs and their files.

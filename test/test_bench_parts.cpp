@@ -3,6 +3,9 @@
 // files, and the bench configuration's errors.
 #include <gtest/gtest.h>
 
+#include <lcm/lcm-cpp.hpp>
+
+#include <cstdio>
 #include <fstream>
 #include <string>
 
@@ -12,7 +15,9 @@
 #include "pbn/bench/setpoint_profile.hpp"
 #include "pbn/bench/tare_mailbox.hpp"
 #include "pbn/bench/telemetry_pack.hpp"
+#include "pbn/event_t.hpp"
 #include "pbn/json_writer.hpp"
+#include "pbn/loop_stats_t.hpp"
 #include "pbn/paper.hpp"
 #include "test_util.hpp"
 
@@ -237,6 +242,61 @@ TEST(BenchConfig, TheSimulatorsOracleFeedbackIsReplacedOnTheBenchAndTheOperatorI
   EXPECT_EQ(cfg.requested_feedback, CurvatureFeedback::kPotential);
   EXPECT_EQ(cfg.mission.run.curvature_feedback, CurvatureFeedback::kModelCorrected);
   EXPECT_NE(bench_feedback_note(cfg).find("\"potential\" is the simulator's oracle"), std::string::npos) << bench_feedback_note(cfg);
+}
+
+}  // namespace
+}  // namespace pbn
+
+namespace pbn {
+namespace {
+
+// The publisher thread as pbn-controller runs it, into a real LCM log file: the event's text is
+// formatted there, the state is named there, and the stats record carries the set-up.
+TEST(TelemetryPublisher, FormatsEventsOffTheRealTimeThreadIntoTheLcmLog) {
+  const std::string log = ::testing::TempDir() + "/pbn-telemetry-test.lcmlog";
+  std::remove(log.c_str());
+  TelemetryRing ring(64);
+  telemetry::Sink sink;
+  sink.attach(ring);
+  sink.set_epoch(10.0);
+  {
+    TelemetryPublisher pub(ring, "", log, false);
+    pub.start();
+    static const std::string zone = "vessel \"A\"";
+    sink.event(12.5, BenchState::kFault, Severity::kFault, "no-go-predicted", "zone %s at %.2f mm", zone.c_str(), 4.0);
+    rt::ExecutiveStats x;
+    rt::ExecutiveSetup setup;
+    setup.fifo = true;
+    setup.memory_locked = true;
+    sink.put(TelemetryRecord::kStats, 13.0, BenchState::kFault,
+             [&](TelemetryRecord& r) { telemetry::pack_stats(r.stats, x, &setup, 1000.0, interrogator::ReceiverCounters{}, 0); });
+    sink.put(TelemetryRecord::kEnd, 13.5, BenchState::kFault, [](TelemetryRecord&) {});
+    pub.stop();
+    EXPECT_EQ(pub.published(), 3u);  // the event, the statistics and the end record
+  }
+  lcm::LogFile f(log, "r");
+  ASSERT_TRUE(f.good());
+  int events = 0, stats = 0;
+  while (const lcm::LogEvent* ev = f.readNextEvent()) {
+    if (ev->channel == channel::kEvent) {
+      pbn::event_t m;
+      ASSERT_GE(m.decode(ev->data, 0, ev->datalen), 0);
+      EXPECT_EQ(m.text, "zone vessel \"A\" at 4.00 mm");
+      EXPECT_EQ(m.code, "no-go-predicted");
+      EXPECT_EQ(m.state, "fault");
+      EXPECT_EQ(m.severity, 2);
+      EXPECT_DOUBLE_EQ(m.t_s, 2.5);
+      ++events;
+    } else if (ev->channel == channel::kStats) {
+      pbn::loop_stats_t m;
+      ASSERT_GE(m.decode(ev->data, 0, ev->datalen), 0);
+      EXPECT_TRUE(m.sched_fifo);
+      EXPECT_TRUE(m.memory_locked);
+      ++stats;
+    }
+  }
+  EXPECT_EQ(events, 1);
+  EXPECT_EQ(stats, 1);
 }
 
 }  // namespace
