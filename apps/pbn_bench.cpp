@@ -9,6 +9,7 @@
 #include "pbn/geometry/se3.hpp"
 #include "pbn/paper.hpp"
 #include "pbn/sensing/forward_model.hpp"
+#include "pbn/sensing/gain_bias_estimator.hpp"
 #include "pbn/sensing/pipeline.hpp"
 #include "pbn/sim/kinematic_loop.hpp"
 #include "pbn/config/scenario.hpp"
@@ -183,6 +184,23 @@ void BM_SensingUpdate(benchmark::State& state) {
   state.counters["peaks"] = 128;
 }
 BENCHMARK(BM_SensingUpdate);
+
+// One update of the adaptive feedback's gain and bias fit (a sample per 0.5 mm of new arc).
+void BM_GainBiasUpdate(benchmark::State& state) {
+  PbnModel model;
+  model.configure(paper::table4_ladrc().needle);
+  GainBiasEstimator est;
+  est.configure(model, GainBiasEstimatorConfig{});
+  for (int k = 0; k < 32; ++k) est.note_advance(0.005 * k, 0.005 * (k + 1), ptf::Curvature(10.0 + k, 20.0 - k));
+  double s = 0.0;
+  for (auto _ : state) {
+    s = s < 0.15 ? s + 0.5e-3 : 0.0;
+    if (s == 0.0) est.reset();
+    for (int k = 0; s == 0.0 && k < 32; ++k) est.note_advance(0.005 * k, 0.005 * (k + 1), ptf::Curvature(10.0 + k, 20.0 - k));
+    benchmark::DoNotOptimize(est.measure(s, ptf::Curvature(13.0, 26.0)));
+  }
+}
+BENCHMARK(BM_GainBiasUpdate);
 
 // One full closed-loop simulation of the paper's LADRC scenario (Table II path, FBG forward
 // model and sensing at 50 Hz, Algorithm 2 in physical time), without writing the trajectory.

@@ -28,6 +28,7 @@ pbn_add_library(sensing
     sensing/forward_model.cpp
     sensing/potential_estimator.cpp
     sensing/curvature_feedback.cpp
+    sensing/gain_bias_estimator.cpp
   PUBLIC_DEPS pbn::core)
 
 # pbn::safety: no-go zones (libccd).

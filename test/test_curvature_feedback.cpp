@@ -4,6 +4,9 @@
 
 #include <gtest/gtest.h>
 
+#include <random>
+#include <vector>
+
 #include "alloc_counter.hpp"
 #include "pbn/paper.hpp"
 #include "test_util.hpp"
@@ -39,7 +42,7 @@ TEST(SensedCurvatureFeedback, ReadsTheModeItIsGivenAndTellsThePipelineAndTheEsti
   SensingPipeline pipe;
   pipe.configure(sensor, ReferenceWavelengths::nominal(sensor), Eigen::Matrix4d::Identity());
   SensedCurvatureFeedback fb;
-  fb.configure(CurvatureFeedback::kModelCorrected, model, 0.05, pipe);
+  fb.configure(CurvatureFeedback::kModelCorrected, model, 0.05, GainBiasEstimatorConfig{}, pipe);
   Offsets o = Offsets::Zero();
   o(1) = 2e-3;
   test::AllocationScope scope;
@@ -47,10 +50,82 @@ TEST(SensedCurvatureFeedback, ReadsTheModeItIsGivenAndTellsThePipelineAndTheEsti
   fb.note_advance(0.0, 0.005, ptf::Curvature(1.0, 2.0), o);
   EXPECT_EQ(scope.count(), 0u);
   SensedCurvatureFeedback rec;
-  rec.configure(CurvatureFeedback::kReconstructed, model, 0.05, pipe);
+  rec.configure(CurvatureFeedback::kReconstructed, model, 0.05, GainBiasEstimatorConfig{}, pipe);
   EXPECT_EQ(rec.read(o), pipe.estimate().tip_curvature);
   EXPECT_STREQ(to_string(CurvatureFeedback::kModelCorrected), "model_corrected");
   EXPECT_FALSE(bench_realizable(CurvatureFeedback::kPotential));
+}
+
+}  // namespace
+}  // namespace pbn
+
+namespace pbn {
+namespace {
+
+struct Fit {
+  PbnModel model;
+  GainBiasEstimator est;
+  explicit Fit(GainBiasEstimatorConfig c = {}) {
+    model.configure(paper::table4_ladrc().needle);
+    est.configure(model, c);
+  }
+};
+
+TEST(GainBiasEstimator, FitsAnUnknownGainAndBiasFromTheDelayedReadingsOfTheTipSet) {
+  Fit f;
+  const double b = 1.3;
+  const ptf::Curvature d(0.4, -0.3);
+  // Advances of 5 mm with changing configurations; the set reads each arc later.
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(-40.0, 40.0);
+  std::normal_distribution<double> noise(0.0, 0.05);
+  std::vector<ptf::Curvature> m;
+  for (int k = 0; k < 12; ++k) {
+    m.emplace_back(u(rng), u(rng));
+    f.est.note_advance(0.005 * k, 0.005 * (k + 1), m.back());
+  }
+  test::AllocationScope scope;
+  for (double s = 0.0; s < 0.06; s += 0.25e-3) {
+    const ptf::Curvature z = b * m[static_cast<std::size_t>(s / 0.005)] + d + ptf::Curvature(noise(rng), noise(rng));
+    (void)f.est.measure(s, z);
+  }
+  EXPECT_EQ(scope.count(), 0u);
+  EXPECT_NEAR(f.est.gain(), b, 2e-3);
+  EXPECT_LT(test::max_abs_diff(f.est.bias(), d), 0.05);
+  EXPECT_EQ(f.est.updates(), 120) << "one sample per 0.5 mm of new arc, not per reading";
+  Offsets o = Offsets::Zero();
+  o(0) = 2e-3;
+  EXPECT_LT(test::max_abs_diff(f.est.estimate(o), b * f.model.curvature(o) + d), 0.06);
+}
+
+TEST(GainBiasEstimator, AStraightRunTeachesTheBiasOnlyAndTheGainStaysWithinItsBounds) {
+  GainBiasEstimatorConfig c;
+  c.b_max = 2.0;
+  Fit f(c);
+  f.est.note_advance(0.0, 0.05, ptf::Curvature(0.1, 0.0));  // |m| below the excitation threshold
+  for (double s = 0.0; s < 0.05; s += 0.5e-3) (void)f.est.measure(s, ptf::Curvature(0.9, 0.2));
+  EXPECT_DOUBLE_EQ(f.est.gain(), 1.0) << "no information on the gain: it keeps its prior";
+  EXPECT_EQ(f.est.gain_updates(), 0);
+  EXPECT_NEAR(f.est.bias().x(), 0.8, 0.02);
+  // A gross outlier cannot take the gain beyond its bound.
+  f.est.note_advance(0.05, 0.06, ptf::Curvature(10.0, 0.0));
+  for (double s = 0.05; s < 0.06; s += 0.5e-3) (void)f.est.measure(s, ptf::Curvature(500.0, 0.0));
+  EXPECT_LE(f.est.gain(), 2.0);
+  f.est.reset();
+  EXPECT_DOUBLE_EQ(f.est.gain(), 1.0);
+  EXPECT_EQ(f.est.updates(), 0);
+}
+
+TEST(GainBiasEstimator, SettingsOutOfRangeAreRefusedNamingTheKey) {
+  PbnModel model;
+  model.configure(paper::table4_ladrc().needle);
+  GainBiasEstimator est;
+  GainBiasEstimatorConfig c;
+  c.memory_m = 0.1e-3;
+  EXPECT_THROW_MSG(est.configure(model, c), "sensor.adaptive_memory_mm");
+  c = {};
+  c.b_min = 1.2;
+  EXPECT_THROW_MSG(est.configure(model, c), "sensor.adaptive_gain_min");
 }
 
 }  // namespace

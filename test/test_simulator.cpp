@@ -11,6 +11,7 @@ namespace pbn {
 namespace {
 
 const std::string kDir = std::string(PBN_SOURCE_DIR) + "/scenarios/";
+Scenario load_scenario_text_roundtrip(const Scenario& s) { return parse_scenario(to_toml(s), "roundtrip.toml"); }
 
 TEST(Simulator, PaperLadrcSettlesAndTracksWithinTableIII) {
   const SimResult r = simulate(load_scenario(kDir + "paper-ladrc.toml"), false);
@@ -134,6 +135,46 @@ TEST(Simulator, TheBenchsFeedbackReconstructedCurvatureAlsoRuns) {
   const SimResult r = simulate(sc, false);
   EXPECT_TRUE(r.metrics.physics_ok());
   EXPECT_GT(r.metrics.cycles, 10);
+}
+
+// The feedback a bench can compute with the needle's gain 30 % above the model: the fitted gain
+// keeps the loop on the path where eq. (3) with b0 plus a residual loses it (docs/bench.md).
+TEST(Simulator, TheAdaptiveFeedbackFollowsTheTableIIPathWithAThirtyPercentGainError) {
+  Scenario sc = default_scenario();
+  sc.plant.b = 1.3;
+  sc.run.curvature_feedback = CurvatureFeedback::kAdaptive;
+  const SimResult a = simulate(sc, false);
+  sc.run.curvature_feedback = CurvatureFeedback::kModelCorrected;
+  const SimResult m = simulate(sc, false);
+  EXPECT_TRUE(a.metrics.physics_ok());
+  EXPECT_LT(a.metrics.true_mean_m, 0.5e-3) << "adaptive";
+  EXPECT_LT(a.metrics.true_target_m, 0.5e-3);
+  EXPECT_GT(a.metrics.settle_depth_m, 0.0) << "it settles";
+  EXPECT_GT(m.metrics.true_mean_m, 2e-3) << "model_corrected (the previous bench feedback) does not hold the path";
+  EXPECT_EQ(a.metrics.curvature_feedback, CurvatureFeedback::kAdaptive);
+  EXPECT_NE(metrics_json(a.metrics, false).find("\"curvature_feedback\": \"adaptive\""), std::string::npos);
+}
+
+TEST(Simulator, AdaptiveFeedbackSettingsAreReadAndCheckedWithTheirKey) {
+  const std::string base = "[path]\nsections = [ { length_mm = 50.0 } ]\n[sensor]\ncurvature_feedback = \"adaptive\"\n";
+  const Scenario sc = parse_scenario(base + "adaptive_memory_mm = 40\nadaptive_gain_max = 2\n", "a.toml");
+  EXPECT_EQ(sc.run.curvature_feedback, CurvatureFeedback::kAdaptive);
+  EXPECT_DOUBLE_EQ(sc.run.adaptive.memory_m, 0.04);
+  EXPECT_DOUBLE_EQ(sc.run.adaptive.b_max, 2.0);
+  EXPECT_EQ(load_scenario_text_roundtrip(sc).run.adaptive.memory_m, 0.04);
+  try {
+    (void)parse_scenario(base + "adaptive_gain_min = 1.5\n", "a.toml");
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("a.toml:5:21: sensor.adaptive_gain_min = 1.5 is out of range: allowed (0, 1)"), std::string::npos)
+        << e.what();
+  }
+  try {
+    (void)parse_scenario(base + "adaptive_memory_mm = 2\nadaptive_spacing_mm = 3\n", "a.toml");
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("sensor.adaptive_memory_mm"), std::string::npos) << e.what();
+  }
 }
 
 TEST(Simulator, OutputsCarryTheDocumentedKeysAndColumns) {

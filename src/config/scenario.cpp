@@ -82,6 +82,12 @@ Eigen::Matrix4d Mission::start_pose() const {
 
 void validate(const Mission& s) {
   s.sensor.validate();
+  {
+    PbnModel model;
+    model.configure(s.controller.needle);
+    GainBiasEstimator probe;
+    probe.configure(model, s.run.adaptive);  // names sensor.adaptive_* and its range
+  }
   if (s.target.enabled) {
     Controller c;
     c.configure(s.controller, nullptr);
@@ -269,10 +275,28 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
   }
 
   // [sensor]
-  if (const toml::table* se = r.table(
-          "sensor", {"wavelength_noise_pm", "temperature_offset_K", "drop_probability", "spurious_per_channel", "dead_core",
-                     "grating_average", "lead_out_mm", "memory_cell_mm", "memory_length_mm", "memory_process_noise", "curvature_feedback",
-                     "residual_alpha", "pose_feedback", "lead_out_from_steering", "temperature_drift_K_per_min", "reference_file"})) {
+  if (const toml::table* se = r.table("sensor", {"wavelength_noise_pm",
+                                                 "temperature_offset_K",
+                                                 "drop_probability",
+                                                 "spurious_per_channel",
+                                                 "dead_core",
+                                                 "grating_average",
+                                                 "lead_out_mm",
+                                                 "memory_cell_mm",
+                                                 "memory_length_mm",
+                                                 "memory_process_noise",
+                                                 "curvature_feedback",
+                                                 "residual_alpha",
+                                                 "adaptive_memory_mm",
+                                                 "adaptive_spacing_mm",
+                                                 "adaptive_gain_min",
+                                                 "adaptive_gain_max",
+                                                 "adaptive_min_excitation_per_m",
+                                                 "adaptive_measurement_sigma_per_m",
+                                                 "pose_feedback",
+                                                 "lead_out_from_steering",
+                                                 "temperature_drift_K_per_min",
+                                                 "reference_file"})) {
     if (r.number(se, "sensor", "wavelength_noise_pm", v, 0.0, 1000.0)) {
       s.noise.wavelength_noise_pm = v;
       s.sensor.wavelength_noise_pm = std::max(v, 0.1);
@@ -300,10 +324,18 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
     if (r.number(se, "sensor", "memory_length_mm", v, 0.0, 5000.0, true)) s.sensor.memory_length_m = mm_to_m(v);
     r.number(se, "sensor", "memory_process_noise", s.sensor.memory_process_noise, 0.0, 1e6);
     std::string str;
-    if (r.string(se, "sensor", "curvature_feedback", str, {"potential", "reconstructed", "model_corrected"}))
+    if (r.string(se, "sensor", "curvature_feedback", str, {"potential", "reconstructed", "model_corrected", "adaptive"}))
       s.run.curvature_feedback = str == "potential"       ? CurvatureFeedback::kPotential
                                  : str == "reconstructed" ? CurvatureFeedback::kReconstructed
+                                 : str == "adaptive"      ? CurvatureFeedback::kAdaptive
                                                           : CurvatureFeedback::kModelCorrected;
+    GainBiasEstimatorConfig& ad = s.run.adaptive;
+    if (r.number(se, "sensor", "adaptive_memory_mm", v, 1.0, 10000.0)) ad.memory_m = mm_to_m(v);
+    if (r.number(se, "sensor", "adaptive_spacing_mm", v, 0.0, 10.0, true)) ad.spacing_m = mm_to_m(v);
+    r.number(se, "sensor", "adaptive_gain_min", ad.b_min, 0.0, 1.0, true, true);
+    r.number(se, "sensor", "adaptive_gain_max", ad.b_max, 1.0, 100.0, true);
+    r.number(se, "sensor", "adaptive_min_excitation_per_m", ad.min_excitation_per_m, 0.0, 100.0);
+    r.number(se, "sensor", "adaptive_measurement_sigma_per_m", ad.measurement_sigma_per_m, 0.0, 100.0, true);
     r.number(se, "sensor", "residual_alpha", s.run.residual_alpha, 0.0, 1.0, true);
     if (r.string(se, "sensor", "pose_feedback", str, {"reconstructed", "true"}))
       s.sim.pose_feedback = str == "true" ? PoseFeedback::kTrue : PoseFeedback::kReconstructed;
@@ -490,11 +522,11 @@ std::string to_toml(const Scenario& s) {
     << "\nlead_out_from_steering = " << (s.sensor.lead_out_from_steering ? "true" : "false")
     << "\nlead_out_mm = " << m_to_mm(s.sensor.lead_out_m) << "\nmemory_cell_mm = " << m_to_mm(s.sensor.memory_cell_m)
     << "\nmemory_length_mm = " << m_to_mm(s.sensor.memory_length_m) << "\nmemory_process_noise = " << s.sensor.memory_process_noise
-    << "\ncurvature_feedback = \""
-    << (s.run.curvature_feedback == CurvatureFeedback::kPotential       ? "potential"
-        : s.run.curvature_feedback == CurvatureFeedback::kReconstructed ? "reconstructed"
-                                                                        : "model_corrected")
-    << "\"\nresidual_alpha = " << s.run.residual_alpha << "\npose_feedback = \""
+    << "\ncurvature_feedback = \"" << to_string(s.run.curvature_feedback) << "\"\nresidual_alpha = " << s.run.residual_alpha
+    << "\nadaptive_memory_mm = " << m_to_mm(s.run.adaptive.memory_m) << "\nadaptive_spacing_mm = " << m_to_mm(s.run.adaptive.spacing_m)
+    << "\nadaptive_gain_min = " << s.run.adaptive.b_min << "\nadaptive_gain_max = " << s.run.adaptive.b_max
+    << "\nadaptive_min_excitation_per_m = " << s.run.adaptive.min_excitation_per_m
+    << "\nadaptive_measurement_sigma_per_m = " << s.run.adaptive.measurement_sigma_per_m << "\npose_feedback = \""
     << (s.sim.pose_feedback == PoseFeedback::kTrue ? "true" : "reconstructed") << "\"\n";
   o << "\n[disturbance]\nbias_per_m = " << s.plant.bias_per_m << "\nbias_correlation_mm = " << m_to_mm(s.plant.bias_correlation_m) << "\n";
   if (s.plant.layer_depth_m >= 0.0) o << "layer_depth_mm = " << m_to_mm(s.plant.layer_depth_m) << "\n";

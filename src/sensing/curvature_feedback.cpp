@@ -7,12 +7,15 @@ const char* to_string(CurvatureFeedback f) noexcept {
     case CurvatureFeedback::kPotential: return "potential";
     case CurvatureFeedback::kReconstructed: return "reconstructed";
     case CurvatureFeedback::kModelCorrected: return "model_corrected";
+    case CurvatureFeedback::kAdaptive: return "adaptive";
   }
   return "?";
 }
 
-void SensedCurvatureFeedback::configure(CurvatureFeedback mode, const PbnModel& model, double residual_alpha, SensingPipeline& pipeline) {
+void SensedCurvatureFeedback::configure(CurvatureFeedback mode, const PbnModel& model, double residual_alpha,
+                                        const GainBiasEstimatorConfig& adaptive, SensingPipeline& pipeline) {
   estimator_.configure(model, residual_alpha);
+  adaptive_.configure(model, adaptive);
   mode_ = mode;
   model_ = &model;
   pipe_ = &pipeline;
@@ -20,12 +23,15 @@ void SensedCurvatureFeedback::configure(CurvatureFeedback mode, const PbnModel& 
 
 ptf::Curvature SensedCurvatureFeedback::read(const Offsets& o_current) noexcept {
   if (mode_ == CurvatureFeedback::kReconstructed) return pipe_->estimate().tip_curvature;
+  if (mode_ == CurvatureFeedback::kAdaptive) return adaptive_.estimate(o_current);
   return estimator_.estimate(o_current);  // kModelCorrected (kPotential: a subclass reads the oracle)
 }
 
 void SensedCurvatureFeedback::note_advance(double from_m, double to_m, const ptf::Curvature& c_steer, const Offsets& o) noexcept {
-  pipe_->note_advance(from_m, to_m, c_steer);                   // the lead-out follows what was steered
-  estimator_.note_advance(from_m, to_m, model_->curvature(o));  // eq. (3) with b0 along the arc
+  pipe_->note_advance(from_m, to_m, c_steer);           // the lead-out follows what was steered
+  const ptf::Curvature c_model = model_->curvature(o);  // eq. (3) with b0 along the arc
+  estimator_.note_advance(from_m, to_m, c_model);
+  adaptive_.note_advance(from_m, to_m, c_model);
 }
 
 }  // namespace pbn

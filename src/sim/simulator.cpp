@@ -99,7 +99,7 @@ SimResult simulate(const Scenario& sc, bool keep) {
   const FbgForwardModel::ShapeFunction shape = plant.shape();
   const ptf::Frame& F = plant.tip();  // the true tip
   SimulatedFeedback feedback([&] { return read_potential(potential(s, depth)); });
-  feedback.configure(sc.run.curvature_feedback, model, sc.run.residual_alpha, pipe);
+  feedback.configure(sc.run.curvature_feedback, model, sc.run.residual_alpha, sc.run.adaptive, pipe);
   InsertionCycle seq;
   seq.configure(sc.controller, target_mode ? nullptr : &*path, rules, feedback);
   const Controller& ctl = seq.controller();

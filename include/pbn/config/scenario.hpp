@@ -56,7 +56,8 @@ struct RunConfig {
   double llc_tolerance_per_m = 0.05;  ///< the low-level loop ends when |c^d - c| is below this...
   double llc_min_s = 0.0;             ///< ...and at least this long has passed
   CurvatureFeedback curvature_feedback = CurvatureFeedback::kPotential;
-  double residual_alpha = 0.05;  ///< kModelCorrected: the residual filter's weight per sample
+  double residual_alpha = 0.05;      ///< kModelCorrected: the residual filter's weight per sample
+  GainBiasEstimatorConfig adaptive;  ///< kAdaptive: the gain and bias fit (sensor.adaptive_*)
 };
 
 struct TargetConfig {

@@ -6,6 +6,7 @@
 // on_estimate() after each interrogator sample. Real-time safe after configure().
 
 #include "pbn/control/insertion_cycle.hpp"
+#include "pbn/sensing/gain_bias_estimator.hpp"
 #include "pbn/sensing/pipeline.hpp"
 #include "pbn/sensing/potential_estimator.hpp"
 
@@ -18,10 +19,13 @@ enum class CurvatureFeedback : std::uint8_t {
                    ///< An oracle: no bench can read it (the simulator supplies it).
   kReconstructed,  ///< the sensing pipeline's tip curvature (the body at the tip FBG set), as is
   /// eq. (3) with b0 for the current offsets plus a residual learned where the tip set later
-  /// reads the arc each advance made (PotentialCurvatureEstimator): what the bench can measure
+  /// reads the arc each advance made (PotentialCurvatureEstimator)
   kModelCorrected,
+  /// eq. (3) with a gain and a bias fitted online (recursive least squares) from the same
+  /// delayed readings (GainBiasEstimator): robust to an unknown needle gain
+  kAdaptive,
 };
-/// "potential", "reconstructed", "model_corrected".
+/// "potential", "reconstructed", "model_corrected", "adaptive".
 const char* to_string(CurvatureFeedback f) noexcept;
 /// Whether a bench can compute it (every mode but the simulator's oracle).
 constexpr bool bench_realizable(CurvatureFeedback f) noexcept { return f != CurvatureFeedback::kPotential; }
@@ -29,24 +33,34 @@ constexpr bool bench_realizable(CurvatureFeedback f) noexcept { return f != Curv
 class SensedCurvatureFeedback : public CurvatureFeedbackSource {
  public:
   /// mode kPotential is accepted for a subclass that supplies the oracle's read().
-  void configure(CurvatureFeedback mode, const PbnModel& model, double residual_alpha, SensingPipeline& pipeline);
-  /// A new insertion (after a tare): the estimator forgets its residual.
-  void reset() noexcept { estimator_.reset(); }
-  /// Each new estimate of the pipeline: the estimator learns from what the tip set read.
+  void configure(CurvatureFeedback mode, const PbnModel& model, double residual_alpha, const GainBiasEstimatorConfig& adaptive,
+                 SensingPipeline& pipeline);
+  /// A new insertion (after a tare): the estimators forget what they learned.
+  void reset() noexcept {
+    estimator_.reset();
+    adaptive_.reset();
+  }
+  /// Each new estimate of the pipeline: the estimators learn from what the tip set read.
   void on_estimate(const ShapeEstimate& e) noexcept {
-    if (e.deepest_measured_m >= 0.0) estimator_.measure(e.deepest_measured_m, e.tip_curvature);
+    if (e.deepest_measured_m < 0.0) return;
+    estimator_.measure(e.deepest_measured_m, e.tip_curvature);
+    // The lead-out follows the newest fit, so that the reconstructed tip is not wrong by the same gain error.
+    if (adaptive_.measure(e.deepest_measured_m, e.tip_curvature) && mode_ == CurvatureFeedback::kAdaptive)
+      pipe_->restate_steering(adaptive_.spans(), adaptive_.gain(), adaptive_.bias());
   }
   ptf::Curvature read(const Offsets& o_current) noexcept override;
   void note_advance(double from_m, double to_m, const ptf::Curvature& c_steer, const Offsets& o) noexcept override;
 
   CurvatureFeedback mode() const { return mode_; }
   const PotentialCurvatureEstimator& estimator() const { return estimator_; }
+  const GainBiasEstimator& adaptive() const { return adaptive_; }
 
  private:
   CurvatureFeedback mode_ = CurvatureFeedback::kModelCorrected;
   const PbnModel* model_ = nullptr;
   SensingPipeline* pipe_ = nullptr;
   PotentialCurvatureEstimator estimator_;
+  GainBiasEstimator adaptive_;
 };
 
 }  // namespace pbn

@@ -52,6 +52,15 @@ class SensingPipeline {
   /// Records that the needle advanced from arc length from_m to to_m steering with curvature c
   /// (for sensor.lead_out_from_steering). Real-time safe.
   void note_advance(double from_m, double to_m, const ptf::Curvature& c) noexcept { steered_.add(from_m, to_m, c); }
+  /// The lead-out's curvatures restated with a newer estimate: gain x each span's model
+  /// curvature + bias (model_spans: the same advances, with eta Pi o). Real-time safe.
+  void restate_steering(const LeadOutHistory& model_spans, double gain, const ptf::Curvature& bias) noexcept {
+    steered_ = model_spans;
+    for (int k = 0; k < steered_.count; ++k) {
+      auto& sp = steered_.spans[static_cast<std::size_t>((steered_.head - 1 - k + LeadOutHistory::kCapacity) % LeadOutHistory::kCapacity)];
+      sp.c = gain * sp.c + bias;
+    }
+  }
 
   const ShapeEstimate& estimate() const { return estimate_; }
   const SensingCounters& counters() const { return counters_; }
