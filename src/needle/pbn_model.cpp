@@ -12,7 +12,6 @@ void PbnModel::configure(const PbnConfig& c) {
   if (!(c.eta_per_m2 > 0.0) || !std::isfinite(c.eta_per_m2))
     throw std::invalid_argument("needle.eta_per_m_per_mm must be > 0 (got " + std::to_string(units::per_m2_to_per_m_per_mm(c.eta_per_m2)) +
                                 ")");
-  if (!(c.b > 0.0) || !std::isfinite(c.b)) throw std::invalid_argument("needle.b must be > 0 (got " + std::to_string(c.b) + ")");
   if (!(c.o_max_m > 0.0) || !std::isfinite(c.o_max_m))
     throw std::invalid_argument("needle.o_max_mm must be > 0 (got " + std::to_string(units::m_to_mm(c.o_max_m)) + ")");
   if (!(c.centroid_radius_m >= 0.0) || !std::isfinite(c.centroid_radius_m))

@@ -11,7 +11,6 @@ void NeedlePlant::configure(const PlantConfig& plant, const PbnModel& model, con
                             std::mt19937_64& rng) {
   cfg_ = plant;
   model_ = &model;
-  b0_ = model.config().b;
   // The slowly varying bias: a first-order Gauss-Markov process in depth (two independent
   // components, RMS sigma, correlation length ell), sampled every 1 mm.
   const double dz = 1e-3, sigma = plant.bias_per_m, ell = plant.bias_correlation_m;
@@ -38,7 +37,7 @@ Eigen::Vector2d NeedlePlant::bias_at(double depth) const {
 ptf::Curvature NeedlePlant::potential(const Offsets& s_pos, double depth) const {
   const Offsets o = relative_offsets(s_pos);
   const bool beyond = cfg_.layer_depth_m >= 0.0 && depth > cfg_.layer_depth_m;
-  ptf::Curvature c = cfg_.b * (beyond ? cfg_.layer_b : 1.0) * model_->curvature(o) / b0_;  // eq. (3), true gain
+  ptf::Curvature c = cfg_.b * (beyond ? cfg_.layer_b : 1.0) * model_->curvature(o);  // eq. (3), the true gain b
   c += bias_at(depth);
   if (beyond) c += cfg_.layer_step_per_m;
   if (cfg_.tendon_per_m_per_mm != 0.0) {

@@ -29,7 +29,6 @@ struct PbnConfig {
   std::array<double, kSegments> position_rad{
       {1.0 * 0.78539816339744830962, 3.0 * 0.78539816339744830962, 5.0 * 0.78539816339744830962, 7.0 * 0.78539816339744830962}};
   double eta_per_m2 = 3000.0;  ///< eta of eq. (3): curvature per offset [1/m per m] (3 (1/m)/mm)
-  double b = 1.0;              ///< b of eq. (3), the control gain ("unity in our system")
   double o_max_m = 30e-3;      ///< o_max, the largest relative offset [m] (Table IV: 30 mm)
   /// Distance of a segment's centroid from the needle axis [m]: for four quadrant segments of a
   /// 2.5 mm needle, 4 sqrt(2) R / (3 pi) = 0.75 mm.
@@ -52,11 +51,13 @@ class PbnModel {
   /// offset QP then has the closed-form solution of QpMethod::kExact.
   bool antipodal() const { return antipodal_; }
 
-  /// eq. (3) integrated without disturbance: c = b eta Pi o.
-  ptf::Curvature curvature(const Offsets& o) const { return config_.b * (eta_pi_ * o); }
-  /// eq. (3) discretised: the curvature change b eta Pi (o_next - o) plus the disturbance change.
+  /// eq. (3) integrated without disturbance, with the model's unit gain: c = eta Pi o. The gain b
+  /// of eq. (3) is the plant's (PlantConfig::b, key needle.b); the controller's model of it is
+  /// the ESO's b0 (AdrcConfig::b0, controller.b0).
+  ptf::Curvature curvature(const Offsets& o) const { return eta_pi_ * o; }
+  /// eq. (3) discretised: the curvature change eta Pi (o_next - o) plus the disturbance change.
   ptf::Curvature curvature_change(const Offsets& o, const Offsets& o_next, const ptf::Curvature& d_omega = ptf::Curvature::Zero()) const {
-    return config_.b * (eta_pi_ * (o_next - o)) + d_omega;
+    return eta_pi_ * (o_next - o) + d_omega;
   }
   /// Unit vector of segment i's centroid in the cross-section (N1, N2 components).
   Eigen::Vector2d segment_direction(int i) const { return seg_dir_.col(i); }

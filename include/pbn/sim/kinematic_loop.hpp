@@ -41,8 +41,8 @@ struct KinematicSample {
 
 struct TrackingMetrics {
   double mean_m = 0.0, std_m = 0.0, max_m = 0.0;  ///< e_pos over depth >= settle (Table III)
-  double target_m = 0.0;         ///< e_pos at the final tip (Table III's "target", as in the simulator and the bench)
-  double goal_distance_m = 0.0;  ///< |final tip - path end|
+  double target_m = 0.0;                          ///< e_pos at the final tip (Table III's "target", as in the simulator and the bench)
+  double goal_distance_m = 0.0;                   ///< |final tip - path end|
   double settle_depth_m = -1.0;                   ///< depth after which e_pos stays < 0.5 mm; -1 if never
   int samples = 0;
 };

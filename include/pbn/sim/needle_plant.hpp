@@ -42,7 +42,6 @@ class NeedlePlant {
  private:
   PlantConfig cfg_;
   const PbnModel* model_ = nullptr;
-  double b0_ = 1.0;
   std::vector<Eigen::Vector2d> bias_;  // every 1 mm
   std::vector<ptf::Curvature> hist_;
   ptf::Frame tip_;
