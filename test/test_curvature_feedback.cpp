@@ -65,7 +65,7 @@ namespace {
 struct Fit {
   PbnModel model;
   GainBiasEstimator est;
-  explicit Fit(GainBiasEstimatorConfig c = {}) {
+  explicit Fit(const GainBiasEstimatorConfig& c = {}) {
     model.configure(paper::table4_ladrc().needle);
     est.configure(model, c);
   }

@@ -62,10 +62,13 @@ void DriveNetwork::poll(double t, int max_frames) noexcept {
 void DriveNetwork::cycle(double t) noexcept {
   if (bus_->state() == can::BusState::kBusOff) return;
   for (DriveLink& l : links_) l.cycle(t, *bus_);
-  bus_->send(sync_frame());
+  // A SYNC or heartbeat that cannot be queued is counted; the drives' own sends fault on a full
+  // queue (DriveLink), and a drive that misses the master's heartbeat stops by itself.
+  if (bus_->send(sync_frame()) != can::SendStatus::kOk) ++counters_.send_failures;
   ++counters_.syncs;
   if (t >= next_heartbeat_s_) {
-    bus_->send(heartbeat(static_cast<std::uint8_t>(master_.master_node_id), NmtState::kOperational));
+    if (bus_->send(heartbeat(static_cast<std::uint8_t>(master_.master_node_id), NmtState::kOperational)) != can::SendStatus::kOk)
+      ++counters_.send_failures;
     next_heartbeat_s_ = t + master_.master_heartbeat_s;
   }
 }

@@ -91,7 +91,7 @@ std::uint16_t SimulatedDrive::statusword() const {
 }
 
 void SimulatedDrive::send(const can::Frame& f, can::Bus& bus) noexcept {
-  if (!silent_) bus.send(f);
+  if (!silent_) (void)bus.send(f);  // a simulated drive's frame lost on a full bus is lost, as on a real bus
 }
 
 void SimulatedDrive::power_on(double t) noexcept {

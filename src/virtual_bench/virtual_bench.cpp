@@ -157,7 +157,7 @@ void VirtualBench::inject(VirtualFault& fl, double t) {
     e.flags = can::Frame::kError;
     e.id = can::err::kBusOff;
     e.len = 8;
-    raw_.send(e);
+    (void)raw_.send(e);  // the injected error frame; a full queue would only delay the fault
     gate_->blocked = true;
     busoff_until_ = t + (fl.args.empty() ? 0.3 : std::stod(fl.args[0]));
   } else if (fl.kind == "loss") {
@@ -198,7 +198,7 @@ void VirtualBench::step(double t) {
     e.flags = can::Frame::kError;
     e.id = can::err::kRestarted;
     e.len = 8;
-    raw_.send(e);
+    (void)raw_.send(e);
     char b[96];
     std::snprintf(b, sizeof b, "[%9.3f s] bus restarted (CAN_ERR_RESTARTED)", t);
     events_.push_back(b);

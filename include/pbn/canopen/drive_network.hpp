@@ -14,6 +14,7 @@ constexpr int kDrives = 4;
 
 struct NetworkCounters {
   std::uint64_t syncs = 0, frames_in = 0, foreign_frames = 0, error_frames = 0;
+  std::uint64_t send_failures = 0;  ///< SYNC or heartbeat frames the bus did not take
 };
 
 class DriveNetwork {
