@@ -24,9 +24,11 @@ struct InProcessBench {
   long cycles = 0;
   bool count = false;
 
-  explicit InProcessBench(int port, std::vector<VirtualFault> faults = {}, const std::vector<NoGoZone>& zones = {})
+  explicit InProcessBench(int port, std::vector<VirtualFault> faults = {}, const std::vector<NoGoZone>& zones = {},
+                          double max_tracking_error_m = -1.0)
       : cfg(load_bench_config(std::string(PBN_SOURCE_DIR) + "/config/virtual-bench.toml")) {
     cfg.mission.safety.zones = zones;
+    if (max_tracking_error_m > 0.0) cfg.safety.max_tracking_error_m = max_tracking_error_m;
     cfg.interrogator.port = port + 2;
     cfg.virtual_bench.interrogator_target = "127.0.0.1:" + std::to_string(port + 2);
     ctl_bus = std::make_unique<can::UdpBus>(port, "127.0.0.1", port + 1);
@@ -92,6 +94,20 @@ TEST(BenchController, HoldsOnStaleInterrogatorDataAndResumesWhereItStopped) {
   }
   EXPECT_EQ(b.bench.state(), BenchState::kDone) << b.bench.fault_message();
   EXPECT_EQ(b.bench.metrics().holds, 1);
+}
+
+TEST(BenchController, ATipOffThePathStopsTheInsertionWithTheErrorAndTheDepth) {
+  // The needle starts 2.1 mm from the path (1.5 mm / 1.5 mm): with a 1 mm limit the first
+  // reconstructed tip of the insertion is too far, and the run may not end "done".
+  InProcessBench b(47640, {}, {}, 1e-3);
+  while (b.step()) {
+  }
+  EXPECT_EQ(b.bench.state(), BenchState::kFault);
+  EXPECT_EQ(b.bench.exit_code(), exit_code::kFaultSafe);
+  const std::string m = b.bench.fault_message();
+  EXPECT_NE(m.find("the reconstructed tip is 2.1"), std::string::npos) << m;
+  EXPECT_NE(m.find("limit 1.00 mm, safety.max_tracking_error_mm"), std::string::npos) << m;
+  EXPECT_TRUE(b.vb->drives_stopped());
 }
 
 TEST(BenchController, ADriveFaultQuickStopsEveryDriveAndNamesTheNode) {

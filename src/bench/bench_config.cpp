@@ -120,8 +120,9 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
     r.number(t, "lcm", "drives_hz", c.lcm.drives_hz, 0.0, 1000.0);
     r.number(t, "lcm", "stats_hz", c.lcm.stats_hz, 0.0, 100.0);
   }
-  if (const toml::table* t =
-          r.table("safety", {"speed_margin", "offset_tolerance_mm", "position_tolerance_mm", "settle_timeout_s", "safe_state_timeout_s"})) {
+  if (const toml::table* t = r.table("safety", {"speed_margin", "offset_tolerance_mm", "position_tolerance_mm", "settle_timeout_s",
+                                                "safe_state_timeout_s", "max_tracking_error_mm"})) {
+    if (r.number(t, "safety", "max_tracking_error_mm", v, 0.0, 100.0, true)) c.safety.max_tracking_error_m = mm_to_m(v);
     r.number(t, "safety", "speed_margin", c.safety.speed_margin, 1.0, 2.0);
     if (r.number(t, "safety", "offset_tolerance_mm", v, 0.0, 1.0)) c.safety.offset_tolerance_m = mm_to_m(v);
     if (r.number(t, "safety", "position_tolerance_mm", v, 0.0, 1.0, true)) c.safety.position_tolerance_m = mm_to_m(v);

@@ -99,6 +99,13 @@ void BenchController::on_sample(double t) noexcept {
   // Metrics: the reconstructed tip's distance to the path (Table III's e_pos).
   const double e_pos = path_->closest_point(e.tip_pose.block<3, 1>(0, 3)).distance_m;
   metrics_.final_e_m = e_pos;
+  // Tracking-error supervision: a needle off its path is stopped, whatever its loop believes.
+  if (e_pos > cfg_.safety.max_tracking_error_m && (state_ == BenchState::kProgramming || state_ == BenchState::kAdvancing)) {
+    fault(t, "tracking-error",
+          "the reconstructed tip is %.2f mm from the path at %.1f mm depth (limit %.2f mm, safety.max_tracking_error_mm); quick stop",
+          m_to_mm(e_pos), m_to_mm(e.tip_depth_m), m_to_mm(cfg_.safety.max_tracking_error_m));
+    return;
+  }
   if (e.tip_depth_m >= cfg_.mission.run.settle_m && (state_ == BenchState::kProgramming || state_ == BenchState::kAdvancing)) {
     metrics_.sum_e_m += e_pos;
     metrics_.sum_e2_m2 += e_pos * e_pos;

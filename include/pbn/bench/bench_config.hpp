@@ -40,6 +40,9 @@ struct BenchSafety {
   double settle_timeout_s = 2.0;        ///< to reach it
   double safe_state_timeout_s = 1.0;    ///< every drive stopped within this after a fault
   double advance_check_step_m = 1e-3;   ///< capsule length along the predicted advance
+  /// The reconstructed tip farther than this from the path during the insertion: fault (quick
+  /// stop, safe state); a run that left the path never ends "done" [m].
+  double max_tracking_error_m = 3e-3;
 };
 
 struct VirtualBenchConfig {
