@@ -192,10 +192,7 @@ void BenchController::start_cycle(double t) noexcept {
 
 void BenchController::start_tick(double t) noexcept {
   const TickAction action = seq_.tick(relative_offsets(actual_distal()), &s_cmd_m_);  // the feedback, eq. (7)-(13), Algorithm 2
-  metrics_.saturated_ticks = seq_.counters().saturated_ticks;
   if (action == TickAction::kAdvance) {
-    metrics_.llc_ticks = seq_.counters().llc_ticks;
-    metrics_.programming_s = seq_.counters().programming_s;
     start_advance(t);
     return;
   }
@@ -236,7 +233,6 @@ void BenchController::run_phase(double t) noexcept {
       s_cmd_m_ = profile_.advance_end();
       seq_.end_advance();
       metrics_.advance_s += profile_.elapsed_s(t);
-      metrics_.cycles = seq_.counters().cycles;
       start_cycle(t);
       break;
     case AdvanceProgress::kTimedOut:
@@ -291,7 +287,6 @@ void BenchController::send_cycle(double t) noexcept {
     profile_.at(t, s_cmd_m_, p, v);
     const Offsets l = seq_.insertion_from_distal(p);
     if (!guard_.check(t, p, v, l, home_m_)) {
-      metrics_.guard_rejections = guard_.rejections();
       fault_with(t, "command-guard", guard_.why());  // nothing was sent
     } else {
       for (int i = 0; i < kSegments; ++i) net_.link(i).set_target(l(i) + home_m_[static_cast<std::size_t>(i)]);

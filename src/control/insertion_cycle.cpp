@@ -31,7 +31,6 @@ void InsertionCycle::configure(const ControllerConfig& controller, const Referen
   ctl_.configure(controller, path);
   rules_ = rules;
   feedback_ = &feedback;
-  h_s_ = controller.adrc.h_s;
   reset(ptf::Curvature::Zero());
 }
 
@@ -102,8 +101,9 @@ void InsertionCycle::observe(const Offsets& o_after, bool executed) noexcept {
   o_after_ = o_after;
   u_ach_ = ctl_.achieved_input(o_before_, o_after);
   ctl_.llc_observe(c_meas_, u_ach_);  // eq. (9)/(10) with the achieved u (anti-windup on the physical input)
-  remaining_s_ = executed ? std::max(0.0, prog_.programming_s - h_s_) : 0.0;
-  t_prog_ += h_s_;
+  const double h = ctl_.config().adrc.h_s;
+  remaining_s_ = executed ? std::max(0.0, prog_.programming_s - h) : 0.0;
+  t_prog_ += h;
   ++ticks_;
 }
 
@@ -114,7 +114,7 @@ void InsertionCycle::observe_reached() noexcept {
   if (r.valid) ctl_.llc_observe(c_meas_, r.u_achieved);
   u_ach_ = r.u_achieved;
   remaining_s_ = 0.0;
-  t_prog_ += h_s_;
+  t_prog_ += ctl_.config().adrc.h_s;
   ++ticks_;
 }
 

@@ -69,7 +69,14 @@ class BenchController {
   int exit_code() const noexcept { return exit_code_.load(std::memory_order_acquire); }
   /// The first fault's text, formatted (once state() is kFault; not for the real-time thread).
   std::string fault_message() const { return fault_text_.str(); }
-  const BenchMetrics& metrics() const { return metrics_; }
+  /// The run's figures; the cycle and guard counts come from their owners (not for the real-time thread).
+  BenchMetrics metrics() const {
+    BenchMetrics m = metrics_;
+    const CycleCounters& c = seq_.counters();
+    m.cycles = c.cycles, m.llc_ticks = c.llc_ticks, m.saturated_ticks = c.saturated_ticks, m.programming_s = c.programming_s;
+    m.guard_rejections = guard_.rejections();
+    return m;
+  }
   const canopen::DriveNetwork& network() const { return net_; }
   const SensingPipeline& pipeline() const { return pipe_; }
   const InsertionCycle& insertion_cycle() const { return seq_; }

@@ -137,7 +137,7 @@ class InsertionCycle {
   ptf::Curvature u_ach_ = ptf::Curvature::Zero();
   Offsets o_before_ = Offsets::Zero(), o_after_ = Offsets::Zero();
   TipProgram prog_;
-  double t_prog_ = 0.0, remaining_s_ = 0.0, h_s_ = 0.0;
+  double t_prog_ = 0.0, remaining_s_ = 0.0;
   int ticks_ = 0;
   bool ticked_ = false;  ///< a command is waiting for its observe()
 };

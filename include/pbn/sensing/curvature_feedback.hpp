@@ -40,12 +40,12 @@ class SensedCurvatureFeedback : public CurvatureFeedbackSource {
     estimator_.reset();
     adaptive_.reset();
   }
-  /// Each new estimate of the pipeline: the estimators learn from what the tip set read.
+  /// Each new estimate of the pipeline: the active mode's estimator learns from what the tip set read.
   void on_estimate(const ShapeEstimate& e) noexcept {
     if (e.deepest_measured_m < 0.0) return;
-    estimator_.measure(e.deepest_measured_m, e.tip_curvature);
+    if (mode_ == CurvatureFeedback::kModelCorrected) estimator_.measure(e.deepest_measured_m, e.tip_curvature);
     // The lead-out follows the newest fit, so that the reconstructed tip is not wrong by the same gain error.
-    if (adaptive_.measure(e.deepest_measured_m, e.tip_curvature) && mode_ == CurvatureFeedback::kAdaptive)
+    if (mode_ == CurvatureFeedback::kAdaptive && adaptive_.measure(e.deepest_measured_m, e.tip_curvature))
       pipe_->restate_steering(adaptive_.spans(), adaptive_.gain(), adaptive_.bias());
   }
   ptf::Curvature read(const Offsets& o_current) noexcept override;
