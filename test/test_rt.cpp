@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <cerrno>
 #include <chrono>
 #include <thread>
 
@@ -84,9 +85,13 @@ TEST(Executive, CallsTheCycleEveryPeriodUntilItReturnsFalseAndReportsItsSetup) {
 }
 
 TEST(Executive, AfterTheProcessWasFrozenTheNextCycleRunsAtTheLatestDueTimeNotTheMissedOne) {
-  // The whole process is stopped (SIGSTOP) for 100 ms while the loop sleeps, as a VM or a
-  // debugger freezes it. The first cycle after it must be given the latest due time: the missed
-  // one, 100 ms old, would stamp what that cycle sees (a fault, an EMCY) with a stale time.
+  // The whole process is stopped (SIGSTOP) for 300 ms while the loop runs, as a VM or a debugger
+  // freezes it. The first cycle after it must be given the latest due time: the missed one,
+  // 300 ms old, would stamp what that cycle sees (a fault, an EMCY) with a stale time.
+  // A child process both stops and resumes us, so the freeze lasts at least 300 ms however
+  // loaded the machine is (CI runs this under ASan on two busy cores); the bounds below leave
+  // 100 ms of scheduling slack on either side and still tell "a period old" from "the freeze old".
+  constexpr int kFreeze_ms = 300;
   ExecutiveConfig c;
   c.rate_hz = 100;
   c.priority = 0;
@@ -97,24 +102,25 @@ TEST(Executive, AfterTheProcessWasFrozenTheNextCycleRunsAtTheLatestDueTimeNotThe
   e.start([&](std::int64_t scheduled) {
     const std::int64_t lag = Executive::now_ns() - scheduled;
     if (lag > worst_lag_ns.load()) worst_lag_ns.store(lag);
-    return ++calls < 30;
+    return ++calls < 60;
   });
   std::this_thread::sleep_for(std::chrono::milliseconds(55));  // mid-period, between wake-ups
   const pid_t self = ::getpid();
-  const pid_t waker = ::fork();
-  ASSERT_GE(waker, 0);
-  if (waker == 0) {  // the child: async-signal-safe calls only
-    ::usleep(100'000);
+  const pid_t freezer = ::fork();
+  ASSERT_GE(freezer, 0);
+  if (freezer == 0) {  // the child: async-signal-safe calls only
+    ::kill(self, SIGSTOP);
+    ::usleep(kFreeze_ms * 1000);
     ::kill(self, SIGCONT);
     ::_exit(0);
   }
-  ::raise(SIGSTOP);
   int status = 0;
-  ::waitpid(waker, &status, 0);
+  while (::waitpid(freezer, &status, 0) < 0 && errno == EINTR) {
+  }
   e.join();
-  EXPECT_EQ(calls.load(), 30);
-  EXPECT_LT(worst_lag_ns.load(), 10'000'000 + 20'000'000);  // within a period (+ scheduling slack), not ~100 ms
-  EXPECT_GE(e.stats().latency.max_ns(), 80'000'000);        // the wake-up itself was that late, and measured
+  EXPECT_EQ(calls.load(), 60);
+  EXPECT_LT(worst_lag_ns.load(), 10'000'000 + 100'000'000);               // within a period (+ slack), not ~300 ms
+  EXPECT_GE(e.stats().latency.max_ns(), (kFreeze_ms - 100) * 1'000'000);  // the wake-up itself was that late, and measured
   EXPECT_GE(e.stats().overruns, 1u);
-  EXPECT_GE(e.stats().skipped_periods, 8u);
+  EXPECT_GE(e.stats().skipped_periods, 20u);
 }
