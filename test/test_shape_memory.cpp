@@ -38,6 +38,27 @@ TEST(ShapeMemory, GapsHoldTheLastMeasuredCurvatureAndTheLeadOutTakesTheTipValue)
   EXPECT_DOUBLE_EQ(m.deepest_m(), 0.0305);
 }
 
+TEST(ShapeMemory, ArcNoSetMeasuredTakesTheSteeredCurvatureNotAStraightLine) {
+  // The tip set's first readings were refused (their peaks were ambiguous at tissue entry), so
+  // the memory starts at 5 mm. The needle was steered with 40 1/m over the first 5 mm: the
+  // shape must bend there, as the steering says, not run straight and move the tip by millimetres.
+  ShapeMemory m;
+  m.configure(0.25e-3, 0.2, 0.0);
+  for (double s = 5.125e-3; s < 0.012; s += 0.25e-3) m.update(s, {0.0, 0.0}, 0.1, 0.0);
+  LeadOutHistory steered;
+  steered.add(0.0, 5e-3, {40.0, 0.0});
+  steered.add(5e-3, 0.02, {0.0, 0.0});
+  const double tip = 0.017;
+  Eigen::Matrix4d expected = ptf::advance(Eigen::Matrix4d::Identity(), {40.0, 0.0}, 5e-3);
+  expected = ptf::advance(expected, {0.0, 0.0}, tip - 5e-3);
+  EXPECT_LT(test::max_abs_diff(m.integrate(Eigen::Matrix4d::Identity(), tip, &steered), expected), 1e-12);
+  // Without the steering record, nothing is known of that arc: straight, as the paper's lead-out.
+  const Eigen::Matrix4d straight = ptf::advance(Eigen::Matrix4d::Identity(), {0.0, 0.0}, tip);
+  EXPECT_LT(test::max_abs_diff(m.integrate(Eigen::Matrix4d::Identity(), tip), straight), 1e-12);
+  // The bend over 5 mm moves the tip by about 3 mm: what the straight arc got wrong.
+  EXPECT_GT((expected.topRightCorner<3, 1>() - straight.topRightCorner<3, 1>()).norm(), 2.5e-3);
+}
+
 TEST(ShapeMemory, IntegrationEqualsSteppingEveryCellWithTheCacheWarmOrCold) {
   ShapeMemory m;
   m.configure(0.25e-3, 0.2, 0.0);

@@ -111,8 +111,12 @@ Eigen::Matrix4d ShapeMemory::integrate(const Eigen::Matrix4d& entry, double tip_
       continue;
     }
     ptf::Frame F{R.col(0), R.col(1), R.col(2), p};
-    if (seen_[static_cast<std::size_t>(i)]) c = x_[static_cast<std::size_t>(i)];  // gaps hold the last value
-    ptf::advance(F, c, cell_m_);                                                  // eq. (1), exact for the cell's constant curvature
+    ptf::Curvature ci = c;  // gaps hold the last value, or take what was steered there
+    if (seen_[static_cast<std::size_t>(i)])
+      c = ci = x_[static_cast<std::size_t>(i)];
+    else if (steered != nullptr)
+      steered->at((i + 0.5) * cell_m_, ci);
+    ptf::advance(F, ci, cell_m_);  // eq. (1), exact for the cell's constant curvature
     R << F.T, F.N1, F.N2;
     p = F.p;
     ++i;
@@ -120,7 +124,10 @@ Eigen::Matrix4d ShapeMemory::integrate(const Eigen::Matrix4d& entry, double tip_
   ptf::Frame F{R.col(0), R.col(1), R.col(2), p};
   const double rest = stored_end - n_full * cell_m_;
   if (rest > 0.0 && n_full < cells()) {
-    if (seen_[static_cast<std::size_t>(n_full)]) c = x_[static_cast<std::size_t>(n_full)];
+    if (seen_[static_cast<std::size_t>(n_full)])
+      c = x_[static_cast<std::size_t>(n_full)];
+    else if (steered != nullptr)
+      steered->at(n_full * cell_m_ + 0.5 * rest, c);
     ptf::advance(F, c, rest);
   }
   if (tip_s > stored_end) {  // the lead-out

@@ -67,7 +67,8 @@ class ShapeMemory {
   /// Integrates eq. (1) from the entry pose over the stored cells up to the deepest measurement,
   /// then over the lead-out with tip_curvature() up to tip_s (the needle tip's arc length).
   /// With `steered`, the lead-out follows the recorded spans where they cover it (the tip set's
-  /// curvature elsewhere).
+  /// curvature elsewhere), and so does every cell no set has measured (the arc before the first
+  /// accepted reading, a gap): what the needle was steered with there, not a straight line.
   Eigen::Matrix4d integrate(const Eigen::Matrix4d& entry_pose, double tip_s_m, const LeadOutHistory* steered = nullptr) const noexcept;
   /// The same, writing the pose every `every` cells into out (non-real-time: it may allocate).
   void sample_shape(const Eigen::Matrix4d& entry_pose, double tip_s_m, double step_m, std::vector<Eigen::Vector3d>& out) const;
