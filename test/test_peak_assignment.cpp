@@ -73,6 +73,45 @@ TEST(PeakAssignment, AnExtraPeakBetweenGratingsIsUnassignedAndTheNearerOfTwoWins
   EXPECT_DOUBLE_EQ(f.out.nm[0][0][4], g);
 }
 
+TEST(PeakAssignment, AGratingEnteringTissueWhosePeakPassedItsNeighboursKeepsItsOwnPeakWithTheModelsUncertainty) {
+  // The tip set enters tissue steered to a tight bend: its core 0 peak jumps 2.7 nm, past the
+  // next grating's (2.4 nm away, still straight, outside the tissue). The model, with a gain 30 %
+  // low, predicted 2.1 nm. Kept in predicted order, the two peaks swap; with the model's
+  // uncertainty the certain neighbour keeps its peak and the entering grating takes the other.
+  SensorConfig cfg;
+  FbgForwardModel fwd;
+  fwd.configure(cfg, ReferenceWavelengths::nominal(cfg), {}, 1);
+  InterrogatorSample straight;
+  fwd.sample([](double) { return ptf::Curvature::Zero(); }, Offsets::Constant(0.12), straight);
+  const ReferenceWavelengths ref = ReferenceWavelengths::nominal(cfg);
+  const double g0 = ref.nm[0][0][0], g1 = ref.nm[0][0][1];
+  ASSERT_NEAR(g1 - g0, 2.4, 1e-9);
+  InterrogatorSample s = straight;
+  s.peak_count[0] = 0;
+  for (int i = 0; i < straight.peak_count[0]; ++i) {
+    const double nm = straight.peaks_nm[0][static_cast<std::size_t>(i)];
+    s.add_peak(0, std::abs(nm - g0) < 0.5 ? g0 + 2.7 : nm);
+  }
+  WavelengthTable predicted = ref.nm, uncertainty{};
+  predicted[0][0][0] = g0 + 2.1;
+  uncertainty[0][0][0] = 0.5 * 2.1;
+  for (const bool with_uncertainty : {false, true}) {
+    PeakAssigner a;
+    a.configure(cfg);
+    AssignedSample out;
+    const SampleQuality q = a.assign(s, out, &predicted, with_uncertainty ? &uncertainty : nullptr);
+    ASSERT_TRUE(out.valid[0][0][0] && out.valid[0][0][1]);
+    EXPECT_EQ(q.assigned, 128);
+    if (with_uncertainty) {
+      EXPECT_NEAR(out.nm[0][0][0], g0 + 2.7, 1e-9);
+      EXPECT_NEAR(out.nm[0][0][1], g1, 1e-9);
+    } else {  // the order-keeping match swaps them: why the uncertainty exists
+      EXPECT_NEAR(out.nm[0][0][0], g1, 1e-9);
+      EXPECT_NEAR(out.nm[0][0][1], g0 + 2.7, 1e-9);
+    }
+  }
+}
+
 TEST(PeakAssignment, WrongChannelCountRejectsTheWholeSample) {
   Fixture f;
   f.s.channels = 3;

@@ -295,6 +295,7 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
                                                  "adaptive_measurement_sigma_per_m",
                                                  "pose_feedback",
                                                  "lead_out_from_steering",
+                                                 "assignment_model_uncertainty",
                                                  "temperature_drift_K_per_min",
                                                  "reference_file"})) {
     if (r.number(se, "sensor", "wavelength_noise_pm", v, 0.0, 1000.0)) {
@@ -310,6 +311,7 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
       for (int i = 0; i < 4; ++i) s.noise.dead_core[static_cast<std::size_t>(i)] = static_cast<int>(d[i]);
     r.boolean(se, "sensor", "grating_average", s.sensor.grating_reads_mean);
     r.boolean(se, "sensor", "lead_out_from_steering", s.sensor.lead_out_from_steering);
+    r.number(se, "sensor", "assignment_model_uncertainty", s.sensor.assignment_model_uncertainty, 0.0, 2.0);
     std::string ref;
     if (r.string(se, "sensor", "reference_file", ref, {})) {
       s.reference_file = ref.empty() || ref[0] == '/' ? ref : base_dir + "/" + ref;
@@ -520,12 +522,12 @@ std::string to_toml(const Scenario& s) {
     << "]\ngrating_average = " << (s.sensor.grating_reads_mean ? "true" : "false")
     << (s.reference_file.empty() ? "" : "\nreference_file = \"" + s.reference_file + "\"")
     << "\nlead_out_from_steering = " << (s.sensor.lead_out_from_steering ? "true" : "false")
-    << "\nlead_out_mm = " << m_to_mm(s.sensor.lead_out_m) << "\nmemory_cell_mm = " << m_to_mm(s.sensor.memory_cell_m)
-    << "\nmemory_length_mm = " << m_to_mm(s.sensor.memory_length_m) << "\nmemory_process_noise = " << s.sensor.memory_process_noise
-    << "\ncurvature_feedback = \"" << to_string(s.run.curvature_feedback) << "\"\nresidual_alpha = " << s.run.residual_alpha
-    << "\nadaptive_memory_mm = " << m_to_mm(s.run.adaptive.memory_m) << "\nadaptive_spacing_mm = " << m_to_mm(s.run.adaptive.spacing_m)
-    << "\nadaptive_gain_min = " << s.run.adaptive.b_min << "\nadaptive_gain_max = " << s.run.adaptive.b_max
-    << "\nadaptive_min_excitation_per_m = " << s.run.adaptive.min_excitation_per_m
+    << "\nassignment_model_uncertainty = " << s.sensor.assignment_model_uncertainty << "\nlead_out_mm = " << m_to_mm(s.sensor.lead_out_m)
+    << "\nmemory_cell_mm = " << m_to_mm(s.sensor.memory_cell_m) << "\nmemory_length_mm = " << m_to_mm(s.sensor.memory_length_m)
+    << "\nmemory_process_noise = " << s.sensor.memory_process_noise << "\ncurvature_feedback = \"" << to_string(s.run.curvature_feedback)
+    << "\"\nresidual_alpha = " << s.run.residual_alpha << "\nadaptive_memory_mm = " << m_to_mm(s.run.adaptive.memory_m)
+    << "\nadaptive_spacing_mm = " << m_to_mm(s.run.adaptive.spacing_m) << "\nadaptive_gain_min = " << s.run.adaptive.b_min
+    << "\nadaptive_gain_max = " << s.run.adaptive.b_max << "\nadaptive_min_excitation_per_m = " << s.run.adaptive.min_excitation_per_m
     << "\nadaptive_measurement_sigma_per_m = " << s.run.adaptive.measurement_sigma_per_m << "\npose_feedback = \""
     << (s.sim.pose_feedback == PoseFeedback::kTrue ? "true" : "reconstructed") << "\"\n";
   o << "\n[disturbance]\nbias_per_m = " << s.plant.bias_per_m << "\nbias_correlation_mm = " << m_to_mm(s.plant.bias_correlation_m) << "\n";

@@ -120,7 +120,8 @@ void PeakAssigner::reset_tracking() noexcept {
   }
 }
 
-SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& out, const WavelengthTable* predicted) noexcept {
+SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& out, const WavelengthTable* predicted,
+                                   const WavelengthTable* uncertainty) noexcept {
   SampleQuality q;
   for (int f = 0; f < cfg_.fibers; ++f)
     for (int c = 0; c < cfg_.cores; ++c) out.valid[f][c].fill(0);
@@ -130,6 +131,7 @@ SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& 
     return q;
   }
   const double win = cfg_.assignment_window_nm;
+  constexpr int kN = kMaxFibers * kMaxGratings;
   for (int c = 0; c < cfg_.cores; ++c) {
     const auto ck = static_cast<std::size_t>(c);
     // The peaks, sorted (interrogators report them ascending; a copy is sorted if not).
@@ -147,18 +149,37 @@ SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& 
     // The gratings ordered by prediction (insertion sort: the order rarely changes).
     auto& ord = ord_[ck];
     auto& pr = pred_[ck];
+    // A prediction that jumps from the tracked wavelength by more than half the window (a set
+    // entering new tissue: a step tracking cannot follow) and is uncertain (the model's) gets a
+    // wider window, and its grating is matched in the second pass, to the peaks the others left.
+    std::array<double, kN> wide_of{};  // by fiber * kMaxGratings + grating
     if (predicted != nullptr)
       for (int k = 0; k < n_gratings_; ++k) {
-        const double p = (*predicted)[ord[k] >> 8][c][ord[k] & 0xFF];
-        if (std::isfinite(p)) pr[k] = p;
+        const int f = ord[k] >> 8, g = ord[k] & 0xFF;
+        const double p = (*predicted)[f][c][g];
+        if (!std::isfinite(p)) continue;
+        const double u = uncertainty != nullptr ? (*uncertainty)[f][c][g] : 0.0;
+        if (std::abs(p - pr[k]) > 0.5 * win && std::isfinite(u) && u > 0.0) wide_of[f * kMaxGratings + g] = win + u;
+        pr[k] = p;
       }
     for (int a = 1; a < n_gratings_; ++a)
       for (int b = a; b > 0 && pr[b - 1] > pr[b]; --b) std::swap(ord[b - 1], ord[b]), std::swap(pr[b - 1], pr[b]);
+    std::array<double, kN> wide{};
+    std::array<int, kN> sure;  // indices into ord of the gratings of the first pass, in order
+    int m = 0;
+    for (int k = 0; k < n_gratings_; ++k) {
+      wide[k] = wide_of[(ord[k] >> 8) * kMaxGratings + (ord[k] & 0xFF)];
+      if (wide[k] == 0.0) sure[m++] = k;
+    }
 
-    std::array<double, kMaxFibers * kMaxGratings> best_d, best_nm;
-    std::array<std::uint8_t, kMaxFibers * kMaxGratings> claimed{};
+    // First pass: a merge of the sorted peaks with the sorted predictions, each peak to its
+    // nearest grating within the window, order kept where two peaks want one grating.
+    std::array<double, kN> best_d, best_nm;
+    std::array<int, kN> best_i;
+    std::array<std::uint8_t, kN> claimed{};              // by position in sure[] (first pass), then by k
+    std::array<std::uint8_t, kMaxPeaksPerChannel> ok{};  // finite, positive, distinct, in band
     double prev = -1.0;
-    int j = 0;  // merge pointer into ord
+    int j = 0;  // merge pointer into sure
     for (int i = 0; i < n; ++i) {
       const double nm = peaks[i];
       if (!std::isfinite(nm)) {
@@ -178,14 +199,14 @@ SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& 
         ++q.out_of_band;
         continue;
       }
-      while (j + 1 < n_gratings_ && std::abs(pr[j + 1] - nm) <= std::abs(pr[j] - nm)) ++j;
-      const double d = std::abs(pr[j] - nm);
-      if (d >= win) {
-        ++q.unassigned;
-        continue;
-      }
+      ok[static_cast<std::size_t>(i)] = 1;
+      if (m == 0) continue;
+      auto P = [&](int t) { return pr[sure[t]]; };
+      while (j + 1 < m && std::abs(P(j + 1) - nm) <= std::abs(P(j) - nm)) ++j;
+      const double d = std::abs(P(j) - nm);
+      if (d >= win) continue;
       if (!claimed[j]) {
-        claimed[j] = 1, best_d[j] = d, best_nm[j] = nm;
+        claimed[j] = 1, best_d[j] = d, best_nm[j] = nm, best_i[j] = i;
         continue;
       }
       // Two peaks nearest one grating. Both lists are sorted, so keep the order: either the
@@ -193,30 +214,61 @@ SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& 
       // arrangement with the smaller total distance. Without a free neighbour, the nearer wins.
       ++q.conflicts;
       const double prev_nm = best_nm[j];
-      const double down = j > 0 && !claimed[j - 1] ? std::abs(pr[j - 1] - prev_nm) : 1e300;
-      const double up = j + 1 < n_gratings_ ? std::abs(pr[j + 1] - nm) : 1e300;
+      const int prev_i = best_i[j];
+      const double down = j > 0 && !claimed[j - 1] ? std::abs(P(j - 1) - prev_nm) : 1e300;
+      const double up = j + 1 < m ? std::abs(P(j + 1) - nm) : 1e300;
       const double cost_down = down < win ? down + d : 1e300;    // prev -> j-1, this -> j
       const double cost_up = up < win ? best_d[j] + up : 1e300;  // prev -> j, this -> j+1
       if (cost_down < cost_up && cost_down < 1e300) {
-        claimed[j - 1] = 1, best_d[j - 1] = down, best_nm[j - 1] = prev_nm;
-        best_d[j] = d, best_nm[j] = nm;
+        claimed[j - 1] = 1, best_d[j - 1] = down, best_nm[j - 1] = prev_nm, best_i[j - 1] = prev_i;
+        best_d[j] = d, best_nm[j] = nm, best_i[j] = i;
       } else if (cost_up < 1e300) {
         ++j;
-        claimed[j] = 1, best_d[j] = up, best_nm[j] = nm;
-      } else {
-        ++q.unassigned;  // one of the two peaks is dropped: the farther
-        if (d < best_d[j]) best_d[j] = d, best_nm[j] = nm;
+        claimed[j] = 1, best_d[j] = up, best_nm[j] = nm, best_i[j] = i;
+      } else if (d < best_d[j]) {  // one of the two peaks is dropped: the farther
+        best_d[j] = d, best_nm[j] = nm, best_i[j] = i;
       }
     }
+    // Back from positions in sure[] to grating indices.
+    std::array<std::uint8_t, kN> have{};
+    std::array<double, kN> nm_of;
+    std::array<std::uint8_t, kMaxPeaksPerChannel> used{};
+    for (int t = 0; t < m; ++t)
+      if (claimed[t]) have[sure[t]] = 1, nm_of[sure[t]] = best_nm[t], used[static_cast<std::size_t>(best_i[t])] = 1;
+
+    // Second pass: each wide-window grating takes a peak left over, the nearest pairs (distance
+    // over window) first.
+    int n_cand = 0;
     for (int k = 0; k < n_gratings_; ++k) {
-      if (!claimed[k]) {
+      if (wide[k] == 0.0) continue;
+      for (int i = 0; i < n; ++i) {
+        if (!ok[static_cast<std::size_t>(i)] || used[static_cast<std::size_t>(i)]) continue;
+        const double d = std::abs(pr[k] - peaks[i]);
+        if (d < wide[k] && n_cand < kMaxCandidates)
+          cand_[static_cast<std::size_t>(n_cand++)] = {d / wide[k], static_cast<std::uint16_t>(k), static_cast<std::uint16_t>(i)};
+      }
+    }
+    std::sort(cand_.begin(), cand_.begin() + n_cand, [](const Candidate& a, const Candidate& b) {
+      return a.cost < b.cost || (a.cost == b.cost && (a.grating < b.grating || (a.grating == b.grating && a.peak < b.peak)));
+    });
+    for (int t = 0; t < n_cand; ++t) {
+      const Candidate& cd = cand_[static_cast<std::size_t>(t)];
+      if (have[cd.grating] || used[cd.peak]) continue;
+      have[cd.grating] = used[cd.peak] = 1;
+      nm_of[cd.grating] = peaks[cd.peak];
+    }
+
+    for (int i = 0; i < n; ++i)
+      if (ok[static_cast<std::size_t>(i)] && !used[static_cast<std::size_t>(i)]) ++q.unassigned;
+    for (int k = 0; k < n_gratings_; ++k) {
+      if (!have[k]) {
         ++q.missing;
         continue;
       }
       const int f = ord[k] >> 8, g = ord[k] & 0xFF;
-      out.nm[f][c][g] = best_nm[k];
+      out.nm[f][c][g] = nm_of[k];
       out.valid[f][c][g] = 1;
-      pr[k] = best_nm[k];
+      pr[k] = nm_of[k];
       ++q.assigned;
     }
   }

@@ -61,15 +61,22 @@ const ShapeEstimate& SensingPipeline::update(const InterrogatorSample& sample, c
         const double s = depth(f) - cfg_.set_distance_from_tip_m(cfg_.set_of_grating(g));
         // The model read as the grating reads: at its centre, or averaged over its length.
         ptf::Curvature k = ptf::Curvature::Zero();
+        ptf::Curvature k_unmeasured = ptf::Curvature::Zero();  // the part only the model (or a held value) predicts
         const int kPoints = cfg_.grating_reads_mean ? 5 : 1;
         for (int i = 0; i < kPoints; ++i) {
           const double si = s + (kPoints > 1 ? cfg_.grating_length_m * ((i + 0.5) / kPoints - 0.5) : 0.0);
           if (si < 0.0) continue;  // outside the tissue: straight
           ptf::Curvature ki = ptf::Curvature::Zero();
-          if (!memory_.measured(si, ki) && !(cfg_.lead_out_from_steering && steered_.at(si, ki))) ki = memory_.at(si);
+          if (memory_.measured(si, ki)) {
+            k += ki / kPoints;
+            continue;
+          }
+          if (!(cfg_.lead_out_from_steering && steered_.at(si, ki))) ki = memory_.at(si);
           k += ki / kPoints;
+          k_unmeasured += ki / kPoints;
         }
         const Eigen::Vector2d kf = R.transpose() * k;  // needle frame -> fiber frame
+        const Eigen::Vector2d kf_unmeasured = R.transpose() * k_unmeasured;
         // The set's common-mode strain (temperature, axial load) from its last fit: eps0 of eq. (17).
         const CurvatureFit& last = fits_[static_cast<std::size_t>(f)][static_cast<std::size_t>(cfg_.set_of_grating(g))];
         const double eps0 = last.valid ? last.eps0 : 0.0;
@@ -77,11 +84,16 @@ const ShapeEstimate& SensingPipeline::update(const InterrogatorSample& sample, c
           const double eps = eps0 - cfg_.core_radius_m *
                                         (kf.x() * core_cos_[static_cast<std::size_t>(c)] + kf.y() * core_sin_[static_cast<std::size_t>(c)]);
           predicted_nm_[f][c][g] = rf.nm[f][c][g] * (1.0 + cfg_.gauge_factor * eps);
+          // The model's share of the shift is uncertain by the needle's gain.
+          const double shift_unmeasured_nm =
+              rf.nm[f][c][g] * cfg_.gauge_factor * cfg_.core_radius_m *
+              (kf_unmeasured.x() * core_cos_[static_cast<std::size_t>(c)] + kf_unmeasured.y() * core_sin_[static_cast<std::size_t>(c)]);
+          uncertainty_nm_[f][c][g] = cfg_.assignment_model_uncertainty * std::abs(shift_unmeasured_nm);
         }
       }
     }
   }
-  est.quality = assigner_.assign(sample, assigned_, have_depth ? &predicted_nm_ : nullptr);
+  est.quality = assigner_.assign(sample, assigned_, have_depth ? &predicted_nm_ : nullptr, have_depth ? &uncertainty_nm_ : nullptr);
   ++counters_.samples;
   counters_.peaks.accumulate(est.quality);
   if (est.quality.rejected || !have_depth) {

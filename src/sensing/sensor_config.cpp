@@ -26,6 +26,8 @@ void SensorConfig::validate() const {
   require(gauge_factor > 0.0 && gauge_factor <= 1.0, "gauge_factor", "in (0, 1]", gauge_factor);
   require(assignment_window_nm > 0.0 && assignment_window_nm < wavelength_step_nm, "assignment_window_nm", "in (0, wavelength_step_nm)",
           assignment_window_nm);
+  require(assignment_model_uncertainty >= 0.0 && assignment_model_uncertainty <= 2.0, "assignment_model_uncertainty", "in [0, 2]",
+          assignment_model_uncertainty);
   require(wavelength_noise_pm > 0.0, "wavelength_noise_pm", "> 0 (it weights the fits)", wavelength_noise_pm);
   require(memory_cell_m > 0.0 && memory_cell_m <= 5e-3, "memory_cell_mm", "in (0, 5]", units::m_to_mm(memory_cell_m));
   require(memory_length_m > 0.0 && memory_length_m / memory_cell_m <= 1e5, "memory_length_mm", "> 0 and at most 1e5 cells",

@@ -3,9 +3,10 @@
 // each (fiber, core, grating), by wavelength band (Section IV, Table VII: channel k carries core k
 // of every fiber; the fibers occupy separate bands). Each grating is matched to the nearest peak
 // within `assignment_window_nm` of its predicted wavelength: the last wavelength assigned to it
-// (tracking, so large strains that shift a grating far from its reference still match), or its
-// reference before the first match. Missing, extra, non-finite, duplicate and out-of-band
-// peaks are dropped and counted; nothing throws.
+// (tracking, so large strains that shift a grating far from its reference still match), a
+// model's prediction, or its reference before the first match. A grating whose model prediction
+// jumped (new tissue) and is uncertain gets a wider window; it takes a peak the others left. Missing, extra, non-finite, duplicate and
+// out-of-band peaks are dropped and counted; nothing throws.
 
 #include <array>
 #include <cstdint>
@@ -71,8 +72,14 @@ class PeakAssigner {
   /// Assigns the peaks of one sample. `predicted` (optional): a wavelength per grating from a
   /// model of the shape [nm]; finite entries replace the tracked prediction, so a grating whose
   /// strain jumped by more than the window since the last sample still finds its peak.
-  /// Real-time safe.
-  SampleQuality assign(const InterrogatorSample& sample, AssignedSample& out, const WavelengthTable* predicted = nullptr) noexcept;
+  /// `uncertainty` (optional): how far each prediction may be wrong [nm] (the part the model, not
+  /// a measurement, predicts, times the needle gain's uncertainty). The gratings are matched in
+  /// wavelength order, each to the nearest peak within assignment_window_nm; a grating whose
+  /// prediction jumped from its tracked wavelength by more than half that window (a set entering
+  /// new tissue, where the gain error can carry its peak past a neighbour's) has its window widened
+  /// by its uncertainty and takes the nearest peak the others left. Real-time safe.
+  SampleQuality assign(const InterrogatorSample& sample, AssignedSample& out, const WavelengthTable* predicted = nullptr,
+                       const WavelengthTable* uncertainty = nullptr) noexcept;
 
   // Tare: with the needle straight and unloaded, average `n` samples into new references.
   void begin_tare() noexcept;
@@ -89,6 +96,13 @@ class PeakAssigner {
   std::array<std::array<std::uint16_t, kMaxFibers * kMaxGratings>, kMaxCores> ord_{};
   std::array<std::array<double, kMaxFibers * kMaxGratings>, kMaxCores> pred_{};
   int n_gratings_ = 0;  // fibers x gratings
+  // Candidate (wide-window grating, peak) pairs of one channel, scratch for assign().
+  struct Candidate {
+    double cost;  // distance / window
+    std::uint16_t grating, peak;
+  };
+  static constexpr int kMaxCandidates = 4 * kMaxPeaksPerChannel;
+  std::array<Candidate, kMaxCandidates> cand_{};
   // Tare accumulators
   WavelengthTable tare_sum_{};
   std::array<std::array<std::array<int, kMaxGratings>, kMaxCores>, kMaxFibers> tare_n_{};

@@ -81,8 +81,9 @@ class SensingPipeline {
   Eigen::Matrix4d entry_ = Eigen::Matrix4d::Identity();
   std::array<Eigen::Matrix2d, kMaxFibers> mount_{};  // fiber frame -> needle frame
   double strain_sigma_ = 0.0;
-  WavelengthTable strain_per_nm_{};  // eq. (16): 1 / (lambda_B (1 - p_e)) per grating
-  WavelengthTable predicted_nm_{};   // model-predicted wavelengths for the assignment
+  WavelengthTable strain_per_nm_{};   // eq. (16): 1 / (lambda_B (1 - p_e)) per grating
+  WavelengthTable predicted_nm_{};    // model-predicted wavelengths for the assignment
+  WavelengthTable uncertainty_nm_{};  // and how far each may be wrong
   std::array<double, kMaxCores> core_cos_{}, core_sin_{};
   AssignedSample assigned_;
   std::array<std::array<CurvatureFit, kMaxGratings>, kMaxFibers> fits_{};

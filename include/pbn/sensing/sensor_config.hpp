@@ -53,6 +53,10 @@ struct SensorConfig {
   /// A peak is assigned to a grating when it lies within this distance of the grating's
   /// predicted wavelength (its last assigned value, or the reference) [nm].
   double assignment_window_nm = 1.1;
+  /// Where a grating's predicted shift comes from the model (new tissue, the steered curvature)
+  /// rather than a measured cell, its window widens by this fraction of that shift: the model is
+  /// wrong by the needle's unknown gain. 0: every window is assignment_window_nm.
+  double assignment_model_uncertainty = 0.0;
   /// Standard deviation of a peak wavelength [pm]: sets the measurement variance of each fit.
   double wavelength_noise_pm = 2.0;
   // Follow-the-leader memory (Section IV.2)
