@@ -4,6 +4,7 @@
 #include <cmath>
 #include <fstream>
 
+#include "pbn/sim/needle_plant.hpp"
 #include "pbn/sim/study.hpp"
 #include "test_util.hpp"
 
@@ -25,6 +26,27 @@ TEST(Simulator, PaperLadrcSettlesAndTracksWithinTableIII) {
   EXPECT_LT(m.settle_depth_m, 0.05);
   EXPECT_EQ(m.sensing.rejected_samples, 0);
   EXPECT_NEAR(m.depth_m, 0.12, 1e-9);  // run.insertion_mm = 120
+}
+
+TEST(NeedlePlant, TheHistoryTheGratingsReadIsTheCurvatureTheTipHadEvenWhenItsDepthStopsAHairShortOfAStep) {
+  // 150 steps of 0.1 mm end at 14.999999999999996 mm, not 15: a hair short of the curvature
+  // step. The bin below the step must keep the curvature the tip had there (a set paused on it
+  // reads it hundreds of times), and the history integrated again must give the true tip.
+  PbnModel model;
+  model.configure(PbnConfig{});
+  NeedlePlant plant;
+  std::mt19937_64 rng(1);
+  plant.configure(PlantConfig{}, model, Eigen::Matrix4d::Identity(), 0.05, rng);
+  const ptf::Curvature before(46.0, 42.0), after(20.0, 17.0);
+  for (int i = 0; i < 150; ++i) plant.advance(before, 1e-4);
+  ASSERT_LT(plant.depth_m(), 0.015);
+  for (int i = 0; i < 100; ++i) plant.advance(after, 1e-4);
+  EXPECT_EQ(plant.curvature_at(0.01498), before);
+  EXPECT_EQ(plant.curvature_at(0.01502), after);
+  Eigen::Matrix4d X = Eigen::Matrix4d::Identity();
+  for (double a = 0.0; a < plant.depth_m() - 1e-12; a += 1e-5)
+    X = ptf::advance(X, plant.curvature_at(a + 0.5e-5), std::min(1e-5, plant.depth_m() - a));
+  EXPECT_LT((X.topRightCorner<3, 1>() - plant.tip().p).norm(), 1e-6);  // 1 um over 25 mm
 }
 
 TEST(Simulator, PaperNadrcTracks) {

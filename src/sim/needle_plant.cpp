@@ -50,12 +50,16 @@ ptf::Curvature NeedlePlant::potential(const Offsets& s_pos, double depth) const 
 
 void NeedlePlant::advance(const ptf::Curvature& c, double ds) {
   ptf::advance(tip_, c, ds);  // eq. (1), the true tip
-  for (double a = depth_; a < depth_ + ds; a += kHistStep_m) {
-    const auto idx = static_cast<std::size_t>(a / kHistStep_m);
+  // The bins whose centre this advance passes take its curvature. A bin split by a curvature
+  // step keeps the curvature of its larger part; the tip's depth, a sum of steps, may stop a hair
+  // short of a step (14.9999999 mm), and overwriting the whole bin from there would make the
+  // gratings read, before the step, a curvature the tip never had there.
+  const double end = depth_ + ds;
+  for (auto idx = static_cast<std::size_t>(std::max(0.0, std::ceil(depth_ / kHistStep_m - 0.5))); (idx + 0.5) * kHistStep_m < end; ++idx) {
     if (idx >= hist_.size()) hist_.resize(idx + 1, c);
     hist_[idx] = c;
   }
-  depth_ += ds;
+  depth_ = end;
 }
 
 double NeedlePlant::follow(const Offsets& s, double max_step) {
