@@ -56,7 +56,7 @@ struct SensorConfig {
   /// Where a grating's predicted shift comes from the model (new tissue, the steered curvature)
   /// rather than a measured cell, its window widens by this fraction of that shift: the model is
   /// wrong by the needle's unknown gain. 0: every window is assignment_window_nm.
-  double assignment_model_uncertainty = 0.5;
+  double assignment_model_uncertainty = 0.0;
   /// Standard deviation of a peak wavelength [pm]: sets the measurement variance of each fit.
   double wavelength_noise_pm = 2.0;
   // Follow-the-leader memory (Section IV.2)
