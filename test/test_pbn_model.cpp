@@ -82,6 +82,19 @@ TEST(Permissibility, ADiagonalPairAheadOfTheOthersMustNotBeDrivenForward) {
   EXPECT_TRUE(check_permissibility(m, s, v).ok());
 }
 
+TEST(Permissibility, MeasuredDrivesThatLagUnequallyDuringAnAdvanceAreNotAPairDrivenForward) {
+  // Seen on the virtual bench: segment 3 leads by 3 mm, segment 1 is 32 um ahead of 2 and 4, and
+  // in the advance segment 1's drive runs 10 um/s faster than the others (they lag unequally).
+  const PbnModel m = paper_model();
+  const Offsets s(0.066575, 0.066534, 0.069552, 0.066543);
+  const Offsets v(1.127224e-3, 1.117315e-3, 1.108692e-3, 1.118605e-3);
+  EXPECT_EQ(check_permissibility(m, s, v, 20e-6).verdict, Permissibility::kDiagonalPair);  // as planned motion
+  EXPECT_TRUE(check_permissibility(m, s, v, 20e-6, 20e-6).ok());                           // as measured motion
+  Offsets pushed = v;
+  pushed(0) += 0.5e-3;  // but driving it forward for real is still refused
+  EXPECT_EQ(check_permissibility(m, s, pushed, 20e-6, 20e-6).verdict, Permissibility::kDiagonalPair);
+}
+
 TEST(Permissibility, NeighboursAheadMayMove) {
   const PbnModel m = paper_model();
   const Offsets s(0.010, 0.008, 0.0, 0.0);  // 1 and 2 are neighbours

@@ -14,7 +14,7 @@ const char* to_string(Permissibility p) noexcept {
   return "unknown";
 }
 
-PermissibilityCheck check_permissibility(const PbnModel& model, const Offsets& s, const Offsets& v, double tol) noexcept {
+PermissibilityCheck check_permissibility(const PbnModel& model, const Offsets& s, const Offsets& v, double tol, double vtol) noexcept {
   PermissibilityCheck out;
   if (s.maxCoeff() - s.minCoeff() > model.config().o_max_m + tol) {  // P1
     Eigen::Index i = 0;
@@ -31,7 +31,7 @@ PermissibilityCheck check_permissibility(const PbnModel& model, const Offsets& s
       if (j != a && j != c) other_max = std::max(other_max, s(j)), other_vmax = std::max(other_vmax, v(j));
     if (std::min(s(a), s(c)) <= other_max + tol) continue;
     for (const int k : {a, c}) {
-      if (v(k) > other_vmax + 1e-12) {
+      if (v(k) > other_vmax + std::max(vtol, 1e-12)) {
         out.verdict = Permissibility::kDiagonalPair;
         out.segment = k;
         return out;

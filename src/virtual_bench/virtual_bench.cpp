@@ -21,6 +21,13 @@ namespace pbn {
 
 using units::m_to_mm;
 
+namespace {
+// P1-P2 checked on the drives' true positions allow for their lag (step() explains the values).
+constexpr double kPermissibilityLagTolerance_m = 50e-6;
+constexpr double kPermissibilityLagSpeedTolerance_m_s = 20e-6;
+constexpr double kPermissibilityLagSpeedFraction = 0.02;
+}  // namespace
+
 VirtualFault parse_virtual_fault(const std::string& spec) {
   VirtualFault f;
   f.spec = spec;
@@ -187,7 +194,12 @@ void VirtualBench::step(double t) {
   const double before = plant_.depth_m();
   const double grown = plant_.follow(s_new);
   if (grown > 0.0) truth_discrepancy_.accumulate(plant_.curvature_at(before), grown);
-  if (!check_permissibility(model_, s_new, v, 20e-6).ok()) perm_violation_ = true;  // with the real, lagging positions
+  // With the real, lagging positions. Drives following the same ramp lag by different amounts:
+  // about 5 ms of following error, 50 um at 10 mm/s, and speeds 1 % apart (0.01 mm/s seen at
+  // 1.1 mm/s). Where three offsets are nearly equal (one segment leading) that lag alone puts a
+  // diagonal pair 20-30 um ahead while it moves, so the tolerances are the lag's, not the plan's.
+  const double vtol = kPermissibilityLagSpeedTolerance_m_s + kPermissibilityLagSpeedFraction * v.cwiseAbs().maxCoeff();
+  if (!check_permissibility(model_, s_new, v, kPermissibilityLagTolerance_m, vtol).ok()) perm_violation_ = true;
   s_true_ = s_new;
   for (VirtualFault& fl : faults_)
     if (!fl.fired && ((fl.at_t >= 0 && t >= fl.at_t) || (fl.at_depth_m >= 0 && plant_.depth_m() >= fl.at_depth_m))) inject(fl, t);
@@ -263,7 +275,10 @@ std::string VirtualBench::metrics_json(double t) const {
   w.fixed("duration_s", t, 3).integer("datagrams_sent", sent_).integer("datagrams_dropped", dropped_);
   w.integer("datagrams_duplicated", dup_).integer("datagrams_reordered", reord_).integer("datagrams_corrupted", corrupted_);
   w.boolean("drives_stopped", drives_stopped()).string("drive_states", states).fixed("first_fault_t_s", first_fault_t_, 4);
-  w.boolean("permissibility_violation_20um", perm_violation_).integer("following_error_faults", following).end_object();
+  w.boolean("permissibility_violation", perm_violation_)
+      .fixed("permissibility_tolerance_mm", m_to_mm(kPermissibilityLagTolerance_m), 3)
+      .integer("following_error_faults", following)
+      .end_object();
   return w.str();
 }
 

@@ -161,8 +161,8 @@ def run_case(build, src, case, base, out):
         fails.append("virtual bench exit %d: a drive was still moving at the end" % vb_rc)
     if not v["drives_stopped"]:
         fails.append("drives still moving: %s" % v["drive_states"])
-    if v["permissibility_violation_20um"]:
-        fails.append("the real (lagging) segment positions broke P1-P3 by more than 20 um")
+    if v["permissibility_violation"]:
+        fails.append("the real (lagging) segment positions broke P1-P2 by more than %.3f mm" % v["permissibility_tolerance_mm"])
     if v["following_error_faults"]:
         fails.append("%d following-error faults" % v["following_error_faults"])
     if "true_mean_max_mm" in checks and not v["true_mean_mm"] <= checks["true_mean_max_mm"]:

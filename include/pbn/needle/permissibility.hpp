@@ -38,7 +38,10 @@ struct PermissibilityCheck {
 constexpr double kPermissibilityTolerance_m = 1e-6;
 
 /// P1 and P2 for distal tip positions s [m] moving at velocities v [m/s] (forward positive).
+/// velocity_tolerance_m_s: how much faster than the other pair a segment of the pair ahead may move
+/// before it counts as "driven forward": 0 for planned motion (the default); measured drive
+/// positions need a little, since drives that follow the same ramp lag by slightly different amounts.
 PermissibilityCheck check_permissibility(const PbnModel& model, const Offsets& s, const Offsets& v,
-                                         double tolerance_m = kPermissibilityTolerance_m) noexcept;
+                                         double tolerance_m = kPermissibilityTolerance_m, double velocity_tolerance_m_s = 0.0) noexcept;
 
 }  // namespace pbn
