@@ -172,6 +172,7 @@ double summary_mean(const MonteCarloResult& r, const std::string& name) {
 
 Scenario paper_scenario(bool nadrc) {
   Scenario s = default_scenario();
+  s.run.curvature_feedback = CurvatureFeedback::kPotential;  // Section V: virtual FBG sets at the tip
   if (nadrc) {
     const PbnConfig needle = s.controller.needle;
     s.controller = paper::table4_nadrc();

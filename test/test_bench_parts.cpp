@@ -240,7 +240,7 @@ TEST(BenchConfig, TheSimulatorsOracleFeedbackIsReplacedOnTheBenchAndTheOperatorI
   const BenchConfig cfg = parse_bench_config("scenario = \"../scenarios/paper-ladrc.toml\"\n[drives]\nmax_speed_mm_s = 8\n", "b.toml",
                                              std::string(PBN_SOURCE_DIR) + "/config");
   EXPECT_EQ(cfg.requested_feedback, CurvatureFeedback::kPotential);
-  EXPECT_EQ(cfg.mission.run.curvature_feedback, CurvatureFeedback::kModelCorrected);
+  EXPECT_EQ(cfg.mission.run.curvature_feedback, CurvatureFeedback::kAdaptive);
   EXPECT_NE(bench_feedback_note(cfg).find("\"potential\" is the simulator's oracle"), std::string::npos) << bench_feedback_note(cfg);
 }
 

@@ -24,10 +24,10 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
   c.mission = load_mission(c.scenario_file);
   if (c.mission.target.enabled) r.fail(root.get("scenario"), "scenario: the bench follows a [path]; target mode is simulator-only");
   r.number(&root, "", "time_scale", c.time_scale, 1.0, 20.0);
-  // The simulator's virtual FBG at the tip has no bench counterpart: the model-corrected estimate
-  // (PotentialCurvatureEstimator) stands in for "potential" (docs/bench.md); the controller says so.
+  // The simulator's virtual FBG at the tip has no bench counterpart: the gain-and-bias fit
+  // (GainBiasEstimator) stands in for "potential" (docs/bench.md); the controller says so.
   c.requested_feedback = c.mission.run.curvature_feedback;
-  if (!bench_realizable(c.mission.run.curvature_feedback)) c.mission.run.curvature_feedback = CurvatureFeedback::kModelCorrected;
+  if (!bench_realizable(c.mission.run.curvature_feedback)) c.mission.run.curvature_feedback = CurvatureFeedback::kAdaptive;
   double v = 0.0;
 
   if (const toml::table* e = r.table("executive", {"rate_hz", "priority", "cpu", "lock_memory"})) {

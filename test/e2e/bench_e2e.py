@@ -31,6 +31,10 @@ SCALE = 1.0 if SLOW else 5.0
 CASES = {
     # The Table II path to the end, as accurate as the simulator (LADRC: 0.097 / 0.356 mm true).
     "table2": ([], [], 0, {"true_mean_max_mm": 0.2, "true_max_max_mm": 0.5, "replay": True}),
+    # The needle's true gain 20 % above and below the model's (the virtual bench's plant; the
+    # controller keeps b0): the adaptive feedback and the tracking supervision on the bench.
+    "gain-high": ([], [], 0, {"true_mean_max_mm": 0.25, "true_max_max_mm": 0.8, "scenario_edits": [("o_max_mm = 30.0", "o_max_mm = 30.0\nb = 1.2")]}),
+    "gain-low": ([], [], 0, {"true_mean_max_mm": 0.25, "true_max_max_mm": 0.8, "scenario_edits": [("o_max_mm = 30.0", "o_max_mm = 30.0\nb = 0.8")]}),
     # 20 % datagram loss, 10 % corrupted, 5 % reordered and duplicated: no fault, still accurate.
     "datagram-loss": (["--stop-depth-mm", "50"], ["--loss", "0.2", "--malformed", "0.1", "--reorder", "0.05", "--duplicate", "0.05"], 0,
                       {"true_mean_max_mm": 0.3, "invalid_min": 1, "lost_min": 1, "stale_min": 1}),
@@ -53,15 +57,25 @@ CASES = {
 }
 
 
-def write_config(src, out, base, template=None, edits=()):
+def write_config(src, out, base, template=None, edits=(), scenario_edits=()):
     """OUT/bench.toml: config/TEMPLATE (by default the fast or, with PBN_E2E_SLOW, the real-time
-    virtual bench) on the ports from BASE, with the (old, new) text EDITS."""
+    virtual bench) on the ports from BASE, with the (old, new) text EDITS; with SCENARIO_EDITS, its
+    scenario is copied to OUT/scenario.toml with those edits and used instead."""
     template = template or ("virtual-bench.toml" if SLOW else "virtual-bench-fast.toml")
     text = open(os.path.join(src, "config", template)).read()
     for old, new in edits:
         if old not in text:
             raise ValueError("config/%s has no '%s' to edit" % (template, old))
         text = text.replace(old, new, 1)
+    if scenario_edits:
+        name = re.search(r'scenario = "\.\./scenarios/([^"]+)"', text).group(1)
+        scen = open(os.path.join(src, "scenarios", name)).read()
+        for old, new in scenario_edits:
+            if old not in scen:
+                raise ValueError("scenarios/%s has no '%s' to edit" % (name, old))
+            scen = scen.replace(old, new, 1)
+        open(os.path.join(out, "scenario.toml"), "w").write(scen)
+        text = text.replace('scenario = "../scenarios/%s"' % name, 'scenario = "%s"' % os.path.join(out, "scenario.toml"))
     text = text.replace('scenario = "../scenarios/', 'scenario = "%s/scenarios/' % src)
     text = text.replace("udp:47001:127.0.0.1:47002", "udp:%d:127.0.0.1:%d" % (base, base + 1))
     text = text.replace("udp:47002:127.0.0.1:47001", "udp:%d:127.0.0.1:%d" % (base + 1, base))
@@ -152,7 +166,7 @@ def main():
 def run_case(build, src, case, base, out):
     """One run of CASE: (0 or 1, controller metrics, virtual bench metrics); prints its summary."""
     cargs, vargs, want_rc, checks = CASES[case]
-    cfg = write_config(src, out, base)
+    cfg = write_config(src, out, base, scenario_edits=checks.get("scenario_edits", ()))
     ctl_rc, vb_rc, c, v, wall = launch(build, cfg, out, cargs, vargs, checks.get("freeze_at_s"), checks.get("freeze_s", 0.0))
     fails = []
     if ctl_rc != want_rc:

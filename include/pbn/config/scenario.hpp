@@ -55,7 +55,9 @@ struct RunConfig {
   double max_programming_s = 20.0;    ///< longest low-level loop per cycle
   double llc_tolerance_per_m = 0.05;  ///< the low-level loop ends when |c^d - c| is below this...
   double llc_min_s = 0.0;             ///< ...and at least this long has passed
-  CurvatureFeedback curvature_feedback = CurvatureFeedback::kPotential;
+  /// What the low-level loop reads: the bench-realizable gain-and-bias fit by default; the
+  /// paper's Section V reproduction sets "potential" (the oracle) explicitly.
+  CurvatureFeedback curvature_feedback = CurvatureFeedback::kAdaptive;
   double residual_alpha = 0.05;      ///< kModelCorrected: the residual filter's weight per sample
   GainBiasEstimatorConfig adaptive;  ///< kAdaptive: the gain and bias fit (sensor.adaptive_*)
 };
