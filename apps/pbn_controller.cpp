@@ -48,19 +48,19 @@ double realtime_s() {
 std::string metrics_json(const pbn::BenchMetrics& m, const pbn::BenchController& c, const pbn::interrogator::ReceiverCounters& rc,
                          const pbn::rt::ExecutiveStats& loop, double epoch, double scale, const pbn::BenchConfig& cfg) {
   using pbn::units::m_to_mm;
-  const double n = m.e_samples > 0 ? static_cast<double>(m.e_samples) : 1.0;
-  const double mean = m.sum_e_m / n, var = std::max(0.0, m.sum_e2_m2 / n - mean * mean);
+  const pbn::ErrorSummary d = m.errors.depth_weighted(), tw = m.errors.time_weighted();
   const bool fault = c.state() == pbn::BenchState::kFault;
   pbn::JsonWriter w;
   w.begin_object().string("state", pbn::to_string(c.state())).integer("exit_code", c.exit_code());
   w.string("curvature_feedback", pbn::to_string(cfg.mission.run.curvature_feedback));
-  w.fixed("mean_mm", m_to_mm(mean), 6).fixed("std_mm", m_to_mm(std::sqrt(var)), 6).fixed("max_mm", m_to_mm(m.max_e_m), 6);
+  w.fixed("mean_mm", m_to_mm(d.mean_m), 6).fixed("std_mm", m_to_mm(d.std_m), 6).fixed("max_mm", m_to_mm(d.max_m), 6);
+  w.fixed("time_mean_mm", m_to_mm(tw.mean_m), 6).fixed("time_std_mm", m_to_mm(tw.std_m), 6).fixed("time_max_mm", m_to_mm(tw.max_m), 6);
   w.fixed("target_mm", m_to_mm(m.final_e_m), 6).fixed("goal_distance_mm", m_to_mm(m.goal_distance_m), 6);
   w.fixed("depth_mm", m_to_mm(m.depth_m), 4).fixed("duration_s", m.duration_s, 3).fixed("programming_s", m.programming_s, 3);
   w.fixed("advance_s", m.advance_s, 3).fixed("held_s", m.held_s, 3).integer("cycles", m.cycles).integer("llc_ticks", m.llc_ticks);
   w.integer("saturated_ticks", m.saturated_ticks).integer("holds", m.holds).integer("guard_rejections", m.guard_rejections);
   w.boolean("stopped_by_rule", m.stopped_by_rule).fixed("fault_t_s", m.fault_t_s, 4).fixed("safe_t_s", m.safe_t_s, 4);
-  w.string("fault", fault ? c.fault_message() : "").integer("samples", m.e_samples);
+  w.string("fault", fault ? c.fault_message() : "").integer("samples", d.samples).integer("time_samples", tw.samples);
   w.begin_object("datagrams")
       .integer("received", static_cast<long long>(rc.datagrams))
       .integer("accepted", static_cast<long long>(rc.accepted))

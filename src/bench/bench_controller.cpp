@@ -44,6 +44,7 @@ void BenchController::begin(double t) noexcept {
   next_can_t_s_ = t;
   shape_every_.next_s = drives_every_.next_s = stats_every_.next_s = t;
   metrics_ = BenchMetrics{};
+  metrics_.errors.reset(cfg_.mission.run.settle_m);
   net_.begin(t);
   state_ = BenchState::kConnect;
   state_atomic_.store(static_cast<std::uint8_t>(state_), std::memory_order_release);
@@ -106,12 +107,7 @@ void BenchController::on_sample(double t) noexcept {
           m_to_mm(e_pos), m_to_mm(e.tip_depth_m), m_to_mm(cfg_.safety.max_tracking_error_m));
     return;
   }
-  if (e.tip_depth_m >= cfg_.mission.run.settle_m && (state_ == BenchState::kProgramming || state_ == BenchState::kAdvancing)) {
-    metrics_.sum_e_m += e_pos;
-    metrics_.sum_e2_m2 += e_pos * e_pos;
-    metrics_.max_e_m = std::max(metrics_.max_e_m, e_pos);
-    ++metrics_.e_samples;
-  }
+  if (state_ == BenchState::kProgramming || state_ == BenchState::kAdvancing) metrics_.errors.add(e.tip_depth_m, e_pos);
 }
 
 void BenchController::push_controller(double t, DecisionKind kind) noexcept {

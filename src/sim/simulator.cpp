@@ -253,10 +253,13 @@ SimResult simulate(const Scenario& sc, bool keep) {
   M.true_target_m = target_mode ? M.true_goal_distance_m : path->closest_point(F.p).distance_m;
   if (target_mode) {
     M.mean_m = M.std_m = M.max_m = M.true_mean_m = M.true_std_m = M.true_max_m = std::numeric_limits<double>::quiet_NaN();
+    M.time_mean_m = M.time_std_m = M.time_max_m = M.true_time_mean_m = M.true_time_std_m = M.true_time_max_m = M.mean_m;
   } else {
     const ErrorStats e = error_stats(depths, errs, sc.run.settle_m), et = error_stats(depths, errs_true, sc.run.settle_m);
     M.mean_m = e.mean_m, M.std_m = e.std_m, M.max_m = e.max_m;
     M.true_mean_m = et.mean_m, M.true_std_m = et.std_m, M.true_max_m = et.max_m;
+    M.time_mean_m = e.time_mean_m, M.time_std_m = e.time_std_m, M.time_max_m = e.time_max_m;
+    M.true_time_mean_m = et.time_mean_m, M.true_time_std_m = et.time_std_m, M.true_time_max_m = et.time_max_m;
     M.settle_depth_m = et.settle_depth_m;
     M.recon_settle_depth_m = e.settle_depth_m;
     if (et.settle_depth_m >= 0.0) {
@@ -276,6 +279,8 @@ void write_metrics(JsonWriter& w, const SimMetrics& m, bool target_mode, const c
   mm("goal_distance_mm", m.goal_distance_m);
   mm("true_mean_mm", m.true_mean_m), mm("true_std_mm", m.true_std_m), mm("true_max_mm", m.true_max_m);
   mm("true_target_mm", m.true_target_m), mm("true_goal_distance_mm", m.true_goal_distance_m);
+  mm("time_mean_mm", m.time_mean_m), mm("time_std_mm", m.time_std_m), mm("time_max_mm", m.time_max_m);
+  mm("true_time_mean_mm", m.true_time_mean_m), mm("true_time_std_mm", m.true_time_std_m), mm("true_time_max_mm", m.true_time_max_m);
   w.number("duration_s", m.duration_s).number("programming_s", m.programming_s).number("advance_s", m.advance_s);
   w.integer("cycles", m.cycles).integer("llc_ticks", m.llc_ticks).integer("saturated_ticks", m.saturated_ticks);
   mm("depth_mm", m.depth_m), mm("max_offset_mm", m.max_offset_m);

@@ -12,6 +12,7 @@
 #include <stdexcept>
 
 #include "pbn/interrogator/datagram.hpp"
+#include "pbn/error_statistics.hpp"
 #include "pbn/json_writer.hpp"
 #include "pbn/needle/permissibility.hpp"
 #include "pbn/sim/synthetic_insertion.hpp"
@@ -257,19 +258,20 @@ bool VirtualBench::drives_stopped() const {
 }
 
 std::string VirtualBench::metrics_json(double t) const {
-  const double settle = world_.run.settle_m;
-  double sum = 0, sum2 = 0, mx = 0;
-  long n = 0;
-  for (const TruthRow& r : rows_)
-    if (r.depth_m >= settle) sum += r.e_pos_m, sum2 += r.e_pos_m * r.e_pos_m, mx = std::max(mx, r.e_pos_m), ++n;
-  const double mean = n ? sum / n : 0.0, sd = n ? std::sqrt(std::max(0.0, sum2 / n - mean * mean)) : 0.0;
+  InsertionErrorStats errors(world_.run.settle_m);  // the true tip (docs/metrics.md)
+  for (const TruthRow& r : rows_) errors.add(r.depth_m, r.e_pos_m);
+  const ErrorSummary d = errors.depth_weighted(), tw = errors.time_weighted();
   const Eigen::Vector3d tip = plant_.tip().p;
   std::string states;
   for (const auto& d : drives_) states += std::string(states.empty() ? "" : ", ") + canopen::to_string(d.state());
   unsigned following = 0;
   for (const auto& d : drives_) following += d.following_error_faults();
   JsonWriter w;
-  w.begin_object().fixed("true_mean_mm", m_to_mm(mean), 6).fixed("true_std_mm", m_to_mm(sd), 6).fixed("true_max_mm", m_to_mm(mx), 6);
+  w.begin_object()
+      .fixed("true_mean_mm", m_to_mm(d.mean_m), 6)
+      .fixed("true_std_mm", m_to_mm(d.std_m), 6)
+      .fixed("true_max_mm", m_to_mm(d.max_m), 6);
+  w.fixed("true_time_mean_mm", m_to_mm(tw.mean_m), 6).fixed("true_time_std_mm", m_to_mm(tw.std_m), 6);
   w.fixed("true_target_mm", m_to_mm(path_.closest_point(tip).distance_m), 6);
   w.fixed("true_goal_distance_mm", m_to_mm((tip - path_.end()).norm()), 6).fixed("depth_mm", m_to_mm(plant_.depth_m()), 4);
   w.fixed("duration_s", t, 3).integer("datagrams_sent", sent_).integer("datagrams_dropped", dropped_);

@@ -27,6 +27,7 @@
 #include "pbn/canopen/drive_network.hpp"
 #include "pbn/control/insertion_cycle.hpp"
 #include "pbn/geometry/reference_path.hpp"
+#include "pbn/error_statistics.hpp"
 #include "pbn/sensing/curvature_feedback.hpp"
 #include "pbn/sensing/pipeline.hpp"
 
@@ -36,8 +37,7 @@ namespace pbn {
 struct BenchMetrics {
   int cycles = 0, llc_ticks = 0, saturated_ticks = 0, holds = 0, guard_rejections = 0;
   double depth_m = 0.0, duration_s = 0.0, programming_s = 0.0, advance_s = 0.0, held_s = 0.0;
-  double sum_e_m = 0.0, sum_e2_m2 = 0.0, max_e_m = 0.0;  ///< reconstructed e_pos from settle_m on
-  long e_samples = 0;
+  InsertionErrorStats errors;  ///< reconstructed e_pos from settle_m on (docs/metrics.md)
   double final_e_m = 0.0, goal_distance_m = 0.0;
   bool stopped_by_rule = false;
   double fault_t_s = -1.0, safe_t_s = -1.0;  ///< fault detected, safe state confirmed

@@ -43,10 +43,13 @@ struct SimSample {
 
 struct SimMetrics {
   CurvatureFeedback curvature_feedback = CurvatureFeedback::kPotential;  ///< what the low-level loop read
-  // Table III, reconstructed tip, depth >= settle (NaN in target mode). target: e_pos (the
-  // nearest-point error) at the final tip; in target mode the distance to the target.
+  // Table III, reconstructed tip, depth >= settle, depth-weighted (docs/metrics.md; NaN in target
+  // mode). target: e_pos (the nearest-point error) at the final tip; in target mode the distance
+  // to the target. time_*: the same window, time-weighted.
   double mean_m = 0, std_m = 0, max_m = 0, target_m = 0;
   double true_mean_m = 0, true_std_m = 0, true_max_m = 0, true_target_m = 0;
+  double time_mean_m = 0, time_std_m = 0, time_max_m = 0;
+  double true_time_mean_m = 0, true_time_std_m = 0, true_time_max_m = 0;
   double goal_distance_m = 0, true_goal_distance_m = 0;  ///< |tip - path end| (or target) at the stop
   double duration_s = 0, programming_s = 0, advance_s = 0;
   int cycles = 0, llc_ticks = 0, saturated_ticks = 0;
