@@ -3,6 +3,7 @@
 //   pbn-sim paper [--seeds N] [--out DIR]
 //   pbn-sim montecarlo SCENARIO --seeds N --out DIR
 //   pbn-sim tune SCENARIO --out FILE [--seeds N] [--evaluations N]
+//   pbn-sim robustness SCENARIO --out DIR [--seeds N]
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -19,6 +20,7 @@
 
 #include "pbn/json_writer.hpp"
 #include "pbn/paper.hpp"
+#include "pbn/sim/robustness.hpp"
 #include "pbn/sim/simulator.hpp"
 #include "pbn/sim/study.hpp"
 #include "pbn/units.hpp"
@@ -46,7 +48,10 @@ struct Args {
                "  pbn-sim montecarlo SCENARIO --seeds N --out DIR\n"
                "                                              seeds 1..N on all cores: DIR/summary.json\n"
                "  pbn-sim tune SCENARIO --out FILE [--seeds N] [--evaluations N]\n"
-               "                                              NLopt over r, kp, w0 (or the NADRC gains), m >= 5 mm\n");
+               "                                              NLopt over r, kp, w0 (or the NADRC gains), m >= 5 mm\n"
+               "  pbn-sim robustness SCENARIO --out DIR [--seeds N]\n"
+               "                                              true gain 0.7..1.3, a tissue layer, a bias, the tendon\n"
+               "                                              effect, per feedback mode: DIR/robustness.json, .md, .svg\n");
   std::exit(err.empty() ? 0 : 2);
 }
 
@@ -64,7 +69,7 @@ Args parse(int argc, char** argv) {
   a.cmd = argv[1];
   if (a.cmd == "-h" || a.cmd == "--help" || a.cmd == "help") usage("");
   int i = 2;
-  if ((a.cmd == "run" || a.cmd == "montecarlo" || a.cmd == "tune")) {
+  if ((a.cmd == "run" || a.cmd == "montecarlo" || a.cmd == "tune" || a.cmd == "robustness")) {
     if (i >= argc || argv[i][0] == '-') usage(a.cmd + " needs a SCENARIO file");
     a.scenario = argv[i++];
   } else if (a.cmd != "paper") {
@@ -86,7 +91,7 @@ Args parse(int argc, char** argv) {
     else
       usage("unknown option " + k);
   }
-  if ((a.cmd == "run" || a.cmd == "montecarlo" || a.cmd == "tune") && a.out.empty()) usage(a.cmd + " needs --out");
+  if ((a.cmd == "run" || a.cmd == "montecarlo" || a.cmd == "tune" || a.cmd == "robustness") && a.out.empty()) usage(a.cmd + " needs --out");
   return a;
 }
 
@@ -264,6 +269,29 @@ int cmd_tune(const Args& a) {
   return 0;
 }
 
+int cmd_robustness(const Args& a) {
+  const Scenario sc = load_scenario(a.scenario);
+  if (sc.target.enabled) throw std::runtime_error(a.scenario + ": robustness follows a [path]; target mode is not supported");
+  Progress prog;
+  const std::vector<RobustnessRow> rows = run_robustness(sc, a.seeds, std::ref(prog));
+  make_dir(a.out);
+  write_file(a.out + "/robustness.json", robustness_json(rows, a.scenario));
+  const std::string table = robustness_table(rows);
+  write_file(a.out + "/robustness.md", table);
+  write_file(a.out + "/robustness.svg", robustness_svg(rows));
+  std::printf(
+      "%s: seeds 1-%d, true tip, depth-weighted (docs/metrics.md); mean over the seeds (worst seed) / worst max / mean final [mm]\n\n%s\n",
+      a.scenario.c_str(), a.seeds, table.c_str());
+  std::printf("wrote %s/robustness.json, robustness.md, robustness.svg\n", a.out.c_str());
+  int failures = 0;
+  for (const RobustnessRow& r : rows) failures += r.physics_failures;
+  if (failures > 0) {
+    std::fprintf(stderr, "pbn-sim: %d runs broke their physics checks\n", failures);
+    return 3;
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -272,6 +300,7 @@ int main(int argc, char** argv) {
     if (a.cmd == "run") return cmd_run(a);
     if (a.cmd == "paper") return cmd_paper(a);
     if (a.cmd == "montecarlo") return cmd_montecarlo(a);
+    if (a.cmd == "robustness") return cmd_robustness(a);
     return cmd_tune(a);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "pbn-sim: %s\n", e.what());

@@ -56,6 +56,7 @@ pbn_add_library(sim
     sim/needle_plant.cpp
     sim/simulator.cpp
     sim/study.cpp
+    sim/robustness.cpp
   PUBLIC_DEPS pbn::core pbn::sensing pbn::safety pbn::config Threads::Threads
   PRIVATE_DEPS NLopt::nlopt)
 

@@ -1,10 +1,12 @@
 // The closed-loop simulator: the paper's scenarios, target hitting, determinism, outputs.
 #include "pbn/sim/simulator.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 
 #include "pbn/sim/needle_plant.hpp"
+#include "pbn/sim/robustness.hpp"
 #include "pbn/sim/study.hpp"
 #include "test_util.hpp"
 
@@ -205,6 +207,8 @@ TEST(Simulator, OutputsCarryTheDocumentedKeysAndColumns) {
   for (const char* k : {"mean_mm", "std_mm", "max_mm", "target_mm", "true_mean_mm", "true_max_mm", "true_target_mm", "duration_s", "cycles",
                         "depth_mm", "max_offset_mm", "permissibility_violations", "settle_depth_mm"})
     EXPECT_NE(json.find(std::string("\"") + k + "\""), std::string::npos) << k;
+  for (const char* k : {"time_mean_mm", "time_max_mm", "true_time_mean_mm", "true_time_max_mm"})
+    EXPECT_NE(json.find(std::string("\"") + k + "\""), std::string::npos) << k;
   const std::string csv = trajectory_csv(r.trajectory);
   const std::string header = csv.substr(0, csv.find('\n'));
   for (const char* c : {"t_s", "depth_mm", "tip_x_mm", "tip_y_mm", "tip_z_mm", "recon_x_mm", "recon_y_mm", "recon_z_mm", "e_pos_mm"})
@@ -230,6 +234,38 @@ TEST(Simulator, TuningImprovesOrKeepsTheCostAndWritesALoadableScenario) {
   EXPECT_LE(t.final_cost_mm, t.initial_cost_mm);
   EXPECT_NO_THROW(parse_scenario(to_toml(t.tuned), "tuned"));
   EXPECT_GE(t.tuned.controller.guidance.step_m, 5e-3);  // m >= 5 mm (Section V)
+}
+
+TEST(Robustness, EveryFeedbackMeetsEveryPlantCaseAndTheOutputsNameThem) {
+  // A short insertion (40 mm), one seed: 3 modes x 10 plant cases. The oracle is unaffected by
+  // the gain; the bench's adaptive feedback stays on the path over the whole sweep, and
+  // model_corrected does not at b = 0.7 (the reason adaptive is the default).
+  Scenario sc = default_scenario();
+  sc.run.insertion_m = 0.04;
+  int calls = 0, last_total = 0;
+  const std::vector<RobustnessRow> rows = run_robustness(sc, 1, [&](int, int total) { ++calls, last_total = total; });
+  ASSERT_EQ(rows.size(), 30u);
+  EXPECT_EQ(calls, 30);
+  EXPECT_EQ(last_total, 30);
+  auto row = [&](CurvatureFeedback m, const std::string& c) {
+    for (const RobustnessRow& r : rows)
+      if (r.mode == m && r.plant_case.name == c) return r;
+    ADD_FAILURE() << c;
+    return RobustnessRow{};
+  };
+  for (const char* c : {"b = 0.7", "b = 1.0", "b = 1.3"}) {
+    EXPECT_LT(row(CurvatureFeedback::kAdaptive, c).true_mean_mm, 0.5) << c;
+    EXPECT_EQ(row(CurvatureFeedback::kAdaptive, c).physics_failures, 0) << c;
+  }
+  EXPECT_GT(row(CurvatureFeedback::kModelCorrected, "b = 0.7").true_mean_mm,
+            2.0 * row(CurvatureFeedback::kAdaptive, "b = 0.7").true_mean_mm);
+  const std::string json = robustness_json(rows, "s.toml"), table = robustness_table(rows), svg = robustness_svg(rows);
+  EXPECT_NE(json.find("\"curvature_feedback\": \"adaptive\""), std::string::npos);
+  EXPECT_NE(json.find("\"case\": \"tendon 0.5 (1/m)/mm\""), std::string::npos);
+  EXPECT_EQ(std::count(table.begin(), table.end(), '\n'), 12);  // header, rule, 10 cases
+  std::size_t lines = 0;
+  for (std::size_t p = svg.find("<polyline"); p != std::string::npos; p = svg.find("<polyline", p + 1)) ++lines;
+  EXPECT_EQ(lines, 6u);  // two panels, a line per mode
 }
 
 }  // namespace
