@@ -169,11 +169,7 @@ struct Progress {
   }
 };
 
-double summary_mean(const MonteCarloResult& r, const std::string& name) {
-  for (const MetricSummary& s : r.summary)
-    if (s.name == name) return s.mean;
-  return std::nan("");
-}
+double summary_mean(const MonteCarloResult& r, const std::string& name) { return r.summary_of(name).mean; }
 
 Scenario paper_scenario(bool nadrc) {
   Scenario s = default_scenario();

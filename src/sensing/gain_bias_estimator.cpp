@@ -28,6 +28,10 @@ void GainBiasEstimator::configure(const PbnModel& model, const GainBiasEstimator
   model_ = &model;
   cfg_ = c;
   lambda_ = 1.0 - c.spacing_m / c.memory_m;
+  // In units of the measurement noise, so that the gain K is the usual RLS gain.
+  const double r2 = c.measurement_sigma_per_m * c.measurement_sigma_per_m;
+  const double pd = c.initial_bias_sigma_per_m * c.initial_bias_sigma_per_m / r2;
+  p_prior_ = Eigen::Vector3d(c.initial_b_sigma * c.initial_b_sigma / r2, pd, pd);
   reset();
 }
 
@@ -35,11 +39,7 @@ void GainBiasEstimator::reset() noexcept {
   spans_.clear();
   b_ = 1.0;
   d_.setZero();
-  // In units of the measurement noise, so that the gain K is the usual RLS gain.
-  const double r2 = cfg_.measurement_sigma_per_m * cfg_.measurement_sigma_per_m;
-  P_.setZero();
-  P_(0, 0) = cfg_.initial_b_sigma * cfg_.initial_b_sigma / r2;
-  P_(1, 1) = P_(2, 2) = cfg_.initial_bias_sigma_per_m * cfg_.initial_bias_sigma_per_m / r2;
+  P_ = p_prior_.asDiagonal();
   last_s_m_ = -1.0;
   updates_ = gain_updates_ = 0;
 }
@@ -64,11 +64,8 @@ bool GainBiasEstimator::measure(double s, const ptf::Curvature& z) noexcept {
   P_ = (P_ - K * Phi * P_) / lambda;
   P_ = 0.5 * (P_ + P_.transpose());
   // Bounded covariance: no entry beyond its prior (a long excited run cannot wind it up).
-  const double r2 = cfg_.measurement_sigma_per_m * cfg_.measurement_sigma_per_m;
-  const double pb = cfg_.initial_b_sigma * cfg_.initial_b_sigma / r2,
-               pd = cfg_.initial_bias_sigma_per_m * cfg_.initial_bias_sigma_per_m / r2;
   for (int i = 0; i < 3; ++i)
-    if (const double p = i == 0 ? pb : pd; P_(i, i) > p) {
+    if (const double p = p_prior_(i); P_(i, i) > p) {
       const double k = std::sqrt(p / P_(i, i));
       P_.row(i) *= k, P_.col(i) *= k;
     }

@@ -84,6 +84,7 @@ const ShapeEstimate& SensingPipeline::update(const InterrogatorSample& sample, c
           const double eps = eps0 - cfg_.core_radius_m *
                                         (kf.x() * core_cos_[static_cast<std::size_t>(c)] + kf.y() * core_sin_[static_cast<std::size_t>(c)]);
           predicted_nm_[f][c][g] = rf.nm[f][c][g] * (1.0 + cfg_.gauge_factor * eps);
+          if (cfg_.assignment_model_uncertainty <= 0.0) continue;
           // The model's share of the shift is uncertain by the needle's gain.
           const double shift_unmeasured_nm =
               rf.nm[f][c][g] * cfg_.gauge_factor * cfg_.core_radius_m *
@@ -93,7 +94,8 @@ const ShapeEstimate& SensingPipeline::update(const InterrogatorSample& sample, c
       }
     }
   }
-  est.quality = assigner_.assign(sample, assigned_, have_depth ? &predicted_nm_ : nullptr, have_depth ? &uncertainty_nm_ : nullptr);
+  est.quality = assigner_.assign(sample, assigned_, have_depth ? &predicted_nm_ : nullptr,
+                                 have_depth && cfg_.assignment_model_uncertainty > 0.0 ? &uncertainty_nm_ : nullptr);
   ++counters_.samples;
   counters_.peaks.accumulate(est.quality);
   if (est.quality.rejected || !have_depth) {

@@ -7,11 +7,8 @@
 
 #include "pbn/json_writer.hpp"
 #include "pbn/sim/study.hpp"
-#include "pbn/units.hpp"
 
 namespace pbn {
-
-using units::m_to_mm;
 
 std::vector<RobustnessCase> robustness_cases(const Scenario& base) {
   std::vector<RobustnessCase> cases;
@@ -63,17 +60,11 @@ std::vector<RobustnessRow> run_robustness(const Scenario& base, int seeds, const
       r.plant_case = c;
       r.seeds = seeds;
       r.physics_failures = mc.physics_failures;
-      double worst_mean = 0, worst_max = 0, worst_final = 0, sum_mean = 0, sum_max = 0, sum_final = 0;
-      for (const SimMetrics& m : mc.metrics) {
-        sum_mean += m.true_mean_m, sum_max += m.true_max_m, sum_final += m.true_target_m;
-        worst_mean = std::max(worst_mean, m.true_mean_m), worst_max = std::max(worst_max, m.true_max_m);
-        worst_final = std::max(worst_final, m.true_target_m);
-        r.never_settled += m.settle_depth_m < 0.0 ? 1 : 0;
-      }
-      const double n = std::max(1, seeds);
-      r.true_mean_mm = m_to_mm(sum_mean / n), r.true_mean_worst_mm = m_to_mm(worst_mean);
-      r.true_max_mm = m_to_mm(sum_max / n), r.true_max_worst_mm = m_to_mm(worst_max);
-      r.true_final_mm = m_to_mm(sum_final / n), r.true_final_worst_mm = m_to_mm(worst_final);
+      r.never_settled = mc.never_settled;
+      const MetricSummary mean = mc.summary_of("true_mean_mm"), max = mc.summary_of("true_max_mm"), fin = mc.summary_of("true_target_mm");
+      r.true_mean_mm = mean.mean, r.true_mean_worst_mm = mean.max;
+      r.true_max_mm = max.mean, r.true_max_worst_mm = max.max;
+      r.true_final_mm = fin.mean, r.true_final_worst_mm = fin.max;
       rows.push_back(r);
     }
   return rows;

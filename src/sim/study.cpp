@@ -71,7 +71,10 @@ MonteCarloResult run_montecarlo(const Scenario& sc, int n, std::uint64_t first_s
     });
   for (auto& t : pool) t.join();
   if (!error.empty()) throw std::runtime_error(error);
-  for (const SimMetrics& m : r.metrics) r.physics_failures += m.physics_ok() ? 0 : 1;
+  for (const SimMetrics& m : r.metrics) {
+    r.physics_failures += m.physics_ok() ? 0 : 1;
+    r.never_settled += m.settle_depth_m < 0 ? 1 : 0;
+  }
   for (const Field& f : kFields) {
     MetricSummary s{f.name, 0, 0, 1e300, -1e300};
     int cnt = 0;
@@ -102,9 +105,14 @@ void write_montecarlo(JsonWriter& w, const MonteCarloResult& r, bool target_mode
   for (const MetricSummary& s : r.summary)
     w.begin_object(s.name.c_str()).number("mean", s.mean).number("std", s.std).number("min", s.min).number("max", s.max).end_object();
   w.end_object();
-  int never = 0;
-  for (const SimMetrics& m : r.metrics) never += m.settle_depth_m < 0 ? 1 : 0;
-  w.integer("never_settled", never).end_object();
+  w.integer("never_settled", r.never_settled).end_object();
+}
+
+MetricSummary MonteCarloResult::summary_of(const std::string& name) const {
+  for (const MetricSummary& s : summary)
+    if (s.name == name) return s;
+  const double nan = std::nan("");
+  return MetricSummary{name, nan, nan, nan, nan};
 }
 
 std::string montecarlo_json(const MonteCarloResult& r, bool target_mode) {

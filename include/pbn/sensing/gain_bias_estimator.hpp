@@ -57,6 +57,7 @@ class GainBiasEstimator {
   const PbnModel* model_ = nullptr;
   GainBiasEstimatorConfig cfg_;
   double lambda_ = 1.0;
+  Eigen::Vector3d p_prior_ = Eigen::Vector3d::Ones();  // prior variances of (b, d_x, d_y), in units of the measurement noise
   LeadOutHistory spans_;
   double b_ = 1.0;
   ptf::Curvature d_ = ptf::Curvature::Zero();

@@ -21,8 +21,11 @@ struct MetricSummary {
 struct MonteCarloResult {
   int runs = 0;
   int physics_failures = 0;         ///< runs that broke their own physics checks
+  int never_settled = 0;            ///< runs whose true error never stays below 0.5 mm
   std::vector<SimMetrics> metrics;  ///< per seed, in seed order
   std::vector<MetricSummary> summary;
+  /// The summary of metric `name` (a metrics.json key); NaN figures if there is none.
+  MetricSummary summary_of(const std::string& name) const;
 };
 
 /// Seeds first_seed .. first_seed + n - 1 on `threads` threads (0: all cores). progress(done, n)
