@@ -97,6 +97,8 @@ pbn_add_library(drivers
     canopen/simulated_drive.cpp
     interrogator/datagram.cpp
     interrogator/receiver.cpp
+    interrogator/stream_protocols.cpp
+    interrogator/stream_client.cpp
     rt/executive.cpp
     rt/deferred_text.cpp
   PUBLIC_DEPS Threads::Threads

@@ -77,6 +77,7 @@ set_tests_properties(Controller.Check.BrokenUnits PROPERTIES LABELS unit)
 
 pbn_add_test(canopen pbn::bench)
 pbn_add_test(interrogator pbn::bench)
+pbn_add_test(interrogator_streams ALLOC_COUNTER pbn::drivers)
 pbn_add_test(rt pbn::bench)
 pbn_add_test(deferred_text ALLOC_COUNTER pbn::drivers)
 pbn_add_test(bench_controller ALLOC_COUNTER pbn::virtual_bench)

@@ -82,7 +82,7 @@ bool Receiver::accept(const std::uint8_t* buf, std::size_t n, InterrogatorSample
   return true;
 }
 
-bool Receiver::poll(InterrogatorSample& out, int max_datagrams) noexcept {
+bool Receiver::drain(InterrogatorSample& out, int max_datagrams) noexcept {
   bool fresh = false;
   std::array<std::uint8_t, kMaxDatagramBytes + 64> buf{};
   for (int i = 0; i < max_datagrams; ++i) {

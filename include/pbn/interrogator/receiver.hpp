@@ -9,6 +9,7 @@
 #include <string>
 
 #include "pbn/interrogator/datagram.hpp"
+#include "pbn/interrogator/sample_source.hpp"
 
 namespace pbn::interrogator {
 
@@ -20,24 +21,19 @@ struct ReceiverConfig {
   DatagramLimits limits;
 };
 
-struct ReceiverCounters {
-  std::uint64_t datagrams = 0, accepted = 0, wrong_source = 0, invalid = 0, stale = 0, duplicates = 0, lost = 0, restarts = 0,
-                upstream_drops = 0, socket_errors = 0;
-  std::array<std::uint64_t, static_cast<std::size_t>(DatagramError::kCount)> by_error{};
-};
-
-class Receiver {
+class Receiver final : public SampleSource {
  public:
   /// Binds; throws std::runtime_error naming the address and the system error.
   explicit Receiver(const ReceiverConfig& cfg);
-  ~Receiver();
+  ~Receiver() override;
   Receiver(const Receiver&) = delete;
   Receiver& operator=(const Receiver&) = delete;
 
   /// Drains the socket (at most max_datagrams). Returns true when `out` received a newer valid
   /// sample than the last one returned.
-  bool poll(InterrogatorSample& out, int max_datagrams = 64) noexcept;
-  const ReceiverCounters& counters() const { return counters_; }
+  bool drain(InterrogatorSample& out, int max_datagrams) noexcept;
+  bool poll(InterrogatorSample& out) noexcept override { return drain(out, 64); }
+  const ReceiverCounters& counters() const noexcept override { return counters_; }
   const DatagramHeader& last_header() const { return last_; }
   DatagramError last_error() const { return last_error_; }
   int fd() const { return fd_; }

@@ -13,6 +13,7 @@ constexpr int kMaxPeaksPerChannel = 128;  ///< peaks one channel can report in a
 struct InterrogatorSample {
   std::uint64_t sequence = 0;     ///< source sample number
   std::int64_t timestamp_ns = 0;  ///< source time stamp
+  std::int64_t host_ns = 0;       ///< arrival on the host's monotonic clock, where the source stamps it (0: not stamped)
   int channels = 0;
   std::array<int, kMaxChannels> peak_count{};
   std::array<std::array<double, kMaxPeaksPerChannel>, kMaxChannels> peaks_nm{};
