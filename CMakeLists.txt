@@ -68,7 +68,7 @@ endif()
 # What the ThreadSanitizer stage builds (scripts/pbn sanitize), as one target so that make builds
 # it in parallel: the threads live in the executive, the ring, the telemetry and the bench.
 if(PBN_BUILD_TESTS AND PBN_BUILD_APPS)
-  add_custom_target(pbn_thread_checked DEPENDS test_rt test_canopen test_bench_controller test_bench_parts pbn-controller pbn-virtual-bench)
+  add_custom_target(pbn_thread_checked DEPENDS test_rt test_canopen test_bench_controller test_bench_parts test_interrogator_streams pbn-controller pbn-virtual-bench)
 endif()
 
 # ---- install + export: find_package(pbn) in a downstream project ----

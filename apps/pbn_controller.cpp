@@ -63,7 +63,9 @@ std::string metrics_json(const pbn::BenchMetrics& m, const pbn::BenchController&
   w.integer("saturated_ticks", m.saturated_ticks).integer("holds", m.holds).integer("guard_rejections", m.guard_rejections);
   w.boolean("stopped_by_rule", m.stopped_by_rule).fixed("fault_t_s", m.fault_t_s, 4).fixed("safe_t_s", m.safe_t_s, 4);
   w.string("fault", fault ? c.fault_message() : "").integer("samples", d.samples).integer("time_samples", tw.samples);
+  // A stream's records count as datagrams; the last six are the streams' own (0 for the datagram).
   w.begin_object("datagrams")
+      .string("protocol", pbn::interrogator::to_string(cfg.interrogator_protocol))
       .integer("received", static_cast<long long>(rc.datagrams))
       .integer("accepted", static_cast<long long>(rc.accepted))
       .integer("invalid", static_cast<long long>(rc.invalid))
@@ -71,6 +73,12 @@ std::string metrics_json(const pbn::BenchMetrics& m, const pbn::BenchController&
       .integer("lost", static_cast<long long>(rc.lost))
       .integer("stale", static_cast<long long>(rc.stale))
       .integer("duplicates", static_cast<long long>(rc.duplicates))
+      .integer("dropped_peaks", static_cast<long long>(rc.dropped_peaks))
+      .integer("channel_faults", static_cast<long long>(rc.channel_faults))
+      .integer("connects", static_cast<long long>(rc.connects))
+      .integer("disconnects", static_cast<long long>(rc.disconnects))
+      .integer("timeouts", static_cast<long long>(rc.timeouts))
+      .integer("combined", static_cast<long long>(rc.combined))
       .end_object();
   w.begin_array("drives");  // each drive's identity (0x1018) as it reported it while configured (0: not read)
   for (int i = 0; i < pbn::kSegments; ++i) {
@@ -167,13 +175,13 @@ static int run(int argc, char** argv) {
   }
 
   std::unique_ptr<pbn::can::Bus> bus;
-  std::unique_ptr<pbn::interrogator::Receiver> rx;
+  std::unique_ptr<pbn::interrogator::SampleSource> rx;
   pbn::TelemetryRing ring(4096);
   std::unique_ptr<pbn::TelemetryPublisher> pub;
   pbn::BenchController bench;
   try {
     bus = pbn::can::open_bus(cfg.bus);
-    rx = std::make_unique<pbn::interrogator::Receiver>(cfg.interrogator);
+    rx = pbn::interrogator::open_source(cfg.interrogator_protocol, cfg.interrogator, cfg.stream);
     pub = std::make_unique<pbn::TelemetryPublisher>(ring, cfg.lcm.url, log, !quiet);
     if (!out.empty()) pub->write_csv(out);
     bench.configure(cfg, *bus, *rx, ring);
@@ -207,9 +215,9 @@ static int run(int argc, char** argv) {
     return bench.cycle(static_cast<double>(now_ns - t0) * 1e-9 * scale);
   });
   if (!quiet) {
-    std::fprintf(stderr, "pbn-controller: %s, bus %s, interrogator udp %s:%d (from %s), LCM %s, %.0f Hz (x%.1f time scale)\n",
-                 cfg.file.c_str(), bus->describe().c_str(), cfg.interrogator.bind_host.c_str(), rx->port(),
-                 cfg.interrogator.source_host.c_str(), cfg.lcm.url.empty() ? "off" : cfg.lcm.url.c_str(), cfg.executive.rate_hz, scale);
+    std::fprintf(stderr, "pbn-controller: %s, bus %s, interrogator: %s, LCM %s, %.0f Hz (x%.1f time scale)\n", cfg.file.c_str(),
+                 bus->describe().c_str(), rx->describe().c_str(), cfg.lcm.url.empty() ? "off" : cfg.lcm.url.c_str(), cfg.executive.rate_hz,
+                 scale);
     for (const std::string& w : exec.setup().warnings) std::fprintf(stderr, "pbn-controller: warning: %s\n", w.c_str());
   }
   // The non-real-time side: commands, the tare's completion, signals.

@@ -1,13 +1,14 @@
 // pbn-virtual-bench: the bench hardware in one process, for pbn-controller on machines without
 // the real needle (pbn::VirtualBench): four simulated EPOS4 nodes on the CAN bus (udp: or
 // socketcan:), the simulator's needle-tissue physics driven by the drives' true positions, and
-// an FBG interrogator sending pbn datagrams. Faults and impairments on schedule; the truth (the
+// an FBG interrogator sending pbn datagrams or serving an instrument's TCP stream
+// (virtual_bench.interrogator_protocol). Faults and impairments on schedule; the truth (the
 // real tip) is written for comparison. It ends 1 s after the controller left the bus.
 //   pbn-virtual-bench --config FILE [--out DIR] [--fault SPEC]... [--loss P] [--reorder P]
 //                     [--duplicate P] [--malformed P] [--seed N] [--max-s S] [--quiet]
 // SPEC = KIND[:ARG[:ARG]]@t=SECONDS | @depth=MM (docs/bench.md):
 //   drive-fault:SEG[:EMCY_HEX]  heartbeat-loss:SEG  interrogator-silence[:S]  bus-off[:S]
-//   loss:P  malformed:P
+//   loss:P  malformed:P  bad-peak:P (one peak of a sample NaN)  connection-drop[:S] (TCP: the client cut off; for S s no connection taken)
 
 #include <time.h>
 
@@ -116,8 +117,13 @@ int main(int argc, char** argv) {
     return vb->controller_silence_s(t) <= 1.0;
   });
   if (!quiet)
-    std::fprintf(stderr, "pbn-virtual-bench: 4 EPOS4 nodes on %s, interrogator to %s at %.0f Hz, x%.1f time scale\n",
-                 bus->describe().c_str(), cfg.virtual_bench.interrogator_target.c_str(), cfg.mission.run.sample_hz, cfg.time_scale);
+    std::fprintf(stderr, "pbn-virtual-bench: 4 EPOS4 nodes on %s, interrogator: %s at %.0f Hz, x%.1f time scale\n", bus->describe().c_str(),
+                 cfg.virtual_bench.interrogator_protocol == pbn::interrogator::Protocol::kPbn
+                     ? ("pbn datagrams to " + cfg.virtual_bench.interrogator_target).c_str()
+                     : (std::string(pbn::interrogator::to_string(cfg.virtual_bench.interrogator_protocol)) + " served on tcp " +
+                        cfg.stream.host + ":" + std::to_string(cfg.stream.port))
+                           .c_str(),
+                 cfg.virtual_bench.interrogator_hz > 0.0 ? cfg.virtual_bench.interrogator_hz : cfg.mission.run.sample_hz, cfg.time_scale);
   exec.join();
   std::string js = vb->metrics_json(t);
   // The loop's worst lateness: the e2e tests tell a host stall (either process) from a failure.

@@ -3,13 +3,13 @@
 # runs each for SECONDS (default 60) on its seed corpus; prints executions per second and the
 # total. A crash stops the run with its input saved in build-fuzz/crashes/ (make it a regression
 # test: test/test_fuzz_regressions.cpp replays fuzz/regressions/).
-#   scripts/fuzz.sh [SECONDS] [TARGET...]      targets: datagram canopen config lcm_log
+#   scripts/fuzz.sh [SECONDS] [TARGET...]      targets: datagram canopen config lcm_log streams
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 secs=${1:-60}
 shift || true
 targets=("$@")
-[ ${#targets[@]} -gt 0 ] || targets=(datagram canopen config lcm_log)
+[ ${#targets[@]} -gt 0 ] || targets=(datagram canopen config lcm_log streams)
 build=${PBN_FUZZ_BUILD_DIR:-$root/build-fuzz}
 "$root/scripts/setup-deps.sh"
 mkdir -p "$build"

@@ -122,7 +122,7 @@ target_link_libraries(pbn_bench PUBLIC $<BUILD_INTERFACE:${LCM_LIBRARY}> $<INSTA
 # pbn::virtual_bench: four simulated drives, the simulated needle and an interrogator, for
 # pbn-virtual-bench and the tests; the only bench target that links the simulator.
 pbn_add_library(virtual_bench
-  SOURCES virtual_bench/virtual_bench.cpp
+  SOURCES virtual_bench/virtual_bench.cpp virtual_bench/interrogator_server.cpp
   PUBLIC_DEPS pbn::bench pbn::sim pbn::drivers)
 
 # The Java jar of the same types, for lcm-spy (CLASSPATH=build/lcmtypes/pbn_lcmtypes.jar).

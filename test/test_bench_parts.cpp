@@ -321,6 +321,26 @@ TEST(BenchConfig, TheRealBenchFileStatesItsEncodersPolarityAndUnitsAndCheckDescr
   EXPECT_NE(m.find("drives.encoder_counts_per_turn"), std::string::npos) << m;
 }
 
+TEST(BenchConfig, TheInterrogatorsProtocolPicksTheSourceItsPortAndWhatTheVirtualInstrumentServes) {
+  const std::string head = "scenario = \"../scenarios/paper-ladrc.toml\"\n[drives]\nmax_speed_mm_s = 8\n";
+  const std::string dir = std::string(PBN_SOURCE_DIR) + "/config";
+  const BenchConfig paper = load_bench_config(dir + "/bench.toml");  // the 804D's ILLumiSense
+  EXPECT_EQ(paper.interrogator_protocol, interrogator::Protocol::kIllumisense);
+  EXPECT_EQ(paper.stream.port, 2055);
+  EXPECT_NE(describe_bench_config(paper).find("interrogator: illumisense over tcp to 192.168.10.2:2055, 100 Hz (newest)"),
+            std::string::npos)
+      << describe_bench_config(paper);
+  const BenchConfig luna = parse_bench_config(head + "[interrogator]\nprotocol = \"hyperion\"\nhost = \"10.0.0.55\"\n", "b.toml", dir);
+  EXPECT_EQ(luna.stream.port, 51972) << "the instrument's default port when none is given";
+  EXPECT_EQ(luna.virtual_bench.interrogator_protocol, interrogator::Protocol::kHyperion) << "the virtual instrument speaks it too";
+  EXPECT_EQ(parse_bench_config(head, "b.toml", dir).interrogator_protocol, interrogator::Protocol::kPbn) << "the default: pbn's datagram";
+  EXPECT_NE(bench_config_error(head + "[interrogator]\nprotocol = \"fbgs\"\n").find("interrogator.protocol"), std::string::npos);
+  EXPECT_NE(bench_config_error(head + "[interrogator]\nprotocol = \"hyperion\"\nhost = \"hyperion.lab\"\n").find("interrogator.host"),
+            std::string::npos);
+  const std::string slow = bench_config_error(head + "[interrogator]\nprotocol = \"hyperion\"\ntimeout_ms = 2000\n");
+  EXPECT_NE(slow.find("interrogator.timeout_ms = 2000 must be below interrogator.silence_fault_s"), std::string::npos) << slow;
+}
+
 TEST(BenchConfig, LcmAcceptsOnlyTheCommandsTheConfigurationLists) {
   const std::string head = "scenario = \"../scenarios/paper-ladrc.toml\"\n[drives]\nmax_speed_mm_s = 8\n";
   const std::string dir = std::string(PBN_SOURCE_DIR) + "/config";

@@ -107,10 +107,20 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
                                    " is below the scenario's programming speeds (nu_s, nu_all up to " +
                                    Reader::fmt(units::m_to_mm(std::max(pg.nu_s_mps, pg.nu_all_mps))) + " mm/s)");
 
-  if (const toml::table* t = r.table("interrogator", {"bind_host", "port", "source_host", "source_port", "min_nm", "max_nm", "freshness_ms",
-                                                      "silence_fault_s", "tare_samples"})) {
+  if (const toml::table* t = r.table(
+          "interrogator", {"protocol", "host", "bind_host", "port", "source_host", "source_port", "min_nm", "max_nm", "freshness_ms",
+                           "silence_fault_s", "tare_samples", "rate_hz", "average", "timeout_ms", "reconnect_ms"})) {
+    std::string proto = "pbn";
+    if (r.string(t, "interrogator", "protocol", proto, {"pbn", "hyperion", "illumisense"}))
+      (void)interrogator::parse_protocol(proto, c.interrogator_protocol);
+    c.stream.protocol = c.interrogator_protocol;
+    r.string(t, "interrogator", "host", c.stream.host, {});
     r.string(t, "interrogator", "bind_host", c.interrogator.bind_host, {});
-    if (r.number(t, "interrogator", "port", v, 0.0, 65535.0)) c.interrogator.port = static_cast<int>(v);
+    if (r.number(t, "interrogator", "port", v, 0.0, 65535.0)) c.interrogator.port = c.stream.port = static_cast<int>(v);
+    r.number(t, "interrogator", "rate_hz", c.stream.rate_hz, 0.0, 100000.0);
+    r.boolean(t, "interrogator", "average", c.stream.average);
+    if (r.number(t, "interrogator", "timeout_ms", v, 1.0, 60000.0)) c.stream.timeout_s = units::ms_to_s(v);
+    if (r.number(t, "interrogator", "reconnect_ms", v, 0.0, 60000.0)) c.stream.reconnect_s = units::ms_to_s(v);
     r.string(t, "interrogator", "source_host", c.interrogator.source_host, {});
     if (r.number(t, "interrogator", "source_port", v, 0.0, 65535.0)) c.interrogator.source_port = static_cast<int>(v);
     r.number(t, "interrogator", "min_nm", c.interrogator.limits.min_nm, 1000.0, 2000.0);
@@ -124,6 +134,20 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
   if (c.watchdog.silence_fault_s <= c.watchdog.freshness_s)
     r.fail(root.get("interrogator"), "interrogator.silence_fault_s must exceed interrogator.freshness_ms");
   c.interrogator.limits.channels = c.mission.sensor.cores;
+  c.stream.limits = c.interrogator.limits;
+  c.stream.time_scale = c.time_scale;
+  if (c.stream.port == 0) c.stream.port = interrogator::default_port(c.stream.protocol);
+  if (c.interrogator_protocol != interrogator::Protocol::kPbn) {
+    if (c.stream.timeout_s >= c.watchdog.silence_fault_s)
+      r.fail(root.get("interrogator"),
+             "interrogator.timeout_ms = " + Reader::fmt(units::s_to_ms(c.stream.timeout_s)) +
+                 " must be below interrogator.silence_fault_s: a stalled connection is made again before the run faults");
+    try {
+      c.stream.validate();
+    } catch (const std::invalid_argument& e) {
+      r.fail(root.get("interrogator"), e.what());
+    }
+  }
   c.watchdog.sample_hz = c.mission.run.sample_hz;
 
   if (const toml::table* t = r.table("lcm", {"url", "shape_hz", "drives_hz", "stats_hz", "accept_commands"})) {
@@ -146,8 +170,14 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
     r.number(t, "safety", "settle_timeout_s", c.safety.settle_timeout_s, 0.01, 60.0);
     r.number(t, "safety", "safe_state_timeout_s", c.safety.safe_state_timeout_s, 0.01, 60.0);
   }
-  if (const toml::table* t = r.table("virtual_bench", {"interrogator_target", "interrogator_source", "lag_time_constant_ms", "boot_time_ms",
-                                                       "supports_csp", "rate_hz"})) {
+  c.virtual_bench.interrogator_protocol = c.interrogator_protocol;  // by default the instrument speaks what the controller reads
+  if (const toml::table* t =
+          r.table("virtual_bench", {"interrogator_target", "interrogator_source", "interrogator_protocol", "interrogator_hz",
+                                    "lag_time_constant_ms", "boot_time_ms", "supports_csp", "rate_hz"})) {
+    std::string proto;
+    if (r.string(t, "virtual_bench", "interrogator_protocol", proto, {"pbn", "hyperion", "illumisense"}))
+      (void)interrogator::parse_protocol(proto, c.virtual_bench.interrogator_protocol);
+    r.number(t, "virtual_bench", "interrogator_hz", c.virtual_bench.interrogator_hz, 0.0, 10000.0);
     r.string(t, "virtual_bench", "interrogator_target", c.virtual_bench.interrogator_target, {});
     r.string(t, "virtual_bench", "interrogator_source", c.virtual_bench.interrogator_source, {});
     if (r.number(t, "virtual_bench", "lag_time_constant_ms", v, 0.0, 1000.0, true)) c.virtual_bench.lag_time_constant_s = units::ms_to_s(v);
@@ -222,8 +252,16 @@ std::string describe_bench_config(const BenchConfig& c) {
       << " increments; " << units::m_to_mm(d.max_speed_mps) << " mm/s = " << u.to_rpm(d.max_speed_mps) << " motor rpm; following window "
       << units::m_to_mm(d.following_window_m) << " mm = " << std::lround(d.following_window_m * u.increments_per_m()) << " increments\n";
   }
-  o << "  interrogator: udp " << c.interrogator.bind_host << ":" << c.interrogator.port << " from " << c.interrogator.source_host
-    << (c.interrogator.source_port > 0 ? ":" + std::to_string(c.interrogator.source_port) : std::string()) << ", hold after "
+  if (c.interrogator_protocol == interrogator::Protocol::kPbn)
+    o << "  interrogator: pbn datagrams on udp " << c.interrogator.bind_host << ":" << c.interrogator.port << " from "
+      << c.interrogator.source_host << (c.interrogator.source_port > 0 ? ":" + std::to_string(c.interrogator.source_port) : std::string());
+  else
+    o << "  interrogator: " << interrogator::to_string(c.interrogator_protocol) << " over tcp to " << c.stream.host << ":" << c.stream.port
+      << ", "
+      << (c.stream.rate_hz > 0.0 ? Reader::fmt(c.stream.rate_hz) + " Hz (" + (c.stream.average ? "mean" : "newest") + ")"
+                                 : std::string("every record"))
+      << ", reconnect after " << units::s_to_ms(c.stream.timeout_s) << " ms of silence";
+  o << ", " << c.interrogator.limits.min_nm << " .. " << c.interrogator.limits.max_nm << " nm, hold after "
     << units::s_to_ms(c.watchdog.freshness_s) << " ms, fault after " << c.watchdog.silence_fault_s << " s\n";
   o << "  lcm: " << (c.lcm.url.empty() ? std::string("off") : c.lcm.url) << "; executive " << c.executive.rate_hz << " Hz; scenario "
     << c.scenario_file << "\n";

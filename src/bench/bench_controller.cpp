@@ -13,7 +13,7 @@ namespace pbn {
 using units::m_to_mm;
 using units::s_to_ms;
 
-void BenchController::configure(const BenchConfig& cfg, can::Bus& bus, interrogator::Receiver& receiver, TelemetryRing& ring,
+void BenchController::configure(const BenchConfig& cfg, can::Bus& bus, interrogator::SampleSource& receiver, TelemetryRing& ring,
                                 const ReferenceWavelengths* reference) {
   cfg_ = cfg;
   const Mission& sc = cfg_.mission;

@@ -1,4 +1,5 @@
 #include "pbn/interrogator/receiver.hpp"
+#include "pbn/interrogator/stream_client.hpp"
 
 #include <arpa/inet.h>
 #include <netinet/in.h>
@@ -43,6 +44,18 @@ Receiver::Receiver(const ReceiverConfig& cfg) : cfg_(cfg) {
   socklen_t len = sizeof a;
   ::getsockname(fd_, reinterpret_cast<sockaddr*>(&a), &len);
   port_ = ntohs(a.sin_port);
+}
+
+std::string Receiver::describe() const {
+  return "pbn datagrams on udp " + cfg_.bind_host + ":" + std::to_string(port_) + " from " + cfg_.source_host +
+         (cfg_.source_port > 0 ? ":" + std::to_string(cfg_.source_port) : std::string());
+}
+
+std::unique_ptr<SampleSource> open_source(Protocol p, const ReceiverConfig& udp, const StreamConfig& tcp) {
+  if (p == Protocol::kPbn) return std::make_unique<Receiver>(udp);
+  StreamConfig c = tcp;
+  c.protocol = p;
+  return std::make_unique<StreamClient>(c);
 }
 
 Receiver::~Receiver() {

@@ -67,6 +67,13 @@ StreamClient::StreamClient(const StreamConfig& cfg) : cfg_(cfg) {
   thread_ = std::thread([this] { run(); });
 }
 
+std::string StreamClient::describe() const {
+  std::string s = std::string(to_string(cfg_.protocol)) + " over tcp to " + cfg_.host + ":" + std::to_string(port_);
+  if (cfg_.rate_hz > 0.0)
+    s += ", at " + std::to_string(static_cast<long>(std::lround(cfg_.rate_hz))) + " Hz (" + (cfg_.average ? "mean" : "newest") + ")";
+  return s;
+}
+
 StreamClient::~StreamClient() {
   stop_.store(true);
   if (thread_.joinable()) thread_.join();

@@ -54,23 +54,26 @@ VirtualFault parse_virtual_fault(const std::string& spec) {
       if (seg < 1 || seg > kSegments) throw std::invalid_argument("segment");
       if (f.kind == "drive-fault" && f.args.size() > 1) (void)std::stoul(f.args[1], nullptr, 16);
     }
-    if ((f.kind == "interrogator-silence" || f.kind == "bus-off") && !f.args.empty() && !(std::stod(f.args[0]) > 0.0))
+    if ((f.kind == "interrogator-silence" || f.kind == "bus-off" || f.kind == "connection-drop") && !f.args.empty() &&
+        !(std::stod(f.args[0]) > 0.0))
       throw std::invalid_argument("duration");
-    if (f.kind == "loss" || f.kind == "malformed") {
+    if (f.kind == "loss" || f.kind == "malformed" || f.kind == "bad-peak") {
       const double p = f.args.empty() ? -1.0 : std::stod(f.args[0]);
       if (!(p >= 0.0 && p <= 1.0)) throw std::invalid_argument("probability");
     }
   } catch (const std::exception& e) {
-    throw std::runtime_error("--fault " + spec + ": bad " + e.what() +
-                             " (examples: drive-fault:2@depth=30, drive-fault:2:7320@t=40, heartbeat-loss:3@depth=30, "
-                             "interrogator-silence:2@t=50, bus-off:0.3@depth=30, loss:0.2@t=0)");
+    throw std::runtime_error(
+        "--fault " + spec + ": bad " + e.what() +
+        " (examples: drive-fault:2@depth=30, drive-fault:2:7320@t=40, heartbeat-loss:3@depth=30, "
+        "interrogator-silence:2@t=50, bus-off:0.3@depth=30, loss:0.2@t=0, bad-peak:0.05@t=0, connection-drop:0.5@depth=15)");
   }
-  static const char* kinds[] = {"drive-fault", "heartbeat-loss", "interrogator-silence", "bus-off", "loss", "malformed"};
+  static const char* kinds[] = {"drive-fault", "heartbeat-loss", "interrogator-silence", "bus-off", "loss",
+                                "malformed",   "bad-peak",       "connection-drop"};
   bool ok = false;
   for (const char* k : kinds) ok = ok || f.kind == k;
   if (!ok)
     throw std::runtime_error("--fault " + spec + ": unknown kind '" + f.kind +
-                             "' (drive-fault, heartbeat-loss, interrogator-silence, bus-off, loss, malformed)");
+                             "' (drive-fault, heartbeat-loss, interrogator-silence, bus-off, loss, malformed, bad-peak, connection-drop)");
   return f;
 }
 
@@ -97,27 +100,9 @@ VirtualBench::VirtualBench(const BenchConfig& cfg, can::Bus& bus, const Impairme
       raw_(bus),
       imp_(imp),
       faults_(std::move(faults)),
-      path_(world_.build_path()),
-      net_rng_(imp.seed) {
+      path_(world_.build_path()) {
   const Scenario& sc = world_;
-  const std::string& tgt = cfg_.virtual_bench.interrogator_target;
-  const auto colon = tgt.rfind(':');
-  target_.sin_family = AF_INET;
-  int port = 0;
-  try {
-    port = colon == std::string::npos ? 0 : std::stoi(tgt.substr(colon + 1));
-  } catch (const std::exception&) {
-  }
-  if (colon == std::string::npos || port < 1 || port > 65535 || inet_pton(AF_INET, tgt.substr(0, colon).c_str(), &target_.sin_addr) != 1)
-    throw std::runtime_error("virtual_bench.interrogator_target = \"" + tgt + "\" must be IPV4:PORT");
-  target_.sin_port = htons(static_cast<std::uint16_t>(port));
-  fd_ = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
-  sockaddr_in src{};
-  src.sin_family = AF_INET;
-  if (inet_pton(AF_INET, cfg_.virtual_bench.interrogator_source.c_str(), &src.sin_addr) != 1)
-    throw std::runtime_error("virtual_bench.interrogator_source must be an IPv4 address");
-  if (fd_ < 0 || ::bind(fd_, reinterpret_cast<sockaddr*>(&src), sizeof src) != 0)
-    throw std::runtime_error("virtual_bench.interrogator_source " + cfg_.virtual_bench.interrogator_source + ": " + std::strerror(errno));
+  interrogator_ = std::make_unique<InterrogatorServer>(cfg_, imp.seed);
   inc_per_m_ = cfg_.drives[0].units.increments_per_m();
   for (int i = 0; i < kSegments; ++i) {
     canopen::SimulatedDriveConfig dc;
@@ -138,19 +123,12 @@ VirtualBench::VirtualBench(const BenchConfig& cfg, can::Bus& bus, const Impairme
   prepare_simulated_sensor(sc.sensor, sc.noise, entry, sc.sim.seed + 1, 1, fwd_, unused);
   shape_ = plant_.shape();
   dt_ = 1.0 / cfg_.virtual_bench.rate_hz;
-  sample_dt_ = 1.0 / sc.run.sample_hz;
+  sample_dt_ = 1.0 / (cfg_.virtual_bench.interrogator_hz > 0.0 ? cfg_.virtual_bench.interrogator_hz : sc.run.sample_hz);
   rows_.reserve(static_cast<std::size_t>(600.0 * sc.run.sample_hz));
   for (auto& d : drives_) d.power_on(0.0);
 }
 
-VirtualBench::~VirtualBench() {
-  if (fd_ >= 0) ::close(fd_);
-}
-
-void VirtualBench::send_datagram(const std::uint8_t* b, std::size_t n) {
-  ::sendto(fd_, b, n, MSG_DONTWAIT, reinterpret_cast<const sockaddr*>(&target_), sizeof target_);
-  ++sent_;
-}
+VirtualBench::~VirtualBench() = default;
 
 void VirtualBench::inject(VirtualFault& fl, double t) {
   fl.fired = true;
@@ -175,6 +153,10 @@ void VirtualBench::inject(VirtualFault& fl, double t) {
     imp_.loss = std::stod(fl.args.at(0));
   } else if (fl.kind == "malformed") {
     imp_.malformed = std::stod(fl.args.at(0));
+  } else if (fl.kind == "bad-peak") {
+    imp_.bad_peak = std::stod(fl.args.at(0));
+  } else if (fl.kind == "connection-drop") {
+    interrogator_->drop_connection(t, fl.args.empty() ? 0.0 : std::stod(fl.args[0]));
   }
   char b[200];
   std::snprintf(b, sizeof b, "[%9.3f s] injected %s at depth %.2f mm", t, fl.spec.c_str(), m_to_mm(plant_.depth_m()));
@@ -239,31 +221,9 @@ void VirtualBench::step(double t) {
     sample_.timestamp_ns = static_cast<std::int64_t>(t * 1e9);
     const Eigen::Vector3d tip = plant_.tip().p;
     rows_.push_back({t, plant_.depth_m(), tip, path_.closest_point(tip).distance_m});
-    if (!(silence_until_ >= 0 && t < silence_until_)) {
-      std::uniform_real_distribution<double> U(0.0, 1.0);
-      std::uint8_t buf[interrogator::kMaxDatagramBytes];
-      const std::size_t n = interrogator::encode_datagram(sample_, ++seq_, 0, buf, sizeof buf);
-      if (U(net_rng_) < imp_.loss) {
-        ++dropped_;
-      } else {
-        if (U(net_rng_) < imp_.malformed) {
-          buf[40 + static_cast<std::size_t>(U(net_rng_) * static_cast<double>(n - 44))] ^= 0x5A;
-          ++corrupted_;
-        }
-        if (!held_.empty()) {
-          send_datagram(buf, n);
-          send_datagram(held_.data(), held_.size());  // the older one arrives late
-          held_.clear();
-        } else if (U(net_rng_) < imp_.reorder) {
-          held_.assign(buf, buf + n);
-          ++reord_;
-        } else {
-          send_datagram(buf, n);
-        }
-        if (U(net_rng_) < imp_.duplicate) send_datagram(buf, n), ++dup_;
-      }
-    }
+    if (!(silence_until_ >= 0 && t < silence_until_)) interrogator_->send(sample_, imp_);
   }
+  interrogator_->serve(t);
 }
 
 bool VirtualBench::drives_stopped() const {
@@ -289,8 +249,11 @@ std::string VirtualBench::metrics_json(double t) const {
   w.fixed("true_time_mean_mm", m_to_mm(tw.mean_m), 6).fixed("true_time_std_mm", m_to_mm(tw.std_m), 6);
   w.fixed("true_target_mm", m_to_mm(path_.closest_point(tip).distance_m), 6);
   w.fixed("true_goal_distance_mm", m_to_mm((tip - path_.end()).norm()), 6).fixed("depth_mm", m_to_mm(plant_.depth_m()), 4);
-  w.fixed("duration_s", t, 3).integer("datagrams_sent", sent_).integer("datagrams_dropped", dropped_);
-  w.integer("datagrams_duplicated", dup_).integer("datagrams_reordered", reord_).integer("datagrams_corrupted", corrupted_);
+  const InterrogatorServerCounts& n = interrogator_->counts();  // a stream's records count as datagrams
+  w.fixed("duration_s", t, 3).string("interrogator_protocol", interrogator::to_string(interrogator_->protocol()));
+  w.integer("datagrams_sent", n.sent).integer("datagrams_dropped", n.dropped);
+  w.integer("datagrams_duplicated", n.duplicated).integer("datagrams_reordered", n.reordered).integer("datagrams_corrupted", n.corrupted);
+  w.integer("bad_peaks", n.bad_peaks).integer("connections", n.connections).integer("disconnections", n.disconnections);
   w.boolean("drives_stopped", drives_stopped()).string("drive_states", states).fixed("first_fault_t_s", first_fault_t_, 4);
   w.boolean("permissibility_violation", perm_violation_)
       .fixed("permissibility_tolerance_mm", m_to_mm(kPermissibilityLagTolerance_m), 3)

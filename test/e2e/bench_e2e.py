@@ -27,6 +27,11 @@ import time
 # config/virtual-bench.toml, because a sanitized process stalls longer than the fast windows allow.
 SLOW = os.environ.get("PBN_E2E_SLOW") == "1"
 SCALE = 1.0 if SLOW else 5.0
+# The bench config's [interrogator] for an instrument's TCP stream (the port stays the case's own).
+HYPERION = [("[interrogator]\n", '[interrogator]\nprotocol = "hyperion"\nhost = "127.0.0.1"\nrate_hz = 50\n'),
+            ("[virtual_bench]\n", "[virtual_bench]\ninterrogator_hz = 200\n")]
+ILLUMISENSE = [("[interrogator]\n", '[interrogator]\nprotocol = "illumisense"\nhost = "127.0.0.1"\nrate_hz = 50\naverage = true\n'),
+               ("[virtual_bench]\n", "[virtual_bench]\ninterrogator_hz = 100\n")]
 # name: (controller args, virtual bench args, expected controller exit, checks)
 CASES = {
     # The Table II path to the end, as accurate as the simulator (LADRC: 0.097 / 0.356 mm true).
@@ -42,6 +47,23 @@ CASES = {
     "malformed-burst": (["--stop-depth-mm", "30"], ["--fault", "malformed:1.0@t=30", "--fault", "malformed:0.0@t=30.5"], 0,
                         {"holds_min": 1, "invalid_min": 20}),
     "interrogator-gap": (["--stop-depth-mm", "30"], ["--fault", "interrogator-silence:0.5@depth=15"], 0, {"holds_min": 1}),
+    # The instruments' own TCP streams (docs/interrogator-protocols.md), served by the virtual
+    # bench as the instrument would: Table II to the end as accurate as the datagram. Hyperion at
+    # 200 Hz brought to 50 Hz (the newest), with one peak in twenty samples NaN and dropped alone;
+    # ILLumiSense at 100 Hz averaged to 50 Hz.
+    "hyperion": ([], ["--fault", "bad-peak:0.05@t=0"], 0, {"true_mean_max_mm": 0.2, "true_max_max_mm": 0.5, "replay": True,
+                                                          "config_edits": HYPERION, "dropped_peaks_min": 100, "invalid_max": 0}),
+    "illumisense": ([], [], 0, {"true_mean_max_mm": 0.2, "true_max_max_mm": 0.5, "config_edits": ILLUMISENSE, "combined_min": 1000}),
+    # The connection cut and the instrument away for 0.5 s: the controller holds, reconnects, resumes.
+    "hyperion-drop": (["--stop-depth-mm", "30"], ["--fault", "connection-drop:0.5@depth=15"], 0,
+                      {"holds_min": 1, "config_edits": HYPERION, "disconnects_min": 1, "connects_min": 2}),
+    # Only malformed records for 0.5 s: each refused alone (framing intact), a hold, then on.
+    "illumisense-malformed": (["--stop-depth-mm", "30"], ["--fault", "malformed:1.0@t=30", "--fault", "malformed:0.0@t=30.5"], 0,
+                              {"holds_min": 1, "invalid_min": 20, "config_edits": ILLUMISENSE, "disconnects_max": 0}),
+    # The stream falls silent with the connection open: reconnected after the timeout, and the
+    # run faults when nothing comes for interrogator.silence_fault_s, as with the datagram.
+    "hyperion-silence": (["--stop-depth-mm", "60"], ["--fault", "interrogator-silence@depth=25"], 3,
+                         {"reaction_max_s": 1.1, "safe_max_s": 0.3, "faulted_max": 0, "config_edits": HYPERION, "timeouts_min": 1}),
     # Faults mid-insertion: the safe state within the stated time.
     "drive-fault": (["--stop-depth-mm", "60"], ["--fault", "drive-fault:2@depth=25"], 3, {"reaction_max_s": 0.05, "safe_max_s": 0.3,
                                                                                           "faulted_max": 1}),
@@ -170,7 +192,7 @@ def main():
 def run_case(build, src, case, base, out):
     """One run of CASE: (0 or 1, controller metrics, virtual bench metrics); prints its summary."""
     cargs, vargs, want_rc, checks = CASES[case]
-    cfg = write_config(src, out, base, scenario_edits=checks.get("scenario_edits", ()))
+    cfg = write_config(src, out, base, edits=checks.get("config_edits", ()), scenario_edits=checks.get("scenario_edits", ()))
     ctl_rc, vb_rc, c, v, wall = launch(build, cfg, out, cargs, vargs, checks.get("freeze_at_s"), checks.get("freeze_s", 0.0))
     fails = []
     if ctl_rc != want_rc:
@@ -195,9 +217,11 @@ def run_case(build, src, case, base, out):
     if "true_max_max_mm" in checks and not v["true_max_mm"] <= checks["true_max_max_mm"]:
         fails.append("true max error %.3f mm > %.3f" % (v["true_max_mm"], checks["true_max_max_mm"]))
     d = c["datagrams"]
-    for key, field in (("invalid_min", "invalid"), ("lost_min", "lost"), ("stale_min", "stale")):
-        if key in checks and d[field] < checks[key]:
-            fails.append("datagrams %s = %d, expected at least %d" % (field, d[field], checks[key]))
+    for field in ("invalid", "lost", "stale", "dropped_peaks", "combined", "connects", "disconnects", "timeouts"):
+        if field + "_min" in checks and d[field] < checks[field + "_min"]:
+            fails.append("datagrams %s = %d, expected at least %d" % (field, d[field], checks[field + "_min"]))
+        if field + "_max" in checks and d[field] > checks[field + "_max"]:
+            fails.append("datagrams %s = %d, expected at most %d" % (field, d[field], checks[field + "_max"]))
     if "fault_re" in checks and not re.search(checks["fault_re"], c["fault"]):
         fails.append("fault '%s', expected one matching '%s'" % (c["fault"], checks["fault_re"]))
     if "holds_min" in checks and c["holds"] < checks["holds_min"]:

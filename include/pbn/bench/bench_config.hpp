@@ -13,6 +13,7 @@
 #include "pbn/canopen/drive_network.hpp"
 #include "pbn/bench/bench_state.hpp"
 #include "pbn/interrogator/receiver.hpp"
+#include "pbn/interrogator/stream_client.hpp"
 #include "pbn/config/scenario.hpp"
 #include "pbn/rt/executive.hpp"
 
@@ -55,6 +56,10 @@ struct VirtualBenchConfig {
   double boot_time_s = 0.05;
   bool supports_csp = true;
   double rate_hz = 1000.0;  ///< the hardware model's step rate (physical)
+  /// What its interrogator speaks (default: interrogator.protocol); a TCP protocol listens on
+  /// interrogator.host:port, as the instrument would.
+  interrogator::Protocol interrogator_protocol = interrogator::Protocol::kPbn;
+  double interrogator_hz = 0.0;  ///< the instrument's rate (0: the scenario's run.sample_hz) [Hz]
 };
 
 struct BenchConfig {
@@ -70,7 +75,9 @@ struct BenchConfig {
   double can_cycle_hz = 100.0;
   canopen::MasterConfig master;
   std::array<canopen::DriveConfig, kSegments> drives{};
-  interrogator::ReceiverConfig interrogator;
+  interrogator::Protocol interrogator_protocol = interrogator::Protocol::kPbn;  ///< interrogator.protocol
+  interrogator::ReceiverConfig interrogator;                                    ///< "pbn": the UDP datagram
+  interrogator::StreamConfig stream;                                            ///< "hyperion", "illumisense": the instrument's TCP stream
   InterrogatorWatchdog watchdog;
   LcmConfig lcm;
   BenchSafety safety;

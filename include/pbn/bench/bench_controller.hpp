@@ -51,7 +51,7 @@ class BenchController {
   BenchController& operator=(const BenchController&) = delete;
 
   /// Validates and allocates. reference: tared wavelengths to use instead of taring (or null).
-  void configure(const BenchConfig& cfg, can::Bus& bus, interrogator::Receiver& receiver, TelemetryRing& ring,
+  void configure(const BenchConfig& cfg, can::Bus& bus, interrogator::SampleSource& receiver, TelemetryRing& ring,
                  const ReferenceWavelengths* reference = nullptr);
   /// Starts the run at physical time t (the drives' boot sequence).
   void begin(double t) noexcept;
@@ -124,7 +124,7 @@ class BenchController {
   NoGoZones zones_;
   canopen::DriveNetwork net_;
   can::Bus* bus_ = nullptr;
-  interrogator::Receiver* rx_ = nullptr;
+  interrogator::SampleSource* rx_ = nullptr;
   telemetry::Sink sink_;
   const rt::ExecutiveStats* loop_stats_ = nullptr;
   const rt::ExecutiveSetup* loop_setup_ = nullptr;

@@ -34,6 +34,7 @@ class Receiver final : public SampleSource {
   bool drain(InterrogatorSample& out, int max_datagrams) noexcept;
   bool poll(InterrogatorSample& out) noexcept override { return drain(out, 64); }
   const ReceiverCounters& counters() const noexcept override { return counters_; }
+  std::string describe() const override;
   const DatagramHeader& last_header() const { return last_; }
   DatagramError last_error() const { return last_error_; }
   int fd() const { return fd_; }

@@ -5,6 +5,8 @@
 
 #include <array>
 #include <cstdint>
+#include <memory>
+#include <string>
 
 #include "pbn/interrogator/datagram.hpp"
 
@@ -28,6 +30,15 @@ class SampleSource {
   /// true when `out` received a newer valid sample than the last one returned.
   [[nodiscard]] virtual bool poll(InterrogatorSample& out) noexcept = 0;
   virtual const ReceiverCounters& counters() const noexcept = 0;
+  /// What it listens to, for the operator (not for the real-time thread).
+  virtual std::string describe() const = 0;
 };
+
+struct ReceiverConfig;
+struct StreamConfig;
+enum class Protocol : std::uint8_t;
+/// The source for interrogator.protocol: the UDP Receiver for kPbn, else a StreamClient.
+/// Throws what their constructors throw (naming the key).
+std::unique_ptr<SampleSource> open_source(Protocol p, const ReceiverConfig& udp, const StreamConfig& tcp);
 
 }  // namespace pbn::interrogator

@@ -47,6 +47,7 @@ class StreamClient final : public SampleSource {
   bool poll(InterrogatorSample& out) noexcept override;
   /// The stream thread's counters as of the last item poll() took.
   const ReceiverCounters& counters() const noexcept override { return counters_; }
+  std::string describe() const override;
   /// Whether the stream thread holds a connection now (any thread).
   bool connected() const noexcept { return connected_.load(std::memory_order_relaxed); }
   int port() const { return port_; }

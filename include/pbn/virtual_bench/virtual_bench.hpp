@@ -2,9 +2,8 @@
 // The bench hardware as one object (pbn-virtual-bench, and in-process tests): four simulated
 // EPOS4 nodes on a CAN bus, the needle-tissue plant of the simulator driven by the drives' true
 // positions (insertion lengths plus the true distal discrepancy), and an FBG interrogator that
-// sends pbn datagrams at the scenario's rate, with faults and network impairments on schedule.
-
-#include <arpa/inet.h>
+// sends pbn datagrams or serves an instrument's TCP stream (InterrogatorServer) at the
+// instrument's rate, with faults and network impairments on schedule.
 
 #include <memory>
 #include <random>
@@ -15,6 +14,7 @@
 #include "pbn/can/can_bus.hpp"
 #include "pbn/canopen/simulated_drive.hpp"
 #include "pbn/sim/needle_plant.hpp"
+#include "pbn/virtual_bench/interrogator_server.hpp"
 
 namespace pbn {
 
@@ -27,11 +27,6 @@ struct VirtualFault {
 };
 /// Throws std::runtime_error naming the spec and what is wrong.
 VirtualFault parse_virtual_fault(const std::string& spec);
-
-struct Impairments {
-  double loss = 0.0, reorder = 0.0, duplicate = 0.0, malformed = 0.0;
-  std::uint64_t seed = 1;
-};
 
 struct TruthRow {
   double t_s, depth_m;
@@ -63,7 +58,6 @@ class VirtualBench {
   void inject(VirtualFault& f, double t);
   /// One period of the hardware ending at t: the drives, the needle, the permissibility check.
   void move(double t, can::Bus& bus);
-  void send_datagram(const std::uint8_t* b, std::size_t n);
   class Gate;
   BenchConfig cfg_;
   Scenario world_;  ///< the bench configuration's scenario file: the mission and its plant and noise
@@ -79,16 +73,11 @@ class VirtualBench {
   FbgForwardModel fwd_;
   FbgForwardModel::ShapeFunction shape_;
   InterrogatorSample sample_;
-  std::mt19937_64 net_rng_;
-  int fd_ = -1;
-  sockaddr_in target_{};
+  std::unique_ptr<InterrogatorServer> interrogator_;
   double inc_per_m_ = 1.0, dt_ = 1e-3, sample_dt_ = 0.02;
   double last_step_t_ = -1.0;  ///< physical s of the last step(), for the periods a stall skipped
   double next_sample_ = 0.0, silence_until_ = -1.0, busoff_until_ = -1.0, last_rx_t_ = -1.0, first_fault_t_ = -1.0;
   bool controller_seen_ = false;
-  std::uint32_t seq_ = 0;
-  std::vector<std::uint8_t> held_;
-  long sent_ = 0, dropped_ = 0, dup_ = 0, reord_ = 0, corrupted_ = 0;
   bool perm_violation_ = false;
   Offsets s_true_ = Offsets::Zero();
   std::vector<TruthRow> rows_;
