@@ -6,6 +6,7 @@
 #include <cstdlib>
 
 #include "pbn/interrogator/stream_protocols.hpp"
+#include "sample_rules.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace pbn::interrogator;
@@ -19,18 +20,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     if (f.status != Frame::kRecord) break;
     if (f.total > size - off || f.body + f.body_bytes > f.total) std::abort();
     PeakDrops drops;
-    if (decode_record(p, data + off + f.body, f.body_bytes, f.instrument_status, lim, out, drops) == RecordError::kOk) {
-      if (out.channels < 1 || out.channels > pbn::kMaxChannels) std::abort();
-      for (int c = 0; c < out.channels; ++c) {
-        const int n = out.peak_count[static_cast<std::size_t>(c)];
-        if (n < 0 || n > pbn::kMaxPeaksPerChannel) std::abort();
-        for (int k = 0; k < n; ++k) {
-          const double v = out.peaks_nm[static_cast<std::size_t>(c)][static_cast<std::size_t>(k)];
-          if (!std::isfinite(v) || v < lim.min_nm || v > lim.max_nm) std::abort();
-          if (k > 0 && !(v > out.peaks_nm[static_cast<std::size_t>(c)][static_cast<std::size_t>(k - 1)])) std::abort();
-        }
-      }
-    }
+    if (decode_record(p, data + off + f.body, f.body_bytes, f.instrument_status, lim, out, drops) == RecordError::kOk)
+      check_accepted_sample(out, lim);
     off += f.total;
   }
   return 0;
