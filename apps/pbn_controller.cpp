@@ -23,6 +23,7 @@
 
 #include "pbn/bench/bench_controller.hpp"
 #include "pbn/bench/replay.hpp"
+#include "pbn/bench/run_record.hpp"
 #include "pbn/can/can_bus.hpp"
 #include "pbn/json_writer.hpp"
 #include "pbn/units.hpp"
@@ -183,6 +184,7 @@ static int run(int argc, char** argv) {
     bus = pbn::can::open_bus(cfg.bus);
     rx = pbn::interrogator::open_source(cfg.interrogator_protocol, cfg.interrogator, cfg.stream);
     pub = std::make_unique<pbn::TelemetryPublisher>(ring, cfg.lcm.url, log, !quiet);
+    pub->record_run(pbn::make_run_record(cfg, "pbn-controller"));  // the log's first message
     if (!out.empty()) pub->write_csv(out);
     bench.configure(cfg, *bus, *rx, ring);
   } catch (const std::exception& e) {

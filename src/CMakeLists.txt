@@ -115,9 +115,15 @@ pbn_add_library(bench
     bench/bench_controller.cpp
     bench/telemetry.cpp
     bench/replay.cpp
+    bench/run_record.cpp
   PUBLIC_DEPS pbn::config pbn::drivers pbn::sensing pbn::safety Threads::Threads
   PRIVATE_DEPS $<BUILD_INTERFACE:pbn_lcmtypes>)
 target_link_libraries(pbn_bench PUBLIC $<BUILD_INTERFACE:${LCM_LIBRARY}> $<INSTALL_INTERFACE:lcm>)
+# The run record names the build: the version, and the source's commit as of configuring.
+execute_process(COMMAND git -C ${PROJECT_SOURCE_DIR} rev-parse --short=12 HEAD OUTPUT_VARIABLE PBN_SOURCE_COMMIT
+                OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+set_source_files_properties(bench/run_record.cpp PROPERTIES
+  COMPILE_DEFINITIONS "PBN_VERSION=\"${PROJECT_VERSION}\";PBN_SOURCE_COMMIT=\"${PBN_SOURCE_COMMIT}\"")
 
 # pbn::virtual_bench: four simulated drives, the simulated needle and an interrogator, for
 # pbn-virtual-bench and the tests; the only bench target that links the simulator.

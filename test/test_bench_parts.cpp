@@ -12,6 +12,9 @@
 #include "alloc_counter.hpp"
 #include "json_syntax.hpp"
 #include "pbn/bench/bench_config.hpp"
+#include "pbn/bench/replay.hpp"
+#include "pbn/bench/run_record.hpp"
+#include "pbn/bench/telemetry.hpp"
 #include "pbn/bench/command_guard.hpp"
 #include "pbn/bench/sample_alignment.hpp"
 #include "pbn/bench/setpoint_profile.hpp"
@@ -20,6 +23,7 @@
 #include "pbn/event_t.hpp"
 #include "pbn/json_writer.hpp"
 #include "pbn/loop_stats_t.hpp"
+#include "pbn/run_record_t.hpp"
 #include "pbn/paper.hpp"
 #include "test_util.hpp"
 
@@ -371,6 +375,46 @@ TEST(BenchConfig, TheSimulatorsOracleFeedbackIsReplacedOnTheBenchAndTheOperatorI
 
 namespace pbn {
 namespace {
+
+// A log starts with its run record; --replay refuses it with another mission, naming the line.
+TEST(RunRecord, TheLogStartsWithItsRecordAndReplayRefusesAnotherMissionNamingTheLine) {
+  const std::string dir = std::string(PBN_SOURCE_DIR) + "/config";
+  const BenchConfig cfg = load_bench_config(dir + "/virtual-bench.toml");
+  const std::string log = ::testing::TempDir() + "/pbn-run-record-test.lcmlog";
+  std::remove(log.c_str());
+  TelemetryRing ring(8);
+  {
+    TelemetryPublisher pub(ring, "", log, false);
+    pub.record_run(make_run_record(cfg, "pbn-controller"));
+  }
+  {
+    lcm::LogFile f(log, "r");
+    const lcm::LogEvent* first = f.readNextEvent();
+    ASSERT_NE(first, nullptr);
+    EXPECT_EQ(first->channel, channel::kRunRecord);
+    pbn::run_record_t m;
+    ASSERT_GE(m.decode(first->data, 0, first->datalen), 0);
+    EXPECT_EQ(m.record_version, 1);
+    EXPECT_EQ(m.program.rfind("pbn-controller ", 0), 0u) << m.program;
+    EXPECT_FALSE(m.host.empty());
+    EXPECT_NE(m.bench_config.find("[executive]"), std::string::npos) << "the bench configuration's text";
+    EXPECT_NE(m.scenario.find("kp = 2.48"), std::string::npos) << "the scenario's text";
+    EXPECT_NE(m.mission.find("curvature_feedback = \"adaptive\""), std::string::npos) << "the mission as the bench runs it";
+    EXPECT_EQ(m.interrogator_protocol, "pbn");
+  }
+  const ReplayReport same = replay_log(cfg, log);  // the same configuration: accepted
+  EXPECT_NE(same.summary.find("its mission matches the configuration"), std::string::npos) << same.summary;
+  BenchConfig other = cfg;
+  other.mission.controller.adrc.kp = 3.0;
+  try {
+    (void)replay_log(other, log);
+    FAIL() << "a log recorded with kp = 2.48 was replayed with kp = 3";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("`kp = 2.48` in the log, `kp = 3` in the configuration"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(first_difference("a\nb\n", "a\nb\n"), "");
+  EXPECT_EQ(first_difference("a\nb\n", "a\n"), "line 2: `b` in the log, `(end)` in the configuration");
+}
 
 // The publisher thread as pbn-controller runs it, into a real LCM log file: the event's text is
 // formatted there, the state is named there, and the stats record carries the set-up.

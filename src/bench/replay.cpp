@@ -7,11 +7,13 @@
 #include <memory>
 #include <stdexcept>
 
+#include "pbn/bench/run_record.hpp"
 #include "pbn/bench/telemetry.hpp"
 #include "pbn/control/controller.hpp"
 #include "pbn/controller_state_t.hpp"
 #include "pbn/fbg_peaks_t.hpp"
 #include "pbn/fbg_reference_t.hpp"
+#include "pbn/run_record_t.hpp"
 #include "pbn/sensing/pipeline.hpp"
 #include "pbn/control/insertion_cycle.hpp"
 #include "pbn/sensing/curvature_feedback.hpp"
@@ -78,6 +80,18 @@ ReplayReport replay_log(const BenchConfig& cfg, const std::string& file) {
   auto diff2 = [](const ptf::Curvature& a, const double* b) { return std::max(std::abs(a.x() - b[0]), std::abs(a.y() - b[1])); };
   while (const lcm::LogEvent* ev = log.readNextEvent()) {
     ++R.events;
+    if (ev->channel == channel::kRunRecord) {
+      // The run's record: a log recorded with another mission cannot be reproduced, so it is refused.
+      pbn::run_record_t m;
+      if (!decode(*ev, m)) throw std::runtime_error(file + ": its run record (PBN_RUN_RECORD) cannot be decoded");
+      const std::string diff = first_difference(m.mission, mission_text(sc));
+      if (!diff.empty())
+        throw std::runtime_error(file + " was recorded by " + m.program + " on " + m.host + " at " + m.started_utc + " with " +
+                                 m.bench_config_file + " and " + m.scenario_file + ", whose mission differs from " + cfg.file + "'s (" +
+                                 cfg.scenario_file + "): " + diff + ". Replay it with the configuration it was recorded with.");
+      R.record = m.program + (m.source.empty() ? "" : " (" + m.source + ")") + " on " + m.host + " at " + m.started_utc;
+      continue;
+    }
     if (ev->channel == channel::kReference) {
       pbn::fbg_reference_t m;
       if (!plausible_reference(*ev) || !decode(*ev, m) || m.fibers != sc.sensor.fibers || m.gratings != sc.sensor.gratings ||
@@ -181,6 +195,8 @@ ReplayReport replay_log(const BenchConfig& cfg, const std::string& file) {
                 file.c_str(), R.events, R.samples, R.guides, R.commands, R.observes, R.advances, R.max_cd_diff, R.max_c_diff, R.max_od_diff,
                 R.max_u_diff, R.max_zeta_diff, R.decision_mismatches, R.reproduced ? "every decision reproduced" : "NOT reproduced");
   R.summary = buf;
+  R.summary += R.record.empty() ? "  no run record in the log (recorded before pbn logged one): the configuration was not checked\n"
+                                : "  recorded by " + R.record + "; its mission matches the configuration\n";
   return R;
 }
 

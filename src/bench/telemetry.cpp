@@ -1,4 +1,5 @@
 #include "pbn/bench/telemetry.hpp"
+#include "pbn/bench/run_record.hpp"
 #include "pbn/units.hpp"
 
 #include <lcm/lcm-cpp.hpp>
@@ -20,6 +21,7 @@
 #include "pbn/fbg_reference_t.hpp"
 #include "pbn/loop_stats_t.hpp"
 #include "pbn/needle_shape_t.hpp"
+#include "pbn/run_record_t.hpp"
 
 namespace pbn {
 
@@ -78,6 +80,17 @@ void TelemetryPublisher::write_csv(const std::string& dir) {
   *impl_->shape_csv << "t_s,state,depth_mm,recon_x_mm,recon_y_mm,recon_z_mm,e_pos_mm,c1_per_m,c2_per_m\n";
   *impl_->decisions_csv << "t_s,state,kind,cycle,tick,cd1_per_m,cd2_per_m,c1_per_m,c2_per_m,u1_per_m,u2_per_m,od1_mm,od2_mm,od3_mm,od4_mm,"
                            "l1_mm,l2_mm,l3_mm,l4_mm,saturated\n";
+}
+
+void TelemetryPublisher::record_run(const RunRecord& r) {
+  pbn::run_record_t m;
+  m.utime = utime_now();
+  m.record_version = pbn::run_record_t::RECORD_VERSION;
+  m.program = r.program, m.source = r.source, m.host = r.host, m.started_utc = r.started_utc;
+  m.bench_config_file = r.bench_config_file, m.bench_config = r.bench_config;
+  m.scenario_file = r.scenario_file, m.scenario = r.scenario, m.mission = r.mission;
+  m.interrogator_protocol = r.interrogator_protocol, m.reference_file = r.reference_file;
+  impl_->publish(channel::kRunRecord, m);
 }
 
 void TelemetryPublisher::start() {

@@ -17,10 +17,13 @@ struct ReplayReport {
   long decision_mismatches = 0;  ///< the cycle ended (or went on) where the logged run did not
   double max_cd_diff = 0.0, max_c_diff = 0.0, max_od_diff = 0.0, max_u_diff = 0.0, max_zeta_diff = 0.0;
   bool reproduced = false;  ///< every decision the same, every value within 1e-9, at least one guidance step
+  std::string record;       ///< the run record's program, host and time ("" when the log has none)
   std::string summary;
 };
 
-/// Throws std::runtime_error naming the file when it cannot be read.
+/// Throws std::runtime_error naming the file when it cannot be read, and when its run record
+/// (PBN_RUN_RECORD) says it was recorded with another mission (naming the first differing line).
+/// A log without a record (recorded before pbn logged one) is replayed, and the summary says so.
 ReplayReport replay_log(const BenchConfig& cfg, const std::string& log_file);
 
 }  // namespace pbn

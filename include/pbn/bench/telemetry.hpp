@@ -97,9 +97,11 @@ constexpr const char* kDrives = "PBN_DRIVES";
 constexpr const char* kEvent = "PBN_EVENT";
 constexpr const char* kStats = "PBN_LOOP_STATS";
 constexpr const char* kCommand = "PBN_COMMAND";
+constexpr const char* kRunRecord = "PBN_RUN_RECORD";
 }  // namespace channel
 
 using TelemetryRing = rt::SpscRing<TelemetryRecord>;
+struct RunRecord;
 
 /// The non-real-time side: pops records and publishes them. Owns its LCM instances.
 class TelemetryPublisher {
@@ -111,6 +113,9 @@ class TelemetryPublisher {
   /// Also write DIR/controller_shape.csv (reconstructed tip) and DIR/controller_decisions.csv
   /// (every PBN_CONTROLLER record) for plots. Before start().
   void write_csv(const std::string& dir);
+  /// The run's record (run_record.hpp), published and logged at once: call it before start(), so
+  /// that it is the log's first message.
+  void record_run(const RunRecord& r);
   void start();
   /// Drains what is left (until a kEnd record) and stops.
   void stop();
