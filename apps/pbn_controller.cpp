@@ -24,6 +24,7 @@
 #include "pbn/bench/bench_controller.hpp"
 #include "pbn/bench/replay.hpp"
 #include "pbn/bench/run_record.hpp"
+#include "pbn/bench/sense_monitor.hpp"
 #include "pbn/can/can_bus.hpp"
 #include "pbn/json_writer.hpp"
 #include "pbn/units.hpp"
@@ -38,7 +39,9 @@ int usage() {
                "usage: pbn-controller --config FILE [--auto-start] [--log FILE.lcmlog] [--out DIR] [--stop-depth-mm D]\n"
                "                      [--lcm-url URL] [--quiet]\n"
                "       pbn-controller --replay FILE.lcmlog --config FILE\n"
-               "       pbn-controller --check --config FILE    validate; print the drives' units and limits (no bus)\n");
+               "       pbn-controller --check --config FILE    validate; print the drives' units and limits (no bus)\n"
+               "       pbn-controller --sense-only --config FILE [--depth-mm D] [--max-s S] [--log FILE.lcmlog] [--out DIR]\n"
+               "                      the interrogator alone (no CAN, nothing moves): tare, then the shape to LCM and DIR\n");
   return pbn::exit_code::kConfig;
 }
 
@@ -98,10 +101,78 @@ std::string metrics_json(const pbn::BenchMetrics& m, const pbn::BenchController&
 
 }  // namespace
 
+// --sense-only: the interrogator and the sensing pipeline alone, for commissioning (no CAN bus
+// is opened, no drive is touched). Ends on Ctrl-C, "stop" on stdin, or after max_s.
+static int run_sense_only(const pbn::BenchConfig& cfg, double depth_mm, double max_s, const std::string& log, const std::string& out,
+                          bool quiet) {
+  std::unique_ptr<pbn::interrogator::SampleSource> rx;
+  pbn::TelemetryRing ring(4096);
+  std::unique_ptr<pbn::TelemetryPublisher> pub;
+  pbn::SenseMonitor mon;
+  try {
+    rx = pbn::interrogator::open_source(cfg.interrogator_protocol, cfg.interrogator, cfg.stream);
+    pub = std::make_unique<pbn::TelemetryPublisher>(ring, cfg.lcm.url, log, !quiet);
+    pub->record_run(pbn::make_run_record(cfg, "pbn-controller --sense-only"));
+    if (!out.empty()) pub->write_csv(out);
+    mon.configure(cfg, *rx, ring, pbn::units::mm_to_m(depth_mm));
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "pbn-controller: %s\n", e.what());
+    return pbn::exit_code::kConfig;
+  }
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+  pbn::rt::ExecutiveConfig ec = cfg.executive;
+  ec.rate_hz = cfg.executive.rate_hz * cfg.time_scale;
+  pbn::rt::Executive exec(ec);
+  pub->start();
+  const double scale = cfg.time_scale;
+  std::int64_t t0 = 0;
+  bool first = true;
+  exec.start([&](std::int64_t now_ns) {
+    if (first) first = false, t0 = now_ns, mon.begin(0.0);
+    const double t = static_cast<double>(now_ns - t0) * 1e-9 * scale;
+    if (t > max_s) mon.stop();
+    return mon.cycle(t);
+  });
+  if (!quiet)
+    std::fprintf(stderr, "pbn-controller: sensing only (no CAN, nothing moves), interrogator: %s, the needle held at %.1f mm, LCM %s\n",
+                 rx->describe().c_str(), depth_mm, cfg.lcm.url.empty() ? "off" : cfg.lcm.url.c_str());
+  bool stdin_open = true;
+  while (exec.running()) {
+    mon.service();
+    if (g_signal.load()) mon.stop();
+    pollfd p{STDIN_FILENO, POLLIN, 0};
+    if (stdin_open && ::poll(&p, 1, 0) > 0) {
+      char buf[64];
+      const ssize_t n = ::read(STDIN_FILENO, buf, sizeof buf - 1);
+      stdin_open = n > 0;  // at its end, only a signal or --max-s stops
+      if (n >= 4 && std::strncmp(buf, "stop", 4) == 0) mon.stop();
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  exec.join();
+  pub->stop();
+  const pbn::SenseMonitorCounts& n = mon.counts();
+  const pbn::interrogator::ReceiverCounters& rc = rx->counters();
+  pbn::JsonWriter w;
+  w.begin_object().string("mode", "sense-only").boolean("tared", n.tared).integer("samples", n.samples).integer("shapes", n.estimates);
+  w.integer("silences", n.silences).fixed("depth_mm", depth_mm, 3);
+  const Eigen::Vector3d tip = mon.pipeline().estimate().tip_pose.block<3, 1>(0, 3);
+  w.fixed("tip_x_mm", pbn::units::m_to_mm(tip.x()), 4).fixed("tip_y_mm", pbn::units::m_to_mm(tip.y()), 4);
+  w.fixed("tip_z_mm", pbn::units::m_to_mm(tip.z()), 4);
+  w.begin_object("datagrams").string("protocol", pbn::interrogator::to_string(cfg.interrogator_protocol));
+  w.integer("received", static_cast<long long>(rc.datagrams)).integer("accepted", static_cast<long long>(rc.accepted));
+  w.integer("invalid", static_cast<long long>(rc.invalid)).integer("dropped_peaks", static_cast<long long>(rc.dropped_peaks));
+  w.end_object().end_object();
+  if (!out.empty()) std::ofstream(out + "/sense_metrics.json") << w.str();
+  if (!quiet) std::printf("%s", w.str().c_str());
+  return n.tared ? 0 : pbn::exit_code::kError;
+}
+
 static int run(int argc, char** argv) {
   std::string config, log, out, lcm_url, replay;
-  bool auto_start = false, quiet = false, url_given = false, check = false;
-  double stop_depth_mm = -1.0;
+  bool auto_start = false, quiet = false, url_given = false, check = false, sense_only = false;
+  double stop_depth_mm = -1.0, depth_mm = -1.0, max_s = 1e9;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto next = [&]() -> std::string {
@@ -127,11 +198,13 @@ static int run(int argc, char** argv) {
       check = true;
     else if (a == "--quiet")
       quiet = true;
-    else if (a == "--stop-depth-mm") {
+    else if (a == "--sense-only")
+      sense_only = true;
+    else if (a == "--stop-depth-mm" || a == "--depth-mm" || a == "--max-s") {
       try {
-        stop_depth_mm = std::stod(next());
+        (a == "--max-s" ? max_s : a == "--depth-mm" ? depth_mm : stop_depth_mm) = std::stod(next());
       } catch (const std::exception&) {
-        std::fprintf(stderr, "pbn-controller: --stop-depth-mm needs a number in mm\n");
+        std::fprintf(stderr, "pbn-controller: %s needs a number\n", a.c_str());
         return pbn::exit_code::kConfig;
       }
     } else if (a == "-h" || a == "--help") {
@@ -164,6 +237,9 @@ static int run(int argc, char** argv) {
   if (const std::string note = pbn::bench_feedback_note(cfg); !note.empty() && !quiet && replay.empty())
     std::fprintf(stderr, "pbn-controller: note: %s\n", note.c_str());
 
+  if (sense_only)  // the needle held at --depth-mm, by default the whole sensorized length
+    return run_sense_only(cfg, depth_mm >= 0.0 ? depth_mm : pbn::units::m_to_mm(cfg.mission.sensor.memory_length_m), max_s, log, out,
+                          quiet);
   if (!replay.empty()) {
     try {
       const pbn::ReplayReport r = pbn::replay_log(cfg, replay);

@@ -116,6 +116,7 @@ pbn_add_library(bench
     bench/telemetry.cpp
     bench/replay.cpp
     bench/run_record.cpp
+    bench/sense_monitor.cpp
   PUBLIC_DEPS pbn::config pbn::drivers pbn::sensing pbn::safety Threads::Threads
   PRIVATE_DEPS $<BUILD_INTERFACE:pbn_lcmtypes>)
 target_link_libraries(pbn_bench PUBLIC $<BUILD_INTERFACE:${LCM_LIBRARY}> $<INSTALL_INTERFACE:lcm>)

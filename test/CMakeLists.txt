@@ -60,6 +60,11 @@ foreach(case ${PBN_E2E_CASES})
 endforeach()
 
 # The harness's rule for host stalls (a failed run is re-run only when a loop stalled).
+# --sense-only against the virtual bench's ILLumiSense stream: no CAN, the shape streamed.
+add_test(NAME Bench.EndToEnd.sense-only
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/e2e/sense_only_e2e.py ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} 48400
+                 ${CMAKE_CURRENT_BINARY_DIR}/e2e/sense-only)
+set_tests_properties(Bench.EndToEnd.sense-only PROPERTIES LABELS e2e TIMEOUT 200 RUN_SERIAL TRUE)
 add_test(NAME Bench.E2eHarness.RetriesOnlyRunsThatFailedDuringAHostStall COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/e2e/test_harness.py)
 set_tests_properties(Bench.E2eHarness.RetriesOnlyRunsThatFailedDuringAHostStall PROPERTIES LABELS unit)
 # pbn-controller --check: every shipped configuration is valid (exit 0, no bus touched); a file

@@ -5,7 +5,9 @@
 
 #include <lcm/lcm-cpp.hpp>
 
+#include <algorithm>
 #include <cstdio>
+#include <vector>
 #include <fstream>
 #include <string>
 
@@ -14,6 +16,7 @@
 #include "pbn/bench/bench_config.hpp"
 #include "pbn/bench/replay.hpp"
 #include "pbn/bench/run_record.hpp"
+#include "pbn/bench/sense_monitor.hpp"
 #include "pbn/bench/telemetry.hpp"
 #include "pbn/bench/command_guard.hpp"
 #include "pbn/bench/sample_alignment.hpp"
@@ -375,6 +378,67 @@ TEST(BenchConfig, TheSimulatorsOracleFeedbackIsReplacedOnTheBenchAndTheOperatorI
 
 namespace pbn {
 namespace {
+
+// --sense-only's monitor: a straight needle's samples are tared, then every sample becomes a shape
+// whose tip is where the needle is held, and a cycle allocates nothing.
+namespace {
+class StraightNeedle final : public interrogator::SampleSource {
+ public:
+  explicit StraightNeedle(const SensorConfig& sc) {
+    const ReferenceWavelengths ref = ReferenceWavelengths::nominal(sc);
+    s_.channels = sc.cores;
+    for (int c = 0; c < sc.cores; ++c) {
+      std::vector<double> nm;
+      for (int f = 0; f < sc.fibers; ++f)
+        for (int g = 0; g < sc.gratings; ++g) nm.push_back(ref.nm[f][c][g]);
+      std::sort(nm.begin(), nm.end());
+      for (double v : nm) s_.add_peak(c, v);
+    }
+  }
+  bool poll(InterrogatorSample& out) noexcept override {
+    if (++calls_ % 20 != 0) return false;  // 50 Hz at a 1 kHz cycle
+    s_.sequence++;
+    out = s_;
+    return true;
+  }
+  const interrogator::ReceiverCounters& counters() const noexcept override { return c_; }
+  std::string describe() const override { return "a straight needle"; }
+
+ private:
+  InterrogatorSample s_;
+  interrogator::ReceiverCounters c_;
+  long calls_ = 0;
+};
+}  // namespace
+
+TEST(SenseMonitor, TaresTheStraightNeedleThenStreamsItsShapeWithoutAllocatingInTheCycle) {
+  BenchConfig cfg = load_bench_config(kConfig);
+  StraightNeedle src(cfg.mission.sensor);
+  TelemetryRing ring(1 << 14);
+  SenseMonitor mon;
+  EXPECT_THROW(mon.configure(cfg, src, ring, 2.0), std::invalid_argument) << "2 m is beyond the memory's length";
+  mon.configure(cfg, src, ring, 0.1);
+  mon.begin(0.0);
+  double t = 0.0;
+  for (int i = 0; i < 3000 && !mon.counts().tared; ++i, t += 1e-3) {
+    ASSERT_TRUE(mon.cycle(t));
+    mon.service();  // the main thread's part: the tare's references
+  }
+  ASSERT_TRUE(mon.counts().tared);
+  std::size_t allocations = 0;
+  {
+    test::AllocationScope scope;
+    for (int i = 0; i < 2000; ++i, t += 1e-3) (void)mon.cycle(t);
+    allocations = scope.count();
+  }
+  EXPECT_EQ(allocations, 0u);
+  EXPECT_GT(mon.counts().estimates, 90);
+  const Eigen::Matrix4d entry = cfg.mission.start_pose();
+  const Eigen::Vector3d expected = entry.block<3, 1>(0, 3) + 0.1 * entry.block<3, 1>(0, 0);  // 100 mm along the tangent
+  EXPECT_LT((mon.pipeline().estimate().tip_pose.block<3, 1>(0, 3) - expected).norm(), 1e-6);
+  mon.stop();
+  EXPECT_FALSE(mon.cycle(t));
+}
 
 // A log starts with its run record; --replay refuses it with another mission, naming the line.
 TEST(RunRecord, TheLogStartsWithItsRecordAndReplayRefusesAnotherMissionNamingTheLine) {
