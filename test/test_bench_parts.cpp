@@ -320,6 +320,13 @@ TEST(BenchConfig, TheRealBenchFileStatesItsEncodersPolarityAndUnitsAndCheckDescr
             std::string::npos)
       << bench_config_error(head + "polarity = [1, 0, 1, 1]\n");
   EXPECT_NE(bench_config_error(head + "encoder_location = \"gear\"\n").find("drives.encoder_location"), std::string::npos);
+  EXPECT_NE(d.find("homing method 37 (0x6098), the counter 0 at home (0x607C = 0), limits from home"), std::string::npos) << d;
+  EXPECT_NE(bench_config_error(head + "homing = \"index_pulse\"\n").find("drives.homing"), std::string::npos);
+  const BenchConfig unhomed = parse_bench_config(head + "homing = \"none\"\n", "b.toml", std::string(PBN_SOURCE_DIR) + "/config");
+  EXPECT_EQ(unhomed.drives[0].homing_method, canopen::homing::kNone);
+  EXPECT_NE(bench_config_error(head + "homing_speed_mm_s = 9\n").find("drives.homing_speed_mm_s must be in (0, drives.max_speed_mm_s]"),
+            std::string::npos)
+      << bench_config_error(head + "homing_speed_mm_s = 9\n");
   const BenchConfig maxon = parse_bench_config(head + "vendor_id = 0xFB\n", "b.toml", std::string(PBN_SOURCE_DIR) + "/config");
   EXPECT_EQ(maxon.drives[3].vendor_id, 0xFBu);
   // Units so coarse that 1 mm is less than a count: refused on loading (so by --check), naming the keys.

@@ -112,16 +112,18 @@ struct Rig {
   MasterConfig mc;
   std::array<DriveConfig, kDrives> dc{};
   double t = 0.0, next_sync = 0.0;
-  explicit Rig(int port, bool csp_hw = true, Mode mode = Mode::kCyclicSynchronousPosition)
+  using Tweak = std::function<void(DriveConfig&, SimulatedDriveConfig&)>;
+  explicit Rig(int port, bool csp_hw = true, Mode mode = Mode::kCyclicSynchronousPosition, const Tweak& tweak = nullptr)
       : master_bus(std::make_unique<can::UdpBus>(port, "127.0.0.1", port + 1)),
         drive_bus(std::make_unique<can::UdpBus>(port + 1, "127.0.0.1", port)) {
     for (int i = 0; i < kDrives; ++i) {
       SimulatedDriveConfig s;
       s.node_id = i + 1;
       s.supports_csp = csp_hw;
-      drives.emplace_back(s);
       dc[static_cast<std::size_t>(i)].node_id = i + 1;
       dc[static_cast<std::size_t>(i)].mode = mode;
+      if (tweak) tweak(dc[static_cast<std::size_t>(i)], s);
+      drives.emplace_back(s);
     }
     net.configure(mc, dc, *master_bus);
     for (auto& d : drives) d.power_on(0.0);
@@ -332,4 +334,58 @@ TEST(DriveMaster, BadConfigurationsNameTheKey) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("drives.max_speed_mm_s"), std::string::npos);
   }
+}
+
+// Homing (mode 6, docs/canopen.md): the counter reads 0 at home, so the software limits written
+// in it are relative to home; a second run without a power cycle homes again where it stands.
+TEST(DriveMaster, HomingOnTheCurrentPositionPutsTheLimitsRelativeToHomeRunAfterRun) {
+  const double inc_per_m = DriveConfig{}.units.increments_per_m();
+  Rig rig(47590, true, Mode::kCyclicSynchronousPosition,
+          [&](DriveConfig&, SimulatedDriveConfig& s) { s.initial_position_inc = 0.030 * inc_per_m; });
+  ASSERT_TRUE(rig.run_until([&] { return rig.net.all_operational(); }, 3.0)) << rig.net.link(0).status().describe();
+  for (int i = 0; i < kDrives; ++i) {
+    EXPECT_TRUE(rig.drives[static_cast<std::size_t>(i)].homed());
+    EXPECT_EQ(rig.drives[static_cast<std::size_t>(i)].mode(), 8) << "back in CSP after homing";
+    EXPECT_NEAR(rig.net.link(i).status().position_m, 0.0, 1e-6) << "the counter reads 0 at home";
+    EXPECT_NEAR(rig.drives[static_cast<std::size_t>(i)].position_inc() / inc_per_m, 0.030, 1e-6) << "homing moved nothing";
+  }
+  // The 150 mm limit is 150 mm from home: 149 mm is reached, not clamped 30 mm early.
+  auto ramp_to = [&](double to_m) {
+    const double from = rig.net.link(0).status().target_m;
+    for (int k = 1; k <= 400; ++k) {
+      rig.net.link(0).set_target(from + (to_m - from) * k / 400.0);
+      rig.run_until([] { return false; }, 0.01);
+    }
+    rig.run_until([] { return false; }, 0.3);
+  };
+  ramp_to(0.149);
+  ASSERT_TRUE(rig.net.link(0).operational()) << rig.net.link(0).status().describe();
+  EXPECT_NEAR(rig.net.link(0).status().position_m, 0.149, 1e-5);
+  // A second run, the drives not power-cycled: the master starts again and homes where they are.
+  rig.net.begin(rig.t);
+  ASSERT_TRUE(rig.run_until([&] { return rig.net.all_operational(); }, 3.0)) << rig.net.link(0).status().describe();
+  EXPECT_NEAR(rig.net.link(0).status().position_m, 0.0, 1e-6) << "homed again at 179 mm physical";
+  ramp_to(0.100);
+  EXPECT_TRUE(rig.net.link(0).operational()) << rig.net.link(0).status().describe();
+  EXPECT_NEAR(rig.drives[0].position_inc() / inc_per_m, 0.279, 1e-5) << "100 mm beyond the second home: no absolute limit at 150";
+}
+
+TEST(DriveMaster, HomingOnALimitSwitchMovesToItAndAMissingSwitchTimesOutNamingTheMethod) {
+  const double inc_per_m = DriveConfig{}.units.increments_per_m();
+  Rig rig(47592, true, Mode::kCyclicSynchronousPosition, [&](DriveConfig& d, SimulatedDriveConfig& s) {
+    d.homing_method = homing::kNegativeLimitSwitch;
+    d.homing_speed_mps = 4e-3;
+    s.negative_switch_inc = -0.002 * inc_per_m;  // 2 mm behind where it powered up
+  });
+  ASSERT_TRUE(rig.run_until([&] { return rig.net.all_operational(); }, 5.0)) << rig.net.link(0).status().describe();
+  EXPECT_NEAR(rig.drives[0].position_inc() / inc_per_m, -0.002, 1e-5) << "it went to the switch";
+  EXPECT_NEAR(rig.net.link(0).status().position_m, 0.0, 1e-6) << "and counts from it";
+  Rig none(47594, true, Mode::kCyclicSynchronousPosition, [&](DriveConfig& d, SimulatedDriveConfig&) {
+    d.homing_method = homing::kPositiveLimitSwitch;  // no positive switch on these drives
+    d.homing_timeout_s = 0.5;
+  });
+  ASSERT_TRUE(none.run_until([&] { return none.net.any_fault(); }, 5.0));
+  const DriveStatus& st = none.net.link(none.net.first_fault()).status();
+  EXPECT_EQ(st.fault, DriveFault::kHomingFailed);
+  EXPECT_NE(st.describe().find("homing: method 18 not attained within 0.5 s (drives.homing_timeout_s"), std::string::npos) << st.describe();
 }

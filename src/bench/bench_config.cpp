@@ -65,9 +65,26 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
   canopen::DriveConfig d;
   std::array<int, kSegments> ids{{1, 2, 3, 4}};
   double polarity[kSegments] = {1.0, 1.0, 1.0, 1.0};
-  if (const toml::table* t = r.table("drives", {"node_ids", "mode", "encoder_counts_per_turn", "encoder_location", "gear_ratio", "lead_mm",
-                                                "polarity", "min_position_mm", "max_position_mm", "max_speed_mm_s", "acceleration_mm_s2",
-                                                "quick_stop_deceleration_mm_s2", "following_window_mm", "vendor_id", "product_code"})) {
+  if (const toml::table* t = r.table("drives", {"node_ids",
+                                                "mode",
+                                                "encoder_counts_per_turn",
+                                                "encoder_location",
+                                                "gear_ratio",
+                                                "lead_mm",
+                                                "polarity",
+                                                "min_position_mm",
+                                                "max_position_mm",
+                                                "max_speed_mm_s",
+                                                "acceleration_mm_s2",
+                                                "quick_stop_deceleration_mm_s2",
+                                                "following_window_mm",
+                                                "vendor_id",
+                                                "product_code",
+                                                "homing",
+                                                "homing_speed_mm_s",
+                                                "homing_zero_speed_mm_s",
+                                                "homing_acceleration_mm_s2",
+                                                "homing_timeout_s"})) {
     double n[kSegments];
     if (r.numbers(t, "drives", "node_ids", n, kSegments, 1.0, 127.0))
       for (int i = 0; i < kSegments; ++i) ids[static_cast<std::size_t>(i)] = static_cast<int>(n[i]);
@@ -91,6 +108,16 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
     if (r.number(t, "drives", "following_window_mm", v, 0.0, 10.0, true)) d.following_window_m = mm_to_m(v);
     if (r.number(t, "drives", "vendor_id", v, 0.0, 4294967295.0)) d.vendor_id = static_cast<std::uint32_t>(v);
     if (r.number(t, "drives", "product_code", v, 0.0, 4294967295.0)) d.product_code = static_cast<std::uint32_t>(v);
+    std::string homing;
+    if (r.string(t, "drives", "homing", homing, {"current_position", "negative_limit_switch", "positive_limit_switch", "none"}))
+      d.homing_method = homing == "current_position"        ? canopen::homing::kCurrentPosition
+                        : homing == "negative_limit_switch" ? canopen::homing::kNegativeLimitSwitch
+                        : homing == "positive_limit_switch" ? canopen::homing::kPositiveLimitSwitch
+                                                            : canopen::homing::kNone;
+    if (r.number(t, "drives", "homing_speed_mm_s", v, 0.0, 50.0, true)) d.homing_speed_mps = mm_to_m(v);
+    if (r.number(t, "drives", "homing_zero_speed_mm_s", v, 0.0, 50.0, true)) d.homing_zero_speed_mps = mm_to_m(v);
+    if (r.number(t, "drives", "homing_acceleration_mm_s2", v, 0.0, 10000.0, true)) d.homing_acceleration_mps2 = mm_to_m(v);
+    r.number(t, "drives", "homing_timeout_s", d.homing_timeout_s, 0.1, 600.0);
   }
   for (int i = 0; i < kSegments; ++i) {
     c.drives[static_cast<std::size_t>(i)] = d;
@@ -250,7 +277,12 @@ std::string describe_bench_config(const BenchConfig& c) {
       << " um per increment), polarity " << (u.polarity > 0 ? "+1" : "-1") << "; limits " << units::m_to_mm(d.min_position_m) << " .. "
       << units::m_to_mm(d.max_position_m) << " mm = " << u.to_increments(d.min_position_m) << " .. " << u.to_increments(d.max_position_m)
       << " increments; " << units::m_to_mm(d.max_speed_mps) << " mm/s = " << u.to_rpm(d.max_speed_mps) << " motor rpm; following window "
-      << units::m_to_mm(d.following_window_m) << " mm = " << std::lround(d.following_window_m * u.increments_per_m()) << " increments\n";
+      << units::m_to_mm(d.following_window_m) << " mm = " << std::lround(d.following_window_m * u.increments_per_m())
+      << " increments; homing "
+      << (d.homing_method == canopen::homing::kNone
+              ? std::string("none: positions and limits from the drive's own zero")
+              : "method " + std::to_string(d.homing_method) + " (0x6098), the counter 0 at home (0x607C = 0), limits from home")
+      << "\n";
   }
   if (c.interrogator_protocol == interrogator::Protocol::kPbn)
     o << "  interrogator: pbn datagrams on udp " << c.interrogator.bind_host << ":" << c.interrogator.port << " from "

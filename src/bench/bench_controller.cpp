@@ -355,7 +355,7 @@ bool BenchController::cycle(double t) noexcept {
       if (net_.all_operational()) {
         for (int i = 0; i < kSegments; ++i) home_m_[static_cast<std::size_t>(i)] = net_.link(i).status().position_m;
         aligner_.rezero();
-        sink_.event(t, state_, Severity::kInfo, "homed", "drives operational; insertion lengths zeroed at the current positions");
+        sink_.event(t, state_, Severity::kInfo, "homed", "drives operational (homed unless drives.homing = \"none\"); lengths zeroed here");
         tare_.begin(!have_reference_);
         enter(BenchState::kHome, t);
       }

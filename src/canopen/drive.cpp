@@ -23,6 +23,7 @@ const char* to_string(LinkPhase p) noexcept {
     case LinkPhase::kConfigure: return "configure";
     case LinkPhase::kStart: return "start";
     case LinkPhase::kEnable: return "enable";
+    case LinkPhase::kHoming: return "homing";
     case LinkPhase::kOperational: return "operational";
     case LinkPhase::kQuickStop: return "quick-stop";
     case LinkPhase::kFaultReset: return "fault-reset";
@@ -50,6 +51,7 @@ const char* to_string(DriveFault f) noexcept {
     case DriveFault::kBusOff: return "bus-off";
     case DriveFault::kTxQueueFull: return "tx-queue-full";
     case DriveFault::kReleaseFailed: return "release-failed";
+    case DriveFault::kHomingFailed: return "homing-failed";
   }
   return "?";
 }
@@ -92,6 +94,15 @@ void DriveLink::configure(const DriveConfig& d, const MasterConfig& m) {
   require(d.quick_stop_deceleration_mps2 > 0 && d.quick_stop_deceleration_mps2 <= 10,
           n + "drives.quick_stop_deceleration_mm_s2 must be in (0, 10000] mm/s^2");
   require(d.following_window_m > 0 && d.following_window_m <= 0.01, n + "drives.following_window_mm must be in (0, 10] mm");
+  require(d.homing_method == homing::kNone || d.homing_method == homing::kCurrentPosition ||
+              d.homing_method == homing::kNegativeLimitSwitch || d.homing_method == homing::kPositiveLimitSwitch,
+          n + "drives.homing: method " + std::to_string(d.homing_method) + " is not one pbn runs (0 none, 17, 18, 37)");
+  require(d.homing_speed_mps > 0 && d.homing_speed_mps <= d.max_speed_mps && d.homing_zero_speed_mps > 0 &&
+              d.homing_zero_speed_mps <= d.homing_speed_mps,
+          n + "drives.homing_speed_mm_s must be in (0, drives.max_speed_mm_s] and drives.homing_zero_speed_mm_s in (0, homing_speed_mm_s]");
+  require(d.homing_acceleration_mps2 > 0 && d.homing_acceleration_mps2 <= d.acceleration_mps2,
+          n + "drives.homing_acceleration_mm_s2 must be in (0, drives.acceleration_mm_s2]");
+  require(d.homing_timeout_s >= 0.1 && d.homing_timeout_s <= 600, n + "drives.homing_timeout_s must be in [0.1, 600] s");
   require(m.drive_heartbeat_s >= 0.005 && m.drive_heartbeat_s <= 1.0, "can.drive_heartbeat_ms must be in [5, 1000] ms");
   require(m.master_heartbeat_s >= 0.005 && m.master_heartbeat_s <= 1.0, "can.master_heartbeat_ms must be in [5, 1000] ms");
   require(m.consumer_timeout_s > 1.5 * m.master_heartbeat_s && m.consumer_timeout_s <= 5.0,
@@ -133,6 +144,34 @@ void DriveLink::configure(const DriveConfig& d, const MasterConfig& m) {
   const std::int32_t lim_a = u.to_increments(d.min_position_m), lim_b = u.to_increments(d.max_position_m);
   add(Step::kWrite, od::kSoftwareLimits, 1, static_cast<std::uint32_t>(std::min(lim_a, lim_b)), 4, "software position limit min 0x607D:01");
   add(Step::kWrite, od::kSoftwareLimits, 2, static_cast<std::uint32_t>(std::max(lim_a, lim_b)), 4, "software position limit max 0x607D:02");
+  if (d.homing_method != homing::kNone) {  // docs/canopen.md, Homing
+    add(Step::kRead, od::kSupportedModes, 0, 1u << 5, 4, "supported drive modes 0x6502", 1u << 5,
+        "no homing mode (6); set drives.homing = \"none\" and home the drive by other means");
+    add(Step::kWrite, od::kHomingMethod, 0, static_cast<std::uint8_t>(d.homing_method), 1, "homing method 0x6098");
+    add(Step::kWrite, od::kHomeOffset, 0, 0, 4, "home offset 0x607C = 0 (the counter reads 0 at home)");
+    add(Step::kWrite, od::kHomingSpeeds, 1, u32(u.to_rpm(d.homing_speed_mps)), 4, "homing speed (switch search) 0x6099:01");
+    add(Step::kWrite, od::kHomingSpeeds, 2, u32(u.to_rpm(d.homing_zero_speed_mps)), 4, "homing speed (zero search) 0x6099:02");
+    add(Step::kWrite, od::kHomingAcceleration, 0, u32(u.to_rpm(d.homing_acceleration_mps2)), 4, "homing acceleration 0x609A");
+  }
+  homing_steps_[0] = Step{
+      Step::kWrite, od::kModes, 0, 1, static_cast<std::uint32_t>(Mode::kHoming), 0xFFFFFFFFu, "modes of operation 0x6060 = 6 (homing)", ""};
+  homing_steps_[1] = Step{Step::kRead,
+                          od::kModesDisplay,
+                          0,
+                          1,
+                          static_cast<std::uint32_t>(Mode::kHoming),
+                          0xFF,
+                          "modes of operation display 0x6061",
+                          "the drive did not take homing mode"};
+  homing_steps_[2] = Step{Step::kWrite, od::kModes, 0, 1, mode, 0xFFFFFFFFu, "modes of operation 0x6060 (back to the cyclic mode)", ""};
+  homing_steps_[3] = Step{Step::kRead,
+                          od::kModesDisplay,
+                          0,
+                          1,
+                          mode,
+                          0xFF,
+                          "modes of operation display 0x6061",
+                          "the drive did not go back to the cyclic mode"};
   if (d.mode == Mode::kCyclicSynchronousPosition) {
     add(Step::kWrite, od::kInterpolationPeriod, 1, u32(units::s_to_ms(m.sync_period_s)), 1, "interpolation period 0x60C2:01");
     add(Step::kWrite, od::kInterpolationPeriod, 2, 0xFD, 1, "interpolation period index 0x60C2:02");
@@ -182,7 +221,8 @@ void DriveLink::send(const can::Frame& f, can::Bus& bus) noexcept {
 
 void DriveLink::begin(double t) noexcept {
   st_ = DriveStatus{};
-  boot_seen_ = start_sent_ = reset_sent_ = ppm_pending_ = quick_stop_ = enable_begun_ = false;
+  boot_seen_ = start_sent_ = reset_sent_ = ppm_pending_ = quick_stop_ = enable_begun_ = homed_ = false;
+  homing_stage_ = homing_feedbacks_ = 0;
   step_ = 0;
   step_sent_ = false;
   attempts_ = 1;
@@ -192,7 +232,7 @@ void DriveLink::begin(double t) noexcept {
 }
 
 void DriveLink::send_step(double t, can::Bus& bus) noexcept {
-  const Step& s = steps_[static_cast<std::size_t>(step_)];
+  const Step& s = step();
   send(s.kind == Step::kWrite ? sdo_download_request(node(), s.index, s.sub, s.value, s.size) : sdo_upload_request(node(), s.index, s.sub),
        bus);
   step_sent_ = true;
@@ -222,8 +262,9 @@ void DriveLink::on_frame(const can::Frame& f, double t) noexcept {
     st_.last_feedback_s = t;
     st_.feedback_valid = true;
     feedback_this_cycle_ = true;
+    if (st_.phase == LinkPhase::kHoming && homing_stage_ == 1 && (st_.controlword & cw::kHomingStart)) ++homing_feedbacks_;
     const bool supervising =
-        st_.phase == LinkPhase::kOperational || st_.phase == LinkPhase::kQuickStop ||
+        st_.phase == LinkPhase::kOperational || st_.phase == LinkPhase::kQuickStop || st_.phase == LinkPhase::kHoming ||
         (st_.phase == LinkPhase::kEnable && st_.state != DriveState::kFault && st_.state != DriveState::kFaultReactionActive);
     if (supervising && (sw & sw::kFault) && st_.phase != LinkPhase::kEnable)
       failf(DriveFault::kDriveFault, "drive fault (statusword 0x%04X, %s; last EMCY 0x%04X %s)", sw, to_string(st_.state), st_.last_emcy,
@@ -251,12 +292,14 @@ void DriveLink::on_frame(const can::Frame& f, double t) noexcept {
       release_acked_ = true;
     return;
   }
-  if (st_.phase == LinkPhase::kConfigure && step_sent_) {
-    const Step& s = steps_[static_cast<std::size_t>(step_)];
+  const bool homing_sdo = st_.phase == LinkPhase::kHoming && homing_stage_ != 1;
+  if ((st_.phase == LinkPhase::kConfigure || homing_sdo) && step_sent_) {
+    const Step& s = step();
+    const char* phase = homing_sdo ? "homing" : "configure";
     if (r.index != s.index || r.sub != s.sub) return;  // a late answer to an earlier attempt
     if (r.kind == SdoKind::kAbort) {
-      failf(DriveFault::kSdoAbort, "configure: SDO %s 0x%04X:%02X (%s) aborted with 0x%08X: %s", s.kind == Step::kWrite ? "write" : "read",
-            s.index, s.sub, s.what, r.value, sdo_abort_text(r.value));
+      failf(homing_sdo ? DriveFault::kHomingFailed : DriveFault::kSdoAbort, "%s: SDO %s 0x%04X:%02X (%s) aborted with 0x%08X: %s", phase,
+            s.kind == Step::kWrite ? "write" : "read", s.index, s.sub, s.what, r.value, sdo_abort_text(r.value));
       return;
     }
     if (s.kind == Step::kWrite && r.kind != SdoKind::kDownloadResponse) return;
@@ -264,23 +307,34 @@ void DriveLink::on_frame(const can::Frame& f, double t) noexcept {
       if (r.kind != SdoKind::kUploadResponse) return;
       if (s.index == od::kIdentity) (s.sub == 1 ? st_.vendor_id : st_.product_code) = r.value;  // reported
       if ((r.value & s.mask) != (s.value & s.mask)) {
-        failf(s.index == od::kSupportedModes ? DriveFault::kModeUnsupported : DriveFault::kReadBack,
-              "configure: %s: %s (read 0x%X, expected 0x%X)", s.what, s.mismatch, r.value & s.mask, s.value & s.mask);
+        failf(s.index == od::kSupportedModes ? DriveFault::kModeUnsupported
+              : homing_sdo                   ? DriveFault::kHomingFailed
+                                             : DriveFault::kReadBack,
+              "%s: %s: %s (read 0x%X, expected 0x%X)", phase, s.what, s.mismatch, r.value & s.mask, s.value & s.mask);
         return;
       }
     }
     ++step_;
     step_sent_ = false;
     attempts_ = 1;
-    if (step_ >= n_steps_) enter(LinkPhase::kStart, t);
+    if (!homing_sdo && step_ >= n_steps_) enter(LinkPhase::kStart, t);
+    if (homing_sdo && step_ == 2) homing_stage_ = 1, homing_feedbacks_ = 0, phase_t_ = t;  // in mode 6: start the homing
+    if (homing_sdo && step_ >= 4) {  // back in the cyclic mode, the counter relative to home
+      homed_ = true;
+      st_.target_inc = st_.position_inc;
+      st_.target_m = st_.position_m;
+      ppm_last_target_ = st_.target_inc;
+      enter(quick_stop_ ? LinkPhase::kQuickStop : LinkPhase::kOperational, t);
+    }
   }
 }
 
 void DriveLink::tick(double t, can::Bus& bus) noexcept {
   const double waited = t - phase_t_;
   // Heartbeat supervision once the drive produces it at the configured period.
-  if (st_.phase == LinkPhase::kStart || st_.phase == LinkPhase::kEnable || st_.phase == LinkPhase::kOperational ||
-      st_.phase == LinkPhase::kQuickStop || st_.phase == LinkPhase::kFaultReset || st_.phase == LinkPhase::kRelease) {
+  if (st_.phase == LinkPhase::kStart || st_.phase == LinkPhase::kEnable || st_.phase == LinkPhase::kHoming ||
+      st_.phase == LinkPhase::kOperational || st_.phase == LinkPhase::kQuickStop || st_.phase == LinkPhase::kFaultReset ||
+      st_.phase == LinkPhase::kRelease) {
     const double limit = master_.heartbeat_loss_factor * master_.drive_heartbeat_s;
     if (st_.last_heartbeat_s >= 0.0 && t - st_.last_heartbeat_s > limit)
       failf(DriveFault::kHeartbeatLost, "heartbeat lost (none for %.3f s; period %.3f s, limit %.3f s)", t - st_.last_heartbeat_s,
@@ -311,21 +365,8 @@ void DriveLink::tick(double t, can::Bus& bus) noexcept {
         }
       }
       break;
-    case LinkPhase::kConfigure:
-      if (!step_sent_) {
-        send_step(t, bus);
-      } else if (t - step_t_ > master_.sdo_timeout_s) {
-        const Step& s = steps_[static_cast<std::size_t>(step_)];
-        if (attempts_ >= master_.sdo_attempts) {
-          failf(DriveFault::kSdoTimeout, "configure: SDO %s 0x%04X:%02X (%s) timed out (%d attempts of %.0f ms)",
-                s.kind == Step::kWrite ? "write" : "read", s.index, s.sub, s.what, attempts_, units::s_to_ms(master_.sdo_timeout_s));
-        } else {
-          ++attempts_;
-          ++st_.sdo_retries;
-          send_step(t, bus);
-        }
-      }
-      break;
+    case LinkPhase::kConfigure: tick_steps(t, bus, "configure"); break;
+    case LinkPhase::kHoming: tick_homing(t, bus); break;
     case LinkPhase::kStart:
       if (!start_sent_) {
         send(nmt(NmtCommand::kStart, node()), bus);
@@ -345,7 +386,9 @@ void DriveLink::tick(double t, can::Bus& bus) noexcept {
         st_.target_inc = st_.position_inc;
         st_.target_m = st_.position_m;
         ppm_last_target_ = st_.target_inc;
-        enter(quick_stop_ ? LinkPhase::kQuickStop : LinkPhase::kOperational, t);
+        const bool home = cfg_.homing_method != homing::kNone && !homed_ && !quick_stop_;  // once a run: not after a fault reset
+        if (home) step_ = 0, step_sent_ = false, attempts_ = 1, homing_stage_ = 0;
+        enter(quick_stop_ ? LinkPhase::kQuickStop : home ? LinkPhase::kHoming : LinkPhase::kOperational, t);
       } else if (waited > master_.enable_timeout_s) {
         failf(DriveFault::kEnableTimeout, "enable: %s %.1f s after the CiA 402 sequence began (statusword 0x%04X)",
               st_.feedback_valid ? to_string(st_.state) : "no TPDO feedback", waited, st_.statusword);
@@ -384,15 +427,49 @@ void DriveLink::tick(double t, can::Bus& bus) noexcept {
   }
 }
 
+void DriveLink::tick_steps(double t, can::Bus& bus, const char* phase) noexcept {
+  if (!step_sent_) {
+    send_step(t, bus);
+  } else if (t - step_t_ > master_.sdo_timeout_s) {
+    const Step& s = step();
+    if (attempts_ >= master_.sdo_attempts) {
+      failf(st_.phase == LinkPhase::kHoming ? DriveFault::kHomingFailed : DriveFault::kSdoTimeout,
+            "%s: SDO %s 0x%04X:%02X (%s) timed out (%d attempts of %.0f ms)", phase, s.kind == Step::kWrite ? "write" : "read", s.index,
+            s.sub, s.what, attempts_, units::s_to_ms(master_.sdo_timeout_s));
+    } else {
+      ++attempts_;
+      ++st_.sdo_retries;
+      send_step(t, bus);
+    }
+  }
+}
+
+void DriveLink::tick_homing(double t, can::Bus& bus) noexcept {
+  if (homing_stage_ != 1) return tick_steps(t, bus, "homing");
+  // Controlword bit 4 is high (cycle()); the statusword counts from the second TPDO after it, so
+  // that a bit left from an earlier homing is not taken for this one.
+  const std::uint16_t sw = st_.statusword;
+  if (homing_feedbacks_ >= 2 && (sw & sw::kHomingError)) {
+    failf(DriveFault::kHomingFailed, "homing: method %d ended in a homing error (statusword 0x%04X)", cfg_.homing_method, sw);
+  } else if (homing_feedbacks_ >= 2 && (sw & sw::kHomingAttained) && (sw & sw::kTargetReached)) {
+    homing_stage_ = 2;  // homed: back to the cyclic mode (steps 2-3)
+    step_sent_ = false;
+    attempts_ = 1;
+  } else if (t - phase_t_ > cfg_.homing_timeout_s) {
+    failf(DriveFault::kHomingFailed, "homing: method %d not attained within %.1f s (drives.homing_timeout_s; statusword 0x%04X)",
+          cfg_.homing_method, cfg_.homing_timeout_s, sw);
+  }
+}
+
 void DriveLink::cycle(double t, can::Bus& bus) noexcept {
   (void)t;
   const LinkPhase p = st_.phase;
-  if (p != LinkPhase::kEnable && p != LinkPhase::kOperational && p != LinkPhase::kQuickStop && p != LinkPhase::kFaultReset &&
-      p != LinkPhase::kFault && p != LinkPhase::kRelease)
+  if (p != LinkPhase::kEnable && p != LinkPhase::kHoming && p != LinkPhase::kOperational && p != LinkPhase::kQuickStop &&
+      p != LinkPhase::kFaultReset && p != LinkPhase::kFault && p != LinkPhase::kRelease)
     return;
   if (p == LinkPhase::kFault && st_.nmt != NmtState::kOperational) return;
   // Feedback supervision: TPDO1 comes after every SYNC.
-  if (p == LinkPhase::kOperational || p == LinkPhase::kQuickStop || p == LinkPhase::kRelease) {
+  if (p == LinkPhase::kOperational || p == LinkPhase::kHoming || p == LinkPhase::kQuickStop || p == LinkPhase::kRelease) {
     cycles_without_feedback_ = feedback_this_cycle_ ? 0 : cycles_without_feedback_ + 1;
     if (cycles_without_feedback_ > master_.feedback_timeout_cycles)
       failf(DriveFault::kFeedbackLost, "TPDO1 feedback missing for %d SYNC cycles", cycles_without_feedback_);
@@ -440,6 +517,10 @@ void DriveLink::cycle(double t, can::Bus& bus) noexcept {
         }
       }
       break;
+    case LinkPhase::kHoming:  // the drive ignores the target in mode 6; it holds the position in the cyclic mode
+      target = st_.position_inc;
+      c = homing_stage_ == 1 ? cw::kEnableOperation | cw::kHomingStart : cw::kEnableOperation;
+      break;
     case LinkPhase::kQuickStop:
     case LinkPhase::kFault:
       c = cw::kQuickStop;
@@ -474,7 +555,8 @@ void DriveLink::hold() noexcept {
 
 void DriveLink::quick_stop() noexcept {
   quick_stop_ = true;
-  if (st_.phase == LinkPhase::kOperational || st_.phase == LinkPhase::kEnable) st_.phase = LinkPhase::kQuickStop;
+  if (st_.phase == LinkPhase::kOperational || st_.phase == LinkPhase::kEnable || st_.phase == LinkPhase::kHoming)
+    st_.phase = LinkPhase::kQuickStop;
 }
 
 bool DriveLink::request_fault_reset(double t) noexcept {
@@ -486,7 +568,9 @@ bool DriveLink::request_fault_reset(double t) noexcept {
 }
 
 bool DriveLink::request_release(double t) noexcept {
-  if (st_.phase != LinkPhase::kOperational && st_.phase != LinkPhase::kQuickStop && st_.phase != LinkPhase::kEnable) return false;
+  if (st_.phase != LinkPhase::kOperational && st_.phase != LinkPhase::kQuickStop && st_.phase != LinkPhase::kEnable &&
+      st_.phase != LinkPhase::kHoming)
+    return false;
   step_sent_ = release_acked_ = false;
   enter(LinkPhase::kRelease, t);
   return true;

@@ -51,6 +51,11 @@ SimulatedDrive::SimulatedDrive(const SimulatedDriveConfig& cfg) : cfg_(cfg) {
   e(od::kInterpolationPeriod, 1, 1, true, false, 1);
   e(od::kInterpolationPeriod, 2, 1, true, false, 0xFD);
   e(od::kSupportedModes, 0, 4, false, false, modes);
+  e(od::kHomingMethod, 0, 1, true, false, 0);
+  e(od::kHomeOffset, 0, 4, true, false, 0);
+  e(od::kHomingSpeeds, 1, 4, true, false, 100);
+  e(od::kHomingSpeeds, 2, 4, true, false, 10);
+  e(od::kHomingAcceleration, 0, 4, true, false, 1000);
   pos_ = cfg.initial_position_inc;
 }
 
@@ -89,6 +94,11 @@ std::uint16_t SimulatedDrive::statusword() const {
   if (following_error_) s |= sw::kFollowingError;
   if (mode_ == 1 && setpoint_ack_) s |= sw::kSetpointAck;
   if (mode_ == 8 && state_ == DriveState::kOperationEnabled) s |= sw::kSetpointAck;  // CSP: drive follows the command
+  if (mode_ == 6) {
+    s &= static_cast<std::uint16_t>(~(sw::kHomingAttained | sw::kHomingError | sw::kTargetReached));
+    if (homed_ && !homing_) s |= sw::kHomingAttained | sw::kTargetReached;
+    if (homing_error_) s |= sw::kHomingError | sw::kTargetReached;
+  }
   return s;
 }
 
@@ -207,6 +217,12 @@ void SimulatedDrive::apply_controlword(std::uint16_t c, double t, can::Bus& bus)
     }
     if (!(c & cw::kNewSetpoint)) setpoint_ack_ = false;
   }
+  // Homing: a rising edge of bit 4 in operation enabled starts the method in 0x6098.
+  if (mode_ == 6 && state_ == DriveState::kOperationEnabled && new_setpoint_edge) {
+    homing_ = true;
+    homed_ = homing_error_ = false;
+  }
+  if (mode_ == 6 && !(c & cw::kHomingStart)) homing_ = false;  // bit 4 low: the homing stops
   (void)t;
 }
 
@@ -294,8 +310,11 @@ void SimulatedDrive::on_frame(const can::Frame& f, double t, can::Bus& bus) noex
   }
   if (r.index == od::kModes) {
     const auto m = static_cast<std::int8_t>(r.value & 0xFF);
-    if (!(m == 1 || (m == 8 && cfg_.supports_csp))) return abort(abort_code::kValueRange);
+    if (!(m == 1 || m == 6 || (m == 8 && cfg_.supports_csp))) return abort(abort_code::kValueRange);
     mode_ = m;
+    demand_ = pos_;  // a new mode starts where the motor is
+    target_ = rx_target_ = encoder_inc();
+    homing_ = homing_error_ = false;
   }
   if (r.index == od::kSoftwareLimits && r.sub == 2 &&
       static_cast<std::int32_t>(r.value) <= static_cast<std::int32_t>(get(od::kSoftwareLimits, 1)))
@@ -333,7 +352,9 @@ void SimulatedDrive::step(double t, double dt, can::Bus& bus) noexcept {
   const double qs_decel = get(od::kQuickStopDeceleration, 0) / 60.0 * kIncrementsPerTurn;  // rpm/s -> inc/s^2
   const auto lo = static_cast<double>(static_cast<std::int32_t>(get(od::kSoftwareLimits, 1)));
   const auto hi = static_cast<double>(static_cast<std::int32_t>(get(od::kSoftwareLimits, 2)));
-  if (state_ == DriveState::kOperationEnabled) {
+  if (state_ == DriveState::kOperationEnabled && mode_ == 6) {
+    home_step(dt);
+  } else if (state_ == DriveState::kOperationEnabled) {
     double desired = mode_ == 8 ? demand_ : static_cast<double>(target_);
     limit_active_ = desired < lo || desired > hi;
     desired = std::clamp(desired, lo, hi);
@@ -356,6 +377,34 @@ void SimulatedDrive::step(double t, double dt, can::Bus& bus) noexcept {
   } else {
     vel_ = 0.0;
   }
+}
+
+void SimulatedDrive::home_step(double dt) noexcept {
+  vel_ = 0.0;
+  if (!homing_) return;
+  const auto method = static_cast<std::int8_t>(get(od::kHomingMethod, 0) & 0xFF);
+  const auto offset = static_cast<double>(static_cast<std::int32_t>(get(od::kHomeOffset, 0)));
+  auto attained_here = [&] {  // the counter reads the home offset where the motor is now
+    shift_ += pos_ - offset;
+    pos_ = demand_ = offset;
+    target_ = rx_target_ = encoder_inc();
+    homing_ = false;
+    homed_ = true;
+  };
+  if (method == homing::kCurrentPosition || method == 35) return attained_here();  // 35: the number before CiA 402-2 v4
+  if (method == homing::kNegativeLimitSwitch || method == homing::kPositiveLimitSwitch) {
+    const double sw_inc = method == homing::kNegativeLimitSwitch ? cfg_.negative_switch_inc : cfg_.positive_switch_inc;
+    if (std::isnan(sw_inc)) return;                                              // no switch: it searches until the master's timeout
+    const double speed = get(od::kHomingSpeeds, 1) / 60.0 * kIncrementsPerTurn;  // rpm -> inc/s
+    const double here = pos_ + shift_, dir = method == homing::kNegativeLimitSwitch ? -1.0 : 1.0;
+    const double step = std::min(speed * dt, std::abs(sw_inc - here));
+    vel_ = dir * speed;
+    pos_ += dir * step;
+    if (std::abs(sw_inc - (pos_ + shift_)) < 0.5) attained_here(), vel_ = 0.0;
+    return;
+  }
+  homing_ = false;  // a method this drive does not have
+  homing_error_ = true;
 }
 
 }  // namespace pbn::canopen

@@ -85,12 +85,20 @@ DriveState decode_statusword(std::uint16_t sw) noexcept;
 namespace sw {
 constexpr std::uint16_t kFault = 1u << 3, kWarning = 1u << 7, kRemote = 1u << 9, kTargetReached = 1u << 10, kInternalLimit = 1u << 11,
                         kSetpointAck = 1u << 12, kFollowingError = 1u << 13;
-}
+// Homing mode (6): bit 12 homing attained, bit 13 homing error (the same bits as above, read in mode 6).
+constexpr std::uint16_t kHomingAttained = 1u << 12, kHomingError = 1u << 13;
+}  // namespace sw
 namespace cw {
 constexpr std::uint16_t kShutdown = 0x0006, kSwitchOn = 0x0007, kEnableOperation = 0x000F, kDisableVoltage = 0x0000, kQuickStop = 0x0002,
-                        kFaultReset = 0x0080, kNewSetpoint = 1u << 4, kChangeImmediately = 1u << 5, kHalt = 1u << 8;
+                        kFaultReset = 0x0080, kNewSetpoint = 1u << 4, kChangeImmediately = 1u << 5, kHalt = 1u << 8,
+                        kHomingStart = 1u << 4;  // homing mode: bit 4 starts the homing operation
 }
-enum class Mode : std::int8_t { kProfilePosition = 1, kCyclicSynchronousPosition = 8 };
+enum class Mode : std::int8_t { kProfilePosition = 1, kHoming = 6, kCyclicSynchronousPosition = 8 };
+/// CiA 402 homing methods (0x6098) pbn names: on the current position (the needle aligned at the
+/// entry by hand), and on a limit switch without an index pulse.
+namespace homing {
+constexpr std::int8_t kNone = 0, kNegativeLimitSwitch = 17, kPositiveLimitSwitch = 18, kCurrentPosition = 37;
+}
 
 // ---- The PDOs pbn maps (docs/canopen.md) ----
 // RPDO1 (0x200 + id): controlword (0x6040, u16) + target position (0x607A, i32) = 6 bytes.
@@ -107,7 +115,8 @@ constexpr std::uint16_t kIdentity = 0x1018, kErrorRegister = 0x1001, kConsumerHe
                         kStatusword = 0x6041, kModes = 0x6060, kModesDisplay = 0x6061, kPositionActual = 0x6064, kFollowingWindow = 0x6065,
                         kTargetPosition = 0x607A, kSoftwareLimits = 0x607D, kProfileVelocity = 0x6081, kProfileAcceleration = 0x6083,
                         kProfileDeceleration = 0x6084, kQuickStopDeceleration = 0x6085, kInterpolationPeriod = 0x60C2,
-                        kSupportedModes = 0x6502;
+                        kSupportedModes = 0x6502, kHomeOffset = 0x607C, kHomingMethod = 0x6098, kHomingSpeeds = 0x6099,
+                        kHomingAcceleration = 0x609A;
 }
 
 }  // namespace pbn::canopen

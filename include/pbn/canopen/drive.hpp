@@ -52,6 +52,15 @@ struct DriveConfig {
   double following_window_m = 0.5e-3;  ///< 0x6065: the drive faults beyond this following error
   /// 0x1018:01/02 the drive must report (0: read and reported, not checked).
   std::uint32_t vendor_id = 0, product_code = 0;
+  /// CiA 402 homing (mode 6) once a run, after the first enable and before the cyclic mode: the
+  /// drive's position counter then reads 0 at home (0x607C home offset = 0), so the software
+  /// limits (0x607D, in the same counter) are relative to home. homing::kNone: no homing (the
+  /// counter as the drive has it).
+  std::int8_t homing_method = homing::kCurrentPosition;  ///< 0x6098
+  double homing_speed_mps = 1e-3;                        ///< 0x6099:01, the switch search
+  double homing_zero_speed_mps = 0.2e-3;                 ///< 0x6099:02, off the switch
+  double homing_acceleration_mps2 = 0.01;                ///< 0x609A
+  double homing_timeout_s = 30.0;                        ///< from the start to homing attained
 };
 
 struct MasterConfig {
@@ -76,6 +85,7 @@ enum class LinkPhase : std::uint8_t {
   kConfigure,
   kStart,
   kEnable,
+  kHoming,  ///< CiA 402 homing (mode 6), then back to the cyclic mode
   kOperational,
   kQuickStop,
   kFaultReset,
@@ -100,7 +110,8 @@ enum class DriveFault : std::uint8_t {
   kResetFailed,
   kBusOff,
   kTxQueueFull,
-  kReleaseFailed
+  kReleaseFailed,
+  kHomingFailed
 };
 const char* to_string(DriveFault f) noexcept;
 
@@ -184,6 +195,13 @@ class DriveLink {
   void add(Step::Kind k, std::uint16_t index, std::uint8_t sub, std::uint32_t value, std::uint8_t size, const char* what,
            std::uint32_t mask = 0xFFFFFFFFu, const char* mismatch = "");
   void send_step(double t, can::Bus& bus) noexcept;
+  /// The SDO step the link is on: the configure sequence, or the homing one.
+  const Step& step() const noexcept {
+    return st_.phase == LinkPhase::kHoming ? homing_steps_[static_cast<std::size_t>(step_)] : steps_[static_cast<std::size_t>(step_)];
+  }
+  /// The SDO steps' timeouts and retries (configure and homing); a name for the messages.
+  void tick_steps(double t, can::Bus& bus, const char* phase) noexcept;
+  void tick_homing(double t, can::Bus& bus) noexcept;
   void enter(LinkPhase p, double t) noexcept;
   void failf(DriveFault f, const char* fmt, ...) noexcept;
   void send(const can::Frame& f, can::Bus& bus) noexcept;
@@ -191,7 +209,12 @@ class DriveLink {
   DriveConfig cfg_;
   MasterConfig master_;
   std::array<Step, kMaxSteps> steps_{};
+  /// Homing: 0x6060 = 6 and its read-back; then, once homed, 0x6060 = the cyclic mode and its read-back.
+  std::array<Step, 4> homing_steps_{};
   int n_steps_ = 0, step_ = 0, attempts_ = 0;
+  int homing_stage_ = 0;      ///< 0: into mode 6 (steps 0-1), 1: homing (controlword bit 4), 2: back (steps 2-3)
+  int homing_feedbacks_ = 0;  ///< TPDOs since controlword bit 4 went out
+  bool homed_ = false;        ///< homed since begin(): a fault reset's enable goes straight to the cyclic mode
   bool step_sent_ = false;
   bool release_acked_ = false;  ///< kRelease: the drive answered the 0x1016:01 write
   bool enable_begun_ = false;   ///< kEnable was entered since begin()

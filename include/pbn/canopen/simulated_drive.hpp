@@ -2,13 +2,15 @@
 // A simulated Maxon EPOS4 node for pbn-virtual-bench and the tests: NMT with boot-up and
 // heartbeat, expedited SDO on the object dictionary pbn configures (with aborts for unknown
 // objects, read-only writes, wrong lengths, mapping outside pre-operational), the CiA 402 power
-// state machine, cyclic synchronous position (targets latched at SYNC) and profile position
-// (set-point handshake) with a following lag, speed limit and software limits, encoder
+// state machine, cyclic synchronous position (targets latched at SYNC), profile position
+// (set-point handshake) and homing (mode 6: method 37, the current position, and the limit-switch
+// methods 17/18 when a switch is placed) with a following lag, speed limit and software limits, encoder
 // quantisation, following-error and heartbeat-consumer supervision with EMCY, and injectable
 // faults. Time is physical seconds.
 
 #include <array>
 #include <cstdint>
+#include <limits>
 
 #include "pbn/can/can_bus.hpp"
 #include "pbn/canopen/codec.hpp"
@@ -24,6 +26,10 @@ struct SimulatedDriveConfig {
   double initial_position_inc = 0.0;
   std::uint32_t vendor_id = 0x000000FBu;  ///< 0x1018:01 (Maxon's CiA vendor-ID)
   std::uint32_t product_code = 0;         ///< 0x1018:02 (the simulator's; not a Maxon product code)
+  /// Where the limit switches are, in the motor's physical increments (NaN: none; homing on a
+  /// missing switch runs into the homing timeout of the master).
+  double negative_switch_inc = std::numeric_limits<double>::quiet_NaN();
+  double positive_switch_inc = std::numeric_limits<double>::quiet_NaN();
 };
 
 class SimulatedDrive {
@@ -44,8 +50,13 @@ class SimulatedDrive {
   /// Silent: the node neither sends nor receives (a cut cable; its heartbeat stops).
   void set_silent(bool s) noexcept { silent_ = s; }
 
-  double position_inc() const { return pos_; }  ///< true (continuous) position
-  std::int32_t encoder_inc() const;             ///< what the encoder reports
+  /// True (continuous) position of the motor since power-on, in increments: the physical one,
+  /// which homing does not move (homing moves the counter the drive reports).
+  double position_inc() const { return pos_ + shift_; }
+  /// The position the drive reports, relative to its home (continuous).
+  double counter_inc() const { return pos_; }
+  bool homed() const { return homed_; }
+  std::int32_t encoder_inc() const;  ///< what the encoder reports
   double velocity_inc_per_s() const { return vel_; }
   DriveState state() const { return state_; }
   NmtState nmt_state() const { return nmt_; }
@@ -71,7 +82,8 @@ class SimulatedDrive {
   bool tpdo_enabled() const noexcept;
 
   SimulatedDriveConfig cfg_;
-  std::array<Entry, 40> od_{};
+  void home_step(double dt) noexcept;
+  std::array<Entry, 48> od_{};
   int n_od_ = 0;
   NmtState nmt_ = NmtState::kUnknown;
   DriveState state_ = DriveState::kNotReadyToSwitchOn;
@@ -81,6 +93,8 @@ class SimulatedDrive {
   std::uint16_t rx_controlword_ = 0, controlword_ = 0;
   bool rx_pending_ = false, setpoint_ack_ = false, target_reached_ = true, following_error_ = false, limit_active_ = false;
   std::int8_t mode_ = 0;
+  double shift_ = 0.0;  ///< physical - counter position [increments]: what homing set
+  bool homing_ = false, homed_ = false, homing_error_ = false;
   bool silent_ = false, persistent_fault_ = false;
   std::uint16_t fault_code_ = 0;
   std::uint32_t following_faults_ = 0;
