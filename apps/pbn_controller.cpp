@@ -101,6 +101,25 @@ std::string metrics_json(const pbn::BenchMetrics& m, const pbn::BenchController&
 
 }  // namespace
 
+// What both modes open, in this order: the interrogator, the telemetry publisher (its log
+// starting with the run record, the CSVs in DIR), then, once configured, the signals and the
+// executive at the configuration's rate (physical, so x time_scale on the wall clock).
+void open_sensing_io(const pbn::BenchConfig& cfg, const char* program, const std::string& log, const std::string& out, bool quiet,
+                     pbn::TelemetryRing& ring, std::unique_ptr<pbn::interrogator::SampleSource>& rx,
+                     std::unique_ptr<pbn::TelemetryPublisher>& pub) {
+  rx = pbn::interrogator::open_source(cfg.interrogator_protocol, cfg.interrogator, cfg.stream);
+  pub = std::make_unique<pbn::TelemetryPublisher>(ring, cfg.lcm.url, log, !quiet);
+  pub->record_run(pbn::make_run_record(cfg, program));  // the log's first message
+  if (!out.empty()) pub->write_csv(out);
+}
+pbn::rt::ExecutiveConfig scaled_executive(const pbn::BenchConfig& cfg) {
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+  pbn::rt::ExecutiveConfig ec = cfg.executive;
+  ec.rate_hz = cfg.executive.rate_hz * cfg.time_scale;
+  return ec;
+}
+
 // --sense-only: the interrogator and the sensing pipeline alone, for commissioning (no CAN bus
 // is opened, no drive is touched). Ends on Ctrl-C, "stop" on stdin, or after max_s.
 static int run_sense_only(const pbn::BenchConfig& cfg, double depth_mm, double max_s, const std::string& log, const std::string& out,
@@ -110,20 +129,13 @@ static int run_sense_only(const pbn::BenchConfig& cfg, double depth_mm, double m
   std::unique_ptr<pbn::TelemetryPublisher> pub;
   pbn::SenseMonitor mon;
   try {
-    rx = pbn::interrogator::open_source(cfg.interrogator_protocol, cfg.interrogator, cfg.stream);
-    pub = std::make_unique<pbn::TelemetryPublisher>(ring, cfg.lcm.url, log, !quiet);
-    pub->record_run(pbn::make_run_record(cfg, "pbn-controller --sense-only"));
-    if (!out.empty()) pub->write_csv(out);
+    open_sensing_io(cfg, "pbn-controller --sense-only", log, out, quiet, ring, rx, pub);
     mon.configure(cfg, *rx, ring, pbn::units::mm_to_m(depth_mm));
   } catch (const std::exception& e) {
     std::fprintf(stderr, "pbn-controller: %s\n", e.what());
     return pbn::exit_code::kConfig;
   }
-  std::signal(SIGINT, on_signal);
-  std::signal(SIGTERM, on_signal);
-  pbn::rt::ExecutiveConfig ec = cfg.executive;
-  ec.rate_hz = cfg.executive.rate_hz * cfg.time_scale;
-  pbn::rt::Executive exec(ec);
+  pbn::rt::Executive exec(scaled_executive(cfg));
   pub->start();
   const double scale = cfg.time_scale;
   std::int64_t t0 = 0;
@@ -258,10 +270,7 @@ static int run(int argc, char** argv) {
   pbn::BenchController bench;
   try {
     bus = pbn::can::open_bus(cfg.bus);
-    rx = pbn::interrogator::open_source(cfg.interrogator_protocol, cfg.interrogator, cfg.stream);
-    pub = std::make_unique<pbn::TelemetryPublisher>(ring, cfg.lcm.url, log, !quiet);
-    pub->record_run(pbn::make_run_record(cfg, "pbn-controller"));  // the log's first message
-    if (!out.empty()) pub->write_csv(out);
+    open_sensing_io(cfg, "pbn-controller", log, out, quiet, ring, rx, pub);
     bench.configure(cfg, *bus, *rx, ring);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "pbn-controller: %s\n", e.what());
@@ -269,12 +278,7 @@ static int run(int argc, char** argv) {
   }
   bench.set_auto_start(auto_start);
   if (stop_depth_mm > 0) bench.set_stop_depth(pbn::units::mm_to_m(stop_depth_mm));
-  std::signal(SIGINT, on_signal);
-  std::signal(SIGTERM, on_signal);
-
-  pbn::rt::ExecutiveConfig ec = cfg.executive;
-  ec.rate_hz = cfg.executive.rate_hz * cfg.time_scale;
-  pbn::rt::Executive exec(ec);
+  pbn::rt::Executive exec(scaled_executive(cfg));
   pub->start();
   const double scale = cfg.time_scale;
   std::int64_t t0 = 0;
