@@ -246,10 +246,9 @@ std::size_t encode_illumisense(const InterrogatorSample& s, const std::array<std
   const std::size_t room = std::min(cap, kMaxRecordBytes) - kIllumisensePrefixBytes;
   std::size_t at = 0;
   bool ok = true;
-  auto put = [&](const char* fmt, auto... v) {
-    if (!ok) return;
-    const int w = std::snprintf(text + at, room - at, fmt, v...);
-    if (w < 0 || static_cast<std::size_t>(w) >= room - at)
+  // Each field is written with a literal format; took() advances past it, or marks the record too long.
+  auto took = [&](int w) {
+    if (!ok || w < 0 || static_cast<std::size_t>(w) >= room - at)
       ok = false;
     else
       at += static_cast<std::size_t>(w);
@@ -259,16 +258,17 @@ std::size_t encode_illumisense(const InterrogatorSample& s, const std::array<std
   std::int64_t y = 0;
   unsigned m = 0, d = 0;
   civil_from_days(days, y, m, d);
-  put("%04lld-%02u-%02u\t%02lld:%02lld:%02lld.%09lld\t%llu\t%d", static_cast<long long>(y), m, d, static_cast<long long>(tod / 3600),
-      static_cast<long long>(tod / 60 % 60), static_cast<long long>(tod % 60), static_cast<long long>(t % 1000000000),
-      static_cast<unsigned long long>(s.sequence), s.channels);
-  for (int c = 0; c < s.channels; ++c) {
+  took(std::snprintf(text + at, room - at, "%04lld-%02u-%02u\t%02lld:%02lld:%02lld.%09lld\t%llu\t%d", static_cast<long long>(y), m, d,
+                     static_cast<long long>(tod / 3600), static_cast<long long>(tod / 60 % 60), static_cast<long long>(tod % 60),
+                     static_cast<long long>(t % 1000000000), static_cast<unsigned long long>(s.sequence), s.channels));
+  for (int c = 0; ok && c < s.channels; ++c) {
     const auto ck = static_cast<std::size_t>(c);
-    put("\t%d\t%d\t%u", c + 1, s.peak_count[ck], status != nullptr ? unsigned{(*status)[ck]} : 0u);
-    for (int k = 0; k < s.peak_count[ck]; ++k) put("\t%.6f", s.peaks_nm[ck][static_cast<std::size_t>(k)]);
-    for (int k = 0; k < s.peak_count[ck]; ++k) put("\t%.2f", -20.0);
+    took(std::snprintf(text + at, room - at, "\t%d\t%d\t%u", c + 1, s.peak_count[ck], status != nullptr ? unsigned{(*status)[ck]} : 0u));
+    for (int k = 0; ok && k < s.peak_count[ck]; ++k)
+      took(std::snprintf(text + at, room - at, "\t%.6f", s.peaks_nm[ck][static_cast<std::size_t>(k)]));
+    for (int k = 0; ok && k < s.peak_count[ck]; ++k) took(std::snprintf(text + at, room - at, "\t%.2f", -20.0));
   }
-  put("\r\n");
+  if (ok) took(std::snprintf(text + at, room - at, "\r\n"));
   if (!ok) return 0;
   for (int i = 0; i < 4; ++i) buf[i] = static_cast<std::uint8_t>(at >> (8 * (3 - i)));  // big-endian length
   return kIllumisensePrefixBytes + at;
