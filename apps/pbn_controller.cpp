@@ -1,6 +1,6 @@
 // pbn-controller: the bench controller. Loads a bench configuration, opens the CAN bus and the
 // interrogator port, and runs the insertion on a fixed-rate real-time thread; telemetry goes to
-// LCM (and an LCM log). Operator commands: "start", "pause", "resume", "abort" on stdin or on
+// LCM (and an LCM log). Operator commands: "start", "pause", "resume", "abort", "reset" on stdin or on
 // the PBN_COMMAND LCM channel; SIGINT/SIGTERM abort (quick stop). Exit codes: docs/bench.md.
 //   pbn-controller --config config/virtual-bench.toml [--auto-start] [--log FILE] [--out DIR]
 //                  [--stop-depth-mm D] [--lcm-url URL] [--quiet]
@@ -65,6 +65,7 @@ std::string metrics_json(const pbn::BenchMetrics& m, const pbn::BenchController&
   w.fixed("depth_mm", m_to_mm(m.depth_m), 4).fixed("duration_s", m.duration_s, 3).fixed("programming_s", m.programming_s, 3);
   w.fixed("advance_s", m.advance_s, 3).fixed("held_s", m.held_s, 3).integer("cycles", m.cycles).integer("llc_ticks", m.llc_ticks);
   w.integer("saturated_ticks", m.saturated_ticks).integer("holds", m.holds).integer("guard_rejections", m.guard_rejections);
+  w.integer("recoveries", m.recoveries);
   w.boolean("stopped_by_rule", m.stopped_by_rule).fixed("fault_t_s", m.fault_t_s, 4).fixed("safe_t_s", m.safe_t_s, 4);
   w.string("fault", fault ? c.fault_message() : "").integer("samples", d.samples).integer("time_samples", tw.samples);
   // A stream's records count as datagrams; the last six are the streams' own (0 for the datagram).
@@ -340,7 +341,7 @@ static int run(int argc, char** argv) {
           for (char* s = std::strtok(buf, "\r\n "); s; s = std::strtok(nullptr, "\r\n ")) {
             const pbn::BenchCommand cmd = pbn::parse_command(s);
             if (cmd == pbn::BenchCommand::kNone)
-              std::fprintf(stderr, "pbn-controller: unknown command '%s' (start, pause, resume, abort)\n", s);
+              std::fprintf(stderr, "pbn-controller: unknown command '%s' (start, pause, resume, abort, reset)\n", s);
             else
               bench.command(cmd);
           }

@@ -113,6 +113,7 @@ pbn_add_library(bench
     bench/command_guard.cpp
     bench/telemetry_pack.cpp
     bench/bench_controller.cpp
+    bench/bench_recovery.cpp
     bench/telemetry.cpp
     bench/replay.cpp
     bench/run_record.cpp

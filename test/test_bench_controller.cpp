@@ -213,6 +213,104 @@ TEST(BenchController, ADriveFaultQuickStopsEveryDriveAndNamesTheNode) {
   EXPECT_TRUE(b.vb->drives_stopped());
 }
 
+namespace {
+void operator_recovery(BenchConfig& c) { c.safety.operator_recovery = true; }
+/// An event with this code (or, whole, one that begins with this text).
+bool has_event(const InProcessBench& b, const std::string& code, bool whole = false) {
+  const std::string head = whole ? code : code + ": ";
+  return std::any_of(b.events.begin(), b.events.end(), [&](const std::string& e) { return e.rfind(head, 0) == 0; });
+}
+
+// safety.recovery = "operator", node 2 faulted mid-insertion: every drive stops, the safe state
+// is confirmed, and the controller waits with the drives stopped (not released, the heartbeat on).
+// 'resume' alone is ignored; 'reset' clears node 2's fault and enables every drive where it
+// stopped, without homing or re-zeroing; the bench holds until 'resume', which goes on from where
+// the needle is, and the insertion reaches its stop depth without allocating.
+void reset_resume_and_complete(InProcessBench& b, const char* interrupted) {
+  ASSERT_EQ(b.bench.state(), BenchState::kFault);
+  EXPECT_NE(b.bench.fault_message().find("node 2"), std::string::npos) << b.bench.fault_message();
+  b.run_until(BenchState::kDone, 1.0);  // the safe state, then the wait
+  ASSERT_EQ(b.bench.state(), BenchState::kFault);
+  ASSERT_TRUE(has_event(b, "awaiting-operator"));
+  EXPECT_EQ(b.bench.exit_code(), exit_code::kError) << "the run has not ended";
+  EXPECT_EQ(b.bench.network().released_count(), 0) << "the drives stay stopped under the master, not released";
+  EXPECT_TRUE(b.vb->drives_stopped());
+  const double stopped_at = b.vb->plant().depth_m();
+  const double position2 = b.bench.network().link(1).status().position_m;
+
+  b.bench.command(BenchCommand::kResume);  // not before a reset
+  b.run_until(BenchState::kDone, 0.1);
+  EXPECT_EQ(b.bench.state(), BenchState::kFault);
+  EXPECT_TRUE(has_event(b, "command-ignored"));
+
+  b.count = true;  // the reset and the resume are on the real-time path
+  b.bench.command(BenchCommand::kReset);
+  ASSERT_TRUE(b.run_until(BenchState::kHolding, 2.0)) << to_string(b.bench.state()) << ": " << b.bench.fault_message();
+  EXPECT_TRUE(has_event(b, "reset-done"));
+  EXPECT_TRUE(b.bench.network().all_operational());
+  EXPECT_EQ(b.bench.fault_message(), "");
+  EXPECT_NEAR(b.bench.network().link(1).status().position_m, position2, 5e-6) << "enabled where it stopped: no homing, no jump";
+  b.run_until(BenchState::kDone, 0.3);
+  EXPECT_EQ(b.bench.state(), BenchState::kHolding) << "holding until the operator resumes";
+  EXPECT_NEAR(b.vb->plant().depth_m(), stopped_at, 5e-6);
+
+  b.bench.command(BenchCommand::kResume);
+  while (b.step()) {
+  }
+  EXPECT_TRUE(has_event(b, std::string("resumed: after the fault, ") + interrupted, true));
+  EXPECT_EQ(b.bench.state(), BenchState::kDone) << b.bench.fault_message();
+  EXPECT_EQ(b.bench.exit_code(), exit_code::kDone);
+  EXPECT_EQ(b.bench.metrics().recoveries, 1);
+  EXPECT_NEAR(b.vb->plant().depth_m(), 6e-3, 0.1e-3);
+  EXPECT_EQ(b.bench.network().released_count(), canopen::kDrives);
+  EXPECT_EQ(b.cycle_allocations, 0u);
+  const std::string m = b.vb->metrics_json(b.t);
+  EXPECT_NE(m.find("\"permissibility_violation\": false"), std::string::npos) << m;
+  EXPECT_EQ(b.vb->drives()[1].following_error_faults(), 0u);
+}
+}  // namespace
+
+TEST(BenchController, AfterADriveFaultMidAdvanceTheOperatorResetsResumesAndTheInsertionCompletes) {
+  InProcessBench b(47690, {parse_virtual_fault("drive-fault:2@depth=3")}, {}, -1.0, operator_recovery);
+  b.bench.set_stop_depth(6e-3);
+  ASSERT_TRUE(b.run_until(BenchState::kFault, 60.0)) << to_string(b.bench.state());
+  reset_resume_and_complete(b, "advancing");
+}
+
+TEST(BenchController, AfterADriveFaultMidProgrammingTheOperatorResetsResumesAndTheInsertionCompletes) {
+  InProcessBench b(47720, {}, {}, -1.0, operator_recovery);
+  b.bench.set_stop_depth(6e-3);
+  while (!(b.bench.state() == BenchState::kProgramming && b.vb->plant().depth_m() > 2e-3 && b.bench.insertion_cycle().ticks() >= 3))
+    ASSERT_TRUE(b.step() && b.t < 60.0) << to_string(b.bench.state());
+  b.vb->drives()[1].inject_fault(0x2310, false, b.t, *b.vb_bus);  // overcurrent, while the tip is programmed
+  ASSERT_TRUE(b.run_until(BenchState::kFault, 0.1)) << to_string(b.bench.state());
+  reset_resume_and_complete(b, "programming");
+}
+
+TEST(BenchController, AFaultAResetCannotClearEndsTheRunEvenWithOperatorRecovery) {
+  // The needle off its path is a safety rule's fault, not the hardware's: with recovery on, the
+  // run still ends (exit 3) and the drives are released.
+  InProcessBench b(47700, {}, {}, 1e-3, operator_recovery);
+  while (b.step()) {
+  }
+  EXPECT_EQ(b.bench.state(), BenchState::kFault);
+  EXPECT_EQ(b.bench.exit_code(), exit_code::kFaultSafe);
+  EXPECT_FALSE(has_event(b, "awaiting-operator"));
+}
+
+TEST(BenchController, AnAbortWhileAFaultWaitsEndsTheRunAsTheFault) {
+  InProcessBench b(47710, {parse_virtual_fault("drive-fault:3@depth=2")}, {}, -1.0, operator_recovery);
+  ASSERT_TRUE(b.run_until(BenchState::kFault, 60.0));
+  b.run_until(BenchState::kDone, 1.0);
+  ASSERT_TRUE(has_event(b, "awaiting-operator"));
+  b.bench.command(BenchCommand::kAbort);
+  while (b.step()) {
+  }
+  EXPECT_EQ(b.bench.state(), BenchState::kFault);
+  EXPECT_EQ(b.bench.exit_code(), exit_code::kFaultSafe);
+  EXPECT_EQ(b.bench.network().released_count(), canopen::kDrives - 1) << "every drive but the faulted one released";
+}
+
 TEST(BenchController, APredictedContactWithANoGoZoneStopsTheNeedleBeforeTheAdvance) {
   // A 0.3 mm sphere 4 mm deep beside the entry: 2.12 mm from the path (the scenario accepts it:
   // more than the 1.25 mm radius + 0.5 mm margin + 0.3 mm), but in the way of the needle, which

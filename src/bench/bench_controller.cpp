@@ -64,6 +64,8 @@ void BenchController::enter(BenchState s, double t) noexcept {
 void BenchController::fault_with(double t, const char* code, const rt::DeferredText& text) noexcept {
   if (state_ == BenchState::kFault) return;
   fault_text_ = text;
+  fault_code_ = code;
+  fault_from_ = state_ == BenchState::kHolding ? held_from_ : state_;
   net_.quick_stop_all();
   metrics_.fault_t_s = t - t_begin_s_;
   profile_.stop();
@@ -254,35 +256,6 @@ void BenchController::hold(double t, bool paused) noexcept {
   enter(BenchState::kHolding, t);
 }
 
-void BenchController::finish(double t) noexcept {
-  // The safe state: every drive reports a non-enabled state in feedback that arrived after the stop.
-  if (verdict_code_ == exit_code::kError) {
-    const SafeStateVerdict v = safe_.check(t, net_);
-    if (v == SafeStateVerdict::kPending) return;
-    metrics_.duration_s = metrics_.duration_s > 0 ? metrics_.duration_s : t - t_begin_s_;
-    if (v == SafeStateVerdict::kConfirmed) {
-      const char* end = state_ == BenchState::kDone ? "end" : state_ == BenchState::kAborted ? "abort" : "fault";
-      metrics_.safe_t_s = t - t_begin_s_;
-      verdict_code_ = exit_code::safe_end(state_, bring_up_failed_);
-      sink_.event(t, state_, state_ == BenchState::kFault ? Severity::kFault : Severity::kInfo, "safe-state",
-                  "every drive stopped and holding %.0f ms after the %s", s_to_ms(safe_.since_stop_s(t)), end);
-      net_.release_all(t);  // then disabled and pre-operational: the master's heartbeat may end
-    } else {
-      sink_.event(t, state_, Severity::kFault, "safe-state-unconfirmed",
-                  "not every drive confirmed a stop within %.2f s; the drives stop on their own when the master heartbeat ends (%.0f ms)",
-                  safe_.timeout_s(), s_to_ms(cfg_.master.consumer_timeout_s));
-      verdict_code_ = exit_code::kFaultUnconfirmed;
-    }
-  }
-  if (net_.releasing()) return;
-  if (verdict_code_ != exit_code::kFaultUnconfirmed)
-    sink_.event(t, state_, net_.released_count() == kSegments ? Severity::kInfo : Severity::kWarning, "released",
-                "%d of %d drives disabled, heartbeat consumer off, NMT pre-operational (a faulted drive keeps its fault)",
-                net_.released_count(), kSegments);
-  exit_code_.store(verdict_code_, std::memory_order_release);
-  if (sink_.claim(TelemetryRecord::kEnd, t, state_) != nullptr) sink_.commit();
-}
-
 void BenchController::send_cycle(double t) noexcept {
   if (profile_.moving() && (state_ == BenchState::kProgramming || state_ == BenchState::kAdvancing)) {
     Offsets p, v;
@@ -377,7 +350,9 @@ bool BenchController::cycle(double t) noexcept {
     case BenchState::kHolding:
       if (cmd == BenchCommand::kPause) paused_ = true;
       if (cmd == BenchCommand::kResume) paused_ = false;
-      if (!paused_ && fresh) {
+      if (!paused_ && fresh && recovered_) {
+        resume_after_fault(t);
+      } else if (!paused_ && fresh) {
         const double held = t - hold_t0_s_;
         metrics_.held_s += held;
         profile_.shift(held);  // the plan continues where it stopped
@@ -388,6 +363,7 @@ bool BenchController::cycle(double t) noexcept {
     case BenchState::kDone:
     case BenchState::kAborted:
     case BenchState::kFault:
+      if (state_ == BenchState::kFault && recover(t, cmd)) break;
       finish(t);
       if (exit_code_.load(std::memory_order_relaxed) != exit_code::kError) return false;
       break;

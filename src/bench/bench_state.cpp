@@ -26,6 +26,7 @@ const char* to_string(BenchCommand c) noexcept {
     case BenchCommand::kPause: return "pause";
     case BenchCommand::kResume: return "resume";
     case BenchCommand::kAbort: return "abort";
+    case BenchCommand::kReset: return "reset";
   }
   return "?";
 }
@@ -35,6 +36,7 @@ BenchCommand parse_command(const char* t) noexcept {
   if (std::strcmp(t, "pause") == 0) return BenchCommand::kPause;
   if (std::strcmp(t, "resume") == 0) return BenchCommand::kResume;
   if (std::strcmp(t, "abort") == 0) return BenchCommand::kAbort;
+  if (std::strcmp(t, "reset") == 0) return BenchCommand::kReset;
   return BenchCommand::kNone;
 }
 

@@ -560,10 +560,17 @@ void DriveLink::quick_stop() noexcept {
 }
 
 bool DriveLink::request_fault_reset(double t) noexcept {
-  if (st_.phase != LinkPhase::kFault || st_.fault != DriveFault::kDriveFault) return false;
+  if (st_.phase != LinkPhase::kFault || (st_.fault != DriveFault::kDriveFault && st_.fault != DriveFault::kResetFailed)) return false;
   quick_stop_ = false;
   reset_stage_ = 1;
   enter(LinkPhase::kFaultReset, t);
+  return true;
+}
+
+bool DriveLink::request_reenable(double t) noexcept {
+  if (st_.phase != LinkPhase::kQuickStop) return false;
+  quick_stop_ = false;
+  enter(LinkPhase::kEnable, t);  // quick stop active -> switch on disabled -> ... -> operation enabled
   return true;
 }
 

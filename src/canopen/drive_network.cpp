@@ -83,6 +83,18 @@ int DriveNetwork::fault_reset_all(double t) noexcept {
   return n;
 }
 
+int DriveNetwork::first_unrecoverable() const noexcept {
+  for (int i = 0; i < kDrives; ++i)
+    if (!links_[static_cast<std::size_t>(i)].recoverable()) return i;
+  return -1;
+}
+
+int DriveNetwork::recover_all(double t) noexcept {
+  int n = 0;
+  for (DriveLink& l : links_) n += (l.request_fault_reset(t) || l.request_reenable(t)) ? 1 : 0;
+  return n;
+}
+
 int DriveNetwork::release_all(double t) noexcept {
   int n = 0;
   for (DriveLink& l : links_) n += l.request_release(t) ? 1 : 0;

@@ -64,6 +64,13 @@ CASES = {
     # run faults when nothing comes for interrogator.silence_fault_s, as with the datagram.
     "hyperion-silence": (["--stop-depth-mm", "60"], ["--fault", "interrogator-silence@depth=25"], 3,
                          {"reaction_max_s": 1.1, "safe_max_s": 0.3, "faulted_max": 0, "config_edits": HYPERION, "timeouts_min": 1}),
+    # A drive fault mid-insertion with safety.recovery = "operator": the safe state, then the
+    # console's "reset" (node 2's fault cleared, every drive enabled where it stopped) and
+    # "resume": the insertion goes on from where the needle is to the end, as accurate as table2.
+    "drive-fault-reset": (["--stop-depth-mm", "60"], ["--fault", "drive-fault:2@depth=25"], 0,
+                          {"config_edits": [("[safety]\n", '[safety]\nrecovery = "operator"\n')], "true_mean_max_mm": 0.2,
+                           "true_max_max_mm": 0.5, "recoveries_min": 1, "replay": True,
+                           "console": [("awaiting-operator", "reset"), ("reset-done", "resume")]}),
     # Faults mid-insertion: the safe state within the stated time.
     "drive-fault": (["--stop-depth-mm", "60"], ["--fault", "drive-fault:2@depth=25"], 3, {"reaction_max_s": 0.05, "safe_max_s": 0.3,
                                                                                           "faulted_max": 1}),
@@ -140,11 +147,33 @@ def with_stall_retries(name, attempt, controller_counts=True):
     return False
 
 
+def console_watch(err_path, script):
+    """A WATCH for launch(): the operator at the console. SCRIPT is a list of (regex, command): once
+    the controller's stderr (its events) has a line matching the regex, the command goes to its
+    stdin, in order."""
+    def watch(ctl, t0):
+        seen = 0
+        for pattern, command in script:
+            while True:
+                lines = open(err_path).read().splitlines()
+                hit = next((i for i in range(seen, len(lines)) if re.search(pattern, lines[i])), None)
+                if hit is not None:
+                    seen = hit + 1
+                    ctl.stdin.write(command + "\n")
+                    ctl.stdin.flush()
+                    break
+                if ctl.poll() is not None or time.time() - t0 > 600:
+                    return
+                time.sleep(0.02)
+    return watch
+
+
 def launch(build, cfg, out, cargs, vargs, freeze_at_s=None, freeze_s=0.0, watch=None):
     """Runs pbn-virtual-bench and pbn-controller (--auto-start, its LCM log in OUT/run.lcmlog) on
     config CFG to the end; with FREEZE_AT_S, stops the controller's process (SIGSTOP) at that
-    physical time for FREEZE_S; WATCH(controller Popen, wall start) runs while it does. Returns
-    (controller exit, virtual bench exit, controller metrics, virtual bench metrics, wall seconds)."""
+    physical time for FREEZE_S; WATCH(controller Popen, wall start) runs while it does (the
+    controller's stdin is then a pipe). Returns (controller exit, virtual bench exit, controller
+    metrics, virtual bench metrics, wall seconds)."""
     for f in ("controller_metrics.json", "virtual_bench_metrics.json"):  # never read an earlier attempt's
         if os.path.exists(os.path.join(out, f)):
             os.remove(os.path.join(out, f))
@@ -154,7 +183,8 @@ def launch(build, cfg, out, cargs, vargs, freeze_at_s=None, freeze_s=0.0, watch=
     time.sleep(0.1)
     t0 = time.time()
     ctl = subprocess.Popen([os.path.join(apps, "pbn-controller"), "--config", cfg, "--auto-start", "--log", os.path.join(out, "run.lcmlog"),
-                            "--out", out] + cargs, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                            "--out", out] + cargs, stdin=subprocess.PIPE if watch else subprocess.DEVNULL,
+                           stdout=subprocess.DEVNULL, text=True,
                            stderr=open(os.path.join(out, "ctl.err"), "w"))
     if freeze_at_s is not None:
         time.sleep(freeze_at_s / SCALE)
@@ -193,7 +223,8 @@ def run_case(build, src, case, base, out):
     """One run of CASE: (0 or 1, controller metrics, virtual bench metrics); prints its summary."""
     cargs, vargs, want_rc, checks = CASES[case]
     cfg = write_config(src, out, base, edits=checks.get("config_edits", ()), scenario_edits=checks.get("scenario_edits", ()))
-    ctl_rc, vb_rc, c, v, wall = launch(build, cfg, out, cargs, vargs, checks.get("freeze_at_s"), checks.get("freeze_s", 0.0))
+    watch = console_watch(os.path.join(out, "ctl.err"), checks["console"]) if "console" in checks else None
+    ctl_rc, vb_rc, c, v, wall = launch(build, cfg, out, cargs, vargs, checks.get("freeze_at_s"), checks.get("freeze_s", 0.0), watch)
     fails = []
     if ctl_rc != want_rc:
         fails.append("controller exit %d, expected %d (%s)" % (ctl_rc, want_rc, open(os.path.join(out, "ctl.err")).read()[-600:]))
@@ -224,6 +255,8 @@ def run_case(build, src, case, base, out):
             fails.append("datagrams %s = %d, expected at most %d" % (field, d[field], checks[field + "_max"]))
     if "fault_re" in checks and not re.search(checks["fault_re"], c["fault"]):
         fails.append("fault '%s', expected one matching '%s'" % (c["fault"], checks["fault_re"]))
+    if "recoveries_min" in checks and c["recoveries"] < checks["recoveries_min"]:
+        fails.append("recoveries = %d, expected at least %d" % (c["recoveries"], checks["recoveries_min"]))
     if "holds_min" in checks and c["holds"] < checks["holds_min"]:
         fails.append("holds = %d, expected at least %d" % (c["holds"], checks["holds_min"]))
     reaction = safe = None

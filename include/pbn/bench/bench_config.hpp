@@ -43,7 +43,12 @@ struct BenchSafety {
   double position_tolerance_m = 20e-6;  ///< a planned setpoint the drives must reach before the next phase
   double settle_timeout_s = 2.0;        ///< to reach it
   double safe_state_timeout_s = 1.0;    ///< every drive stopped within this after a fault
-  double advance_check_step_m = 1e-3;   ///< capsule length along the predicted advance
+  /// safety.recovery = "operator": a fault that a reset can clear (a drive's own fault, the
+  /// interrogator's silence, a settle timeout) keeps the drives stopped, the master's heartbeat
+  /// on, and waits for the console's "reset" (then "resume") or "abort". "exit" (false, the
+  /// default): every fault ends the run once the safe state is confirmed.
+  bool operator_recovery = false;
+  double advance_check_step_m = 1e-3;  ///< capsule length along the predicted advance
   /// The reconstructed tip farther than this from the path during the insertion: fault (quick
   /// stop, safe state); a run that left the path never ends "done" [m].
   double max_tracking_error_m = 3e-3;

@@ -5,6 +5,8 @@
 //   connect -> home (zero + tare) -> ready -> programming <-> advancing -> done
 //   programming/advancing -> holding (pause, or stale interrogator data) -> back where it was
 //   any -> fault (quick stop of every drive, safe state confirmed) ; any -> aborted (operator)
+//   fault -> (reset) holding -> (resume) programming/advancing, from where the needle is, when
+//   safety.recovery = "operator" and the fault is one a reset clears (bench_recovery.cpp)
 // Its parts live beside it: the SetpointProfile turns plans and advances into setpoints, the
 // CommandGuard checks every setpoint, the SafeStateMonitor confirms the stop, the TareMailbox hands
 // the tare to the main thread, telemetry_pack fills the records. configure() validates and allocates; cycle() is
@@ -41,7 +43,8 @@ struct BenchMetrics {
   InsertionErrorStats errors;  ///< reconstructed e_pos from settle_m on (docs/metrics.md)
   double final_e_m = 0.0, goal_distance_m = 0.0;
   bool stopped_by_rule = false;
-  double fault_t_s = -1.0, safe_t_s = -1.0;  ///< fault detected, safe state confirmed
+  double fault_t_s = -1.0, safe_t_s = -1.0;  ///< fault detected, safe state confirmed (the first fault)
+  int recoveries = 0;                        ///< faults cleared by the operator's reset
 };
 
 class BenchController {
@@ -104,6 +107,10 @@ class BenchController {
   void run_phase(double t) noexcept;
   void hold(double t, bool paused) noexcept;
   void finish(double t) noexcept;
+  // Recovery after a fault (bench_recovery.cpp).
+  [[nodiscard]] bool recoverable_fault() const noexcept;
+  [[nodiscard]] bool recover(double t, BenchCommand cmd) noexcept;  ///< true while the fault waits for the operator
+  void resume_after_fault(double t) noexcept;
   void send_cycle(double t) noexcept;
   void publish(double t) noexcept;
   void push_controller(double t, DecisionKind kind) noexcept;
@@ -136,6 +143,11 @@ class BenchController {
   int verdict_code_ = exit_code::kError;  ///< the safe-state verdict's code, stored once the drives are released
   bool auto_start_ = false, paused_ = false, have_sample_ = false;
   bool bring_up_failed_ = false;  ///< the fault: a drive that could not be booted, configured or enabled
+  // Recovery: the state the fault interrupted, its code, the operator's reset under way, a resume due.
+  BenchState fault_from_ = BenchState::kConnect;
+  const char* fault_code_ = "";
+  bool awaiting_operator_ = false, resetting_ = false, recovered_ = false, gave_up_ = false;
+  double reset_t_s_ = 0.0;
   double t_state_s_ = 0.0, t_begin_s_ = 0.0, last_sample_t_s_ = -1.0, hold_t0_s_ = 0.0;
   double next_can_t_s_ = 0.0, can_period_s_ = 0.01;
   telemetry::Every shape_every_, drives_every_, stats_every_;

@@ -10,8 +10,11 @@ enum class BenchState : std::uint8_t { kConnect, kHome, kReady, kProgramming, kA
 const char* to_string(BenchState s) noexcept;
 constexpr bool terminal(BenchState s) noexcept { return s == BenchState::kDone || s == BenchState::kFault || s == BenchState::kAborted; }
 
-enum class BenchCommand : std::uint8_t { kNone, kStart, kPause, kResume, kAbort };
-/// "start", "pause", "resume", "abort" -> the command (kNone for anything else).
+/// kReset: after a fault whose safe state is confirmed (safety.recovery = "operator"), clear the
+/// drives' faults and enable them again where they stopped, then hold; kResume then continues
+/// the insertion from where the needle is (docs/bench.md, "Recovery after a fault").
+enum class BenchCommand : std::uint8_t { kNone, kStart, kPause, kResume, kAbort, kReset };
+/// "start", "pause", "resume", "abort", "reset" -> the command (kNone for anything else).
 BenchCommand parse_command(const char* text) noexcept;
 const char* to_string(BenchCommand c) noexcept;
 /// Where a command came from: the console (stdin, signals) is the operator at the bench; LCM is

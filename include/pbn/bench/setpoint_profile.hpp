@@ -35,6 +35,13 @@ class SetpointProfile {
   void advance(const Offsets& from_m, double length_m, double t_s) noexcept {
     phase_ = Phase::kAdvance, from_m_ = from_m, length_m_ = length_m, t0_s_ = t_s, settling_ = false, moving_ = true;
   }
+  /// The advance a fault interrupted goes on to the same end, its ramp restarted at time t from
+  /// the least progress among the segments at actual_m (a segment that went on a little while
+  /// another stopped is brought back to it, not the other ahead in one step).
+  void resume_advance(const Offsets& actual_m, double t_s) noexcept {
+    const double ds = std::clamp((actual_m - from_m_).minCoeff(), 0.0, length_m_);
+    phase_ = Phase::kAdvance, t0_s_ = t_s - ds / nu_all_mps_, settling_ = false, moving_ = true;
+  }
   [[nodiscard]] AdvanceProgress advance_progress(double t_s, const Offsets& actual_distal_m) noexcept {
     if (phase_ != Phase::kAdvance || nu_all_mps_ * (t_s - t0_s_) < length_m_) return AdvanceProgress::kMoving;
     if (!settling_) settling_ = true, settle_t0_s_ = t_s;

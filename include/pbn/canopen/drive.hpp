@@ -161,8 +161,17 @@ class DriveLink {
   /// Quick stop (controlword 0x0002): the drive decelerates at 0x6085 and holds.
   void quick_stop() noexcept;
   /// Fault reset: a rising edge of controlword bit 7, then a check that the fault cleared, then
-  /// the enable sequence again. Only from kFault with a drive-side fault.
+  /// the enable sequence again. Only from kFault with a drive-side fault (or a reset that failed).
   bool request_fault_reset(double t) noexcept;
+  /// Out of a quick stop that was not this drive's own fault: the enable sequence again, at the
+  /// position where it stopped (no second homing: the counter keeps home). Only from kQuickStop.
+  bool request_reenable(double t) noexcept;
+  /// request_fault_reset() or request_reenable() can bring this drive back to operation (or it is
+  /// operational): its fault is the drive's own, not the link's (heartbeat, feedback, bus).
+  bool recoverable() const noexcept {
+    return st_.phase == LinkPhase::kOperational || st_.phase == LinkPhase::kQuickStop ||
+           (st_.phase == LinkPhase::kFault && (st_.fault == DriveFault::kDriveFault || st_.fault == DriveFault::kResetFailed));
+  }
   /// The run is over and the drive stopped: disable it (controlword 0x0000, "switch on
   /// disabled"), switch its consumer of the master's heartbeat off (0x1016:01 = 0, verified by the
   /// SDO response) and put it in NMT pre-operational, so that the master's heartbeat can end

@@ -31,6 +31,11 @@ class DriveNetwork {
   void quick_stop_all() noexcept;
   /// Fault reset of every faulted drive; the number of drives a reset was started on.
   int fault_reset_all(double t) noexcept;
+  /// The first drive that neither a fault reset nor a new enable can bring back (-1: none).
+  int first_unrecoverable() const noexcept;
+  /// After a fault: every faulted drive reset, every quick-stopped one enabled again, each at its
+  /// position; the number started. Call only when first_unrecoverable() is -1.
+  int recover_all(double t) noexcept;
 
   /// The end of a run, once every drive is confirmed stopped: DriveLink::request_release on each
   /// drive that can be released (not faulted, not failed); the number started.
