@@ -1,10 +1,12 @@
 // pbn-controller: the bench controller. Loads a bench configuration, opens the CAN bus and the
 // interrogator port, and runs the insertion on a fixed-rate real-time thread; telemetry goes to
-// LCM (and an LCM log). Operator commands: "start", "pause", "resume", "abort", "reset" on stdin or on
-// the PBN_COMMAND LCM channel; SIGINT/SIGTERM abort (quick stop). Exit codes: docs/bench.md.
+// LCM (and an LCM log). Operator commands, a line each: "start", "pause", "resume", "abort",
+// "reset" (and with --drives-only "jog SEGMENT MM", "stop") on stdin or on the PBN_COMMAND LCM
+// channel; SIGINT/SIGTERM abort (quick stop). Exit codes: docs/bench.md.
 //   pbn-controller --config config/virtual-bench.toml [--auto-start] [--log FILE] [--out DIR]
 //                  [--stop-depth-mm D] [--lcm-url URL] [--quiet]
 //   pbn-controller --replay LOG --config FILE       re-run a logged insertion's decisions
+//   pbn-controller --drives-only --config FILE      the drives alone: homing, jogs (commissioning)
 
 #include <poll.h>
 #include <time.h>
@@ -22,6 +24,7 @@
 #include <thread>
 
 #include "pbn/bench/bench_controller.hpp"
+#include "pbn/bench/drives_only.hpp"
 #include "pbn/bench/replay.hpp"
 #include "pbn/bench/run_record.hpp"
 #include "pbn/bench/sense_monitor.hpp"
@@ -41,8 +44,55 @@ int usage() {
                "       pbn-controller --replay FILE.lcmlog --config FILE\n"
                "       pbn-controller --check --config FILE    validate; print the drives' units and limits (no bus)\n"
                "       pbn-controller --sense-only --config FILE [--depth-mm D] [--max-s S] [--log FILE.lcmlog] [--out DIR]\n"
-               "                      the interrogator alone (no CAN, nothing moves): tare, then the shape to LCM and DIR\n");
+               "                      the interrogator alone (no CAN, nothing moves): tare, then the shape to LCM and DIR\n"
+               "       pbn-controller --drives-only --config FILE [--max-s S] [--log FILE.lcmlog] [--out DIR]\n"
+               "                      the drives alone (no interrogator): homing, then 'jog SEGMENT MM' and 'stop' on stdin\n");
   return pbn::exit_code::kConfig;
+}
+
+// The operator's console: stdin without blocking, a command per line (parse_operator_line);
+// a malformed line is reported and changes nothing. At the end of stdin only signals remain.
+struct Console {
+  bool open = true;
+  std::string pending;
+  template <typename Take>
+  void poll(const Take& take) {
+    pollfd p{STDIN_FILENO, POLLIN, 0};
+    if (!open || ::poll(&p, 1, 0) <= 0) return;
+    char buf[256];
+    const ssize_t n = ::read(STDIN_FILENO, buf, sizeof buf);
+    if (n <= 0) {
+      open = false;
+      return;
+    }
+    pending.append(buf, static_cast<std::size_t>(n));
+    for (std::size_t nl; (nl = pending.find('\n')) != std::string::npos;) {
+      const std::string line = pending.substr(0, nl);
+      pending.erase(0, nl + 1);
+      if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+      std::string why;
+      const pbn::OperatorCommand c = pbn::parse_operator_line(line, &why);
+      if (c.command == pbn::BenchCommand::kNone)
+        std::fprintf(stderr, "pbn-controller: %s\n", why.c_str());
+      else
+        take(c);
+    }
+  }
+};
+
+// A command from PBN_COMMAND: what LCM may command is decided (and a refusal logged) in the
+// cycle; a malformed text is reported with printable characters only (it came from the network).
+template <typename Take>
+void take_lcm_command(pbn::TelemetryPublisher& pub, const Take& take) {
+  const std::string text = pub.take_command();
+  if (text.empty()) return;
+  std::string why;
+  const pbn::OperatorCommand c = pbn::parse_operator_line(text, &why);
+  if (c.command != pbn::BenchCommand::kNone) return take(c);
+  std::string shown = why.substr(0, 120);
+  for (char& ch : shown)
+    if (!std::isprint(static_cast<unsigned char>(ch))) ch = '?';
+  std::fprintf(stderr, "pbn-controller: PBN_COMMAND ignored: %s\n", shown.c_str());
 }
 
 double realtime_s() {
@@ -113,6 +163,15 @@ void open_sensing_io(const pbn::BenchConfig& cfg, const char* program, const std
   pub->record_run(pbn::make_run_record(cfg, program));  // the log's first message
   if (!out.empty()) pub->write_csv(out);
 }
+// Runs cycle(t) on the executive's thread in physical time t from 0 (time_scale x its clock):
+// begin() at the first cycle, then every cycle until one returns false.
+template <typename Begin, typename Cycle>
+void start_in_physical_time(pbn::rt::Executive& exec, double scale, Begin begin, Cycle cycle) {
+  exec.start([=, t0 = std::int64_t{0}, first = true](std::int64_t now_ns) mutable {
+    if (first) first = false, t0 = now_ns, begin();
+    return cycle(static_cast<double>(now_ns - t0) * 1e-9 * scale);
+  });
+}
 pbn::rt::ExecutiveConfig scaled_executive(const pbn::BenchConfig& cfg) {
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
@@ -138,29 +197,22 @@ static int run_sense_only(const pbn::BenchConfig& cfg, double depth_mm, double m
   }
   pbn::rt::Executive exec(scaled_executive(cfg));
   pub->start();
-  const double scale = cfg.time_scale;
-  std::int64_t t0 = 0;
-  bool first = true;
-  exec.start([&](std::int64_t now_ns) {
-    if (first) first = false, t0 = now_ns, mon.begin(0.0);
-    const double t = static_cast<double>(now_ns - t0) * 1e-9 * scale;
-    if (t > max_s) mon.stop();
-    return mon.cycle(t);
-  });
+  start_in_physical_time(
+      exec, cfg.time_scale, [&] { mon.begin(0.0); },
+      [&](double t) {
+        if (t > max_s) mon.stop();
+        return mon.cycle(t);
+      });
   if (!quiet)
     std::fprintf(stderr, "pbn-controller: sensing only (no CAN, nothing moves), interrogator: %s, the needle held at %.1f mm, LCM %s\n",
                  rx->describe().c_str(), depth_mm, cfg.lcm.url.empty() ? "off" : cfg.lcm.url.c_str());
-  bool stdin_open = true;
+  Console console;  // at the end of stdin, only a signal or --max-s stops
   while (exec.running()) {
     mon.service();
     if (g_signal.load()) mon.stop();
-    pollfd p{STDIN_FILENO, POLLIN, 0};
-    if (stdin_open && ::poll(&p, 1, 0) > 0) {
-      char buf[64];
-      const ssize_t n = ::read(STDIN_FILENO, buf, sizeof buf - 1);
-      stdin_open = n > 0;  // at its end, only a signal or --max-s stops
-      if (n >= 4 && std::strncmp(buf, "stop", 4) == 0) mon.stop();
-    }
+    console.poll([&](const pbn::OperatorCommand& c) {
+      if (c.command == pbn::BenchCommand::kStop || c.command == pbn::BenchCommand::kAbort) mon.stop();
+    });
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
   exec.join();
@@ -182,9 +234,69 @@ static int run_sense_only(const pbn::BenchConfig& cfg, double depth_mm, double m
   return n.tared ? 0 : pbn::exit_code::kError;
 }
 
+// --drives-only: the CAN bus and the four drives alone, for commissioning (no interrogator, no
+// insertion): boot, configure, homing, then jogs from the console (or PBN_COMMAND where
+// lcm.accept_commands allows) until "stop", a signal or max_s.
+static int run_drives_only(const pbn::BenchConfig& cfg, double max_s, const std::string& log, const std::string& out, bool quiet) {
+  std::unique_ptr<pbn::can::Bus> bus;
+  pbn::TelemetryRing ring(4096);
+  std::unique_ptr<pbn::TelemetryPublisher> pub;
+  pbn::DrivesOnly drives;
+  try {
+    bus = pbn::can::open_bus(cfg.bus);
+    pub = std::make_unique<pbn::TelemetryPublisher>(ring, cfg.lcm.url, log, !quiet);
+    pub->record_run(pbn::make_run_record(cfg, "pbn-controller --drives-only"));
+    drives.configure(cfg, *bus, ring);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "pbn-controller: %s\n", e.what());
+    return pbn::exit_code::kConfig;
+  }
+  pbn::rt::Executive exec(scaled_executive(cfg));
+  pub->start();
+  bool stop_sent = false;
+  start_in_physical_time(
+      exec, cfg.time_scale, [&] { drives.begin(0.0); },
+      [&](double t) {
+        if (t > max_s && !stop_sent) stop_sent = true, drives.command(pbn::OperatorCommand{pbn::BenchCommand::kStop});
+        return drives.cycle(t);
+      });
+  if (!quiet)
+    std::fprintf(stderr, "pbn-controller: drives only (no interrogator, no insertion), bus %s, jog %.2f mm/s, LCM %s\n",
+                 bus->describe().c_str(), pbn::units::m_to_mm(cfg.jog_speed_mps), cfg.lcm.url.empty() ? "off" : cfg.lcm.url.c_str());
+  Console console;
+  while (exec.running()) {
+    if (g_signal.load()) drives.command(pbn::OperatorCommand{pbn::BenchCommand::kAbort});
+    take_lcm_command(*pub, [&](const pbn::OperatorCommand& c) { drives.command(c, pbn::CommandSource::kLcm); });
+    console.poll([&](const pbn::OperatorCommand& c) { drives.command(c); });
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  exec.join();
+  pub->stop();
+  const int code = drives.exit_code();
+  pbn::JsonWriter w;
+  w.begin_object().string("mode", "drives-only").string("state", pbn::to_string(drives.state())).integer("exit_code", code);
+  w.integer("jogs", drives.counts().jogs).integer("jogs_refused", drives.counts().refused);
+  w.string("fault", drives.state() == pbn::BenchState::kFault ? drives.fault_message() : "");
+  const pbn::Offsets l = drives.lengths_m();
+  w.begin_array("drives");
+  for (int i = 0; i < pbn::kSegments; ++i) {
+    const pbn::canopen::DriveStatus& st = drives.network().link(i).status();
+    w.begin_object().integer("node", drives.network().link(i).node()).string("phase", pbn::canopen::to_string(st.phase));
+    w.fixed("from_home_mm", pbn::units::m_to_mm(l(i)), 4).end_object();
+  }
+  w.end_array().end_object();
+  if (!out.empty()) std::ofstream(out + "/drives_metrics.json") << w.str();
+  if (!quiet) {
+    std::fprintf(stderr, "pbn-controller: %s (exit %d)%s%s\n", pbn::to_string(drives.state()), code,
+                 drives.state() == pbn::BenchState::kFault ? ": " : "", drives.fault_message().c_str());
+    std::printf("%s", w.str().c_str());
+  }
+  return code;
+}
+
 static int run(int argc, char** argv) {
   std::string config, log, out, lcm_url, replay;
-  bool auto_start = false, quiet = false, url_given = false, check = false, sense_only = false;
+  bool auto_start = false, quiet = false, url_given = false, check = false, sense_only = false, drives_only = false;
   double stop_depth_mm = -1.0, depth_mm = -1.0, max_s = 1e9;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -213,6 +325,8 @@ static int run(int argc, char** argv) {
       quiet = true;
     else if (a == "--sense-only")
       sense_only = true;
+    else if (a == "--drives-only")
+      drives_only = true;
     else if (a == "--stop-depth-mm" || a == "--depth-mm" || a == "--max-s") {
       try {
         (a == "--max-s" ? max_s : a == "--depth-mm" ? depth_mm : stop_depth_mm) = std::stod(next());
@@ -229,6 +343,10 @@ static int run(int argc, char** argv) {
     }
   }
   if (config.empty()) return usage();
+  if (sense_only && drives_only) {
+    std::fprintf(stderr, "pbn-controller: --sense-only and --drives-only exclude each other\n");
+    return pbn::exit_code::kConfig;
+  }
 
   pbn::BenchConfig cfg;
   try {
@@ -253,6 +371,7 @@ static int run(int argc, char** argv) {
   if (sense_only)  // the needle held at --depth-mm, by default the whole sensorized length
     return run_sense_only(cfg, depth_mm >= 0.0 ? depth_mm : pbn::units::m_to_mm(cfg.mission.sensor.memory_length_m), max_s, log, out,
                           quiet);
+  if (drives_only) return run_drives_only(cfg, max_s, log, out, quiet);
   if (!replay.empty()) {
     try {
       const pbn::ReplayReport r = pbn::replay_log(cfg, replay);
@@ -282,21 +401,15 @@ static int run(int argc, char** argv) {
   pbn::rt::Executive exec(scaled_executive(cfg));
   pub->start();
   const double scale = cfg.time_scale;
-  std::int64_t t0 = 0;
   double epoch = 0.0;
-  bool first = true;
-  const pbn::rt::ExecutiveStats* stats = nullptr;
-  exec.start([&](std::int64_t now_ns) {
-    if (first) {
-      first = false;
-      t0 = now_ns;
-      epoch = realtime_s();
-      stats = &exec.stats();
-      bench.set_loop_stats(stats, &exec.setup());
-      bench.begin(0.0);
-    }
-    return bench.cycle(static_cast<double>(now_ns - t0) * 1e-9 * scale);
-  });
+  start_in_physical_time(
+      exec, scale,
+      [&] {
+        epoch = realtime_s();
+        bench.set_loop_stats(&exec.stats(), &exec.setup());
+        bench.begin(0.0);
+      },
+      [&](double t) { return bench.cycle(t); });
   if (!quiet) {
     std::fprintf(stderr, "pbn-controller: %s, bus %s, interrogator: %s, LCM %s, %.0f Hz (x%.1f time scale)\n", cfg.file.c_str(),
                  bus->describe().c_str(), rx->describe().c_str(), cfg.lcm.url.empty() ? "off" : cfg.lcm.url.c_str(), cfg.executive.rate_hz,
@@ -304,8 +417,7 @@ static int run(int argc, char** argv) {
     for (const std::string& w : exec.setup().warnings) std::fprintf(stderr, "pbn-controller: warning: %s\n", w.c_str());
   }
   // The non-real-time side: commands, the tare's completion, signals.
-  std::string line;
-  bool stdin_open = true;
+  Console console;
   bool restart_tried = false;
   while (exec.running()) {
     bench.service();
@@ -317,37 +429,8 @@ static int run(int argc, char** argv) {
       if (!bus->restart(why) && !quiet) std::fprintf(stderr, "pbn-controller: warning: %s\n", why.c_str());
     }
     if (g_signal.load()) bench.command(pbn::BenchCommand::kAbort);
-    const std::string c = pub->take_command();
-    if (!c.empty()) {  // what LCM may command is decided (and a refusal logged) in the cycle
-      const pbn::BenchCommand cmd = pbn::parse_command(c.c_str());
-      if (cmd != pbn::BenchCommand::kNone) {
-        bench.command(cmd, pbn::CommandSource::kLcm);
-      } else {
-        std::string shown = c.substr(0, 40);  // from the network: printable characters only
-        for (char& ch : shown)
-          if (!std::isprint(static_cast<unsigned char>(ch))) ch = '?';
-        std::fprintf(stderr, "pbn-controller: unknown command '%s' on PBN_COMMAND ignored\n", shown.c_str());
-      }
-    }
-    if (stdin_open) {
-      pollfd p{STDIN_FILENO, POLLIN, 0};
-      if (::poll(&p, 1, 0) > 0) {
-        char buf[256];
-        const ssize_t n = ::read(STDIN_FILENO, buf, sizeof buf - 1);
-        if (n <= 0) {
-          stdin_open = false;
-        } else {
-          buf[n] = '\0';
-          for (char* s = std::strtok(buf, "\r\n "); s; s = std::strtok(nullptr, "\r\n ")) {
-            const pbn::BenchCommand cmd = pbn::parse_command(s);
-            if (cmd == pbn::BenchCommand::kNone)
-              std::fprintf(stderr, "pbn-controller: unknown command '%s' (start, pause, resume, abort, reset)\n", s);
-            else
-              bench.command(cmd);
-          }
-        }
-      }
-    }
+    take_lcm_command(*pub, [&](const pbn::OperatorCommand& c) { bench.command(c, pbn::CommandSource::kLcm); });
+    console.poll([&](const pbn::OperatorCommand& c) { bench.command(c); });
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
   exec.join();

@@ -114,6 +114,7 @@ pbn_add_library(bench
     bench/telemetry_pack.cpp
     bench/bench_controller.cpp
     bench/bench_recovery.cpp
+    bench/drives_only.cpp
     bench/telemetry.cpp
     bench/replay.cpp
     bench/run_record.cpp

@@ -65,6 +65,11 @@ add_test(NAME Bench.EndToEnd.sense-only
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/e2e/sense_only_e2e.py ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} 48400
                  ${CMAKE_CURRENT_BINARY_DIR}/e2e/sense-only)
 set_tests_properties(Bench.EndToEnd.sense-only PROPERTIES LABELS e2e TIMEOUT 200 RUN_SERIAL TRUE)
+# --drives-only with the operator at the console: homing, jogs (one refused), stop, released.
+add_test(NAME Bench.EndToEnd.drives-only
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/e2e/drives_only_e2e.py ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} 48410
+                 ${CMAKE_CURRENT_BINARY_DIR}/e2e/drives-only)
+set_tests_properties(Bench.EndToEnd.drives-only PROPERTIES LABELS e2e TIMEOUT 200 RUN_SERIAL TRUE)
 add_test(NAME Bench.E2eHarness.RetriesOnlyRunsThatFailedDuringAHostStall COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/e2e/test_harness.py)
 set_tests_properties(Bench.E2eHarness.RetriesOnlyRunsThatFailedDuringAHostStall PROPERTIES LABELS unit)
 # pbn-controller --check: every shipped configuration is valid (exit 0, no bus touched); a file

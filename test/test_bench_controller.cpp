@@ -8,6 +8,8 @@
 
 #include "alloc_counter.hpp"
 #include "pbn/bench/bench_controller.hpp"
+#include "pbn/bench/drives_only.hpp"
+#include "pbn/units.hpp"
 #include "pbn/virtual_bench/virtual_bench.hpp"
 #include "pbn/can/udp_bus.hpp"
 
@@ -343,4 +345,109 @@ TEST(BenchController, TheScenarioRefusesAReferencePathThroughANoGoZone) {
   z.center_m = sc.build_path().point(sc.build_path().size() / 2);
   sc.safety.zones = {z};
   EXPECT_THROW(validate(sc), std::invalid_argument);
+}
+
+namespace {
+// pbn-controller --drives-only in one process against the virtual bench (its interrogator sends
+// to nobody): the drives booted, homed, jogged and released.
+struct InProcessDrives {
+  BenchConfig cfg;
+  std::unique_ptr<can::UdpBus> ctl_bus, vb_bus;
+  TelemetryRing ring{8192};
+  std::unique_ptr<VirtualBench> vb;
+  DrivesOnly drives;
+  double t = 0.0;
+  std::size_t cycle_allocations = 0;
+  std::vector<std::string> events;
+  explicit InProcessDrives(int port, std::vector<VirtualFault> faults = {})
+      : cfg(load_bench_config(std::string(PBN_SOURCE_DIR) + "/config/virtual-bench.toml")) {
+    cfg.virtual_bench.interrogator_target = "127.0.0.1:" + std::to_string(port + 2);
+    ctl_bus = std::make_unique<can::UdpBus>(port, "127.0.0.1", port + 1);
+    vb_bus = std::make_unique<can::UdpBus>(port + 1, "127.0.0.1", port);
+    vb = std::make_unique<VirtualBench>(cfg, *vb_bus, Impairments{}, faults);
+    drives.configure(cfg, *ctl_bus, ring);
+    drives.begin(0.0);
+  }
+  bool step() {
+    t += 1e-3;
+    vb->step(t);
+    bool go;
+    {
+      test::AllocationScope scope;
+      go = drives.cycle(t);
+      cycle_allocations += scope.count();
+    }
+    TelemetryRecord r;
+    while (ring.pop(r))
+      if (r.kind == TelemetryRecord::kEvent) events.push_back(std::string(r.event.code) + ": " + r.event.text.str());
+    return go;
+  }
+  bool run_until(BenchState s, double max_s) {
+    for (const double end = t + max_s; t < end;)
+      if (!step() || drives.state() == s) return drives.state() == s;
+    return false;
+  }
+};
+}  // namespace
+
+TEST(DrivesOnly, HomesJogsOneSegmentRefusesAJogBeyondTheLimitsOrOMaxAndEndsReleased) {
+  // Commissioning without sensing: after homing, "jog 2 1.5" moves segment 2 alone by 1.5 mm
+  // at drives.jog_speed_mm_s; a jog past the software limit, or one that would part the segments
+  // by more than o_max, is refused and nothing moves; "stop" quick-stops and releases the drives.
+  InProcessDrives b(47730);
+  ASSERT_TRUE(b.run_until(BenchState::kReady, 3.0)) << to_string(b.drives.state()) << ": " << b.drives.fault_message();
+  b.drives.command(OperatorCommand{BenchCommand::kJog, 2, 1.5e-3});
+  ASSERT_TRUE(b.run_until(BenchState::kAdvancing, 0.1));
+  const double t0 = b.t;
+  ASSERT_TRUE(b.run_until(BenchState::kReady, 5.0)) << b.drives.fault_message();
+  EXPECT_NEAR(b.t - t0, 1.5e-3 / b.cfg.jog_speed_mps, 0.1) << "at the jog speed";
+  b.run_until(BenchState::kDone, 0.2);  // settled
+  const Offsets l = b.drives.lengths_m();
+  EXPECT_NEAR(l(1), 1.5e-3, 5e-6);
+  EXPECT_NEAR(l(0), 0.0, 2e-6);
+  EXPECT_NEAR(l(2), 0.0, 2e-6);
+  EXPECT_NEAR(l(3), 0.0, 2e-6);
+  EXPECT_NEAR(b.vb->plant().depth_m(), 1.5e-3, 10e-6) << "the needle's segment really moved";
+
+  b.drives.command(OperatorCommand{BenchCommand::kJog, 1, -40e-3});  // below drives.min_position_mm = -35
+  b.run_until(BenchState::kAdvancing, 0.1);
+  b.drives.command(OperatorCommand{BenchCommand::kJog, 3, 31e-3});  // parts the segments by 31 mm > o_max = 30
+  b.run_until(BenchState::kAdvancing, 0.3);
+  EXPECT_EQ(b.drives.state(), BenchState::kReady);
+  EXPECT_EQ(b.drives.counts().refused, 2);
+  EXPECT_NEAR(b.drives.lengths_m()(0), 0.0, 2e-6);
+  EXPECT_NEAR(b.drives.lengths_m()(2), 0.0, 2e-6);
+  const std::string all = [&] {
+    std::string s;
+    for (const auto& e : b.events) s += e + "\n";
+    return s;
+  }();
+  EXPECT_NE(all.find("jog-refused: segment 1 by -40.000 mm would end at -40.000 mm, beyond its software limits -35.0 .. 150.0 mm"),
+            std::string::npos)
+      << all;
+  EXPECT_NE(all.find("jog-refused: segment 3 by 31.000 mm would part the segments by 31.000 mm, beyond the needle's o_max 30.000 mm"),
+            std::string::npos)
+      << all;
+
+  b.drives.command(OperatorCommand{BenchCommand::kStop});
+  while (b.step()) {
+  }
+  EXPECT_EQ(b.drives.state(), BenchState::kDone);
+  EXPECT_EQ(b.drives.exit_code(), exit_code::kDone);
+  EXPECT_EQ(b.drives.network().released_count(), canopen::kDrives);
+  EXPECT_EQ(b.drives.counts().jogs, 1);
+  EXPECT_EQ(b.cycle_allocations, 0u) << "the cycle allocates nothing, jogs and refusals included";
+}
+
+TEST(DrivesOnly, ADriveFaultDuringAJogStopsEveryDrive) {
+  InProcessDrives b(47740, {parse_virtual_fault("drive-fault:2@depth=0.5")});
+  ASSERT_TRUE(b.run_until(BenchState::kReady, 3.0)) << b.drives.fault_message();
+  b.drives.command(OperatorCommand{BenchCommand::kJog, 1, 2e-3});
+  while (b.step()) {
+  }
+  EXPECT_EQ(b.drives.state(), BenchState::kFault);
+  EXPECT_EQ(b.drives.exit_code(), exit_code::kFaultSafe);
+  EXPECT_NE(b.drives.fault_message().find("node 2: EMCY 0x2310"), std::string::npos) << b.drives.fault_message();
+  EXPECT_TRUE(b.vb->drives_stopped());
+  EXPECT_LT(b.drives.lengths_m()(0), 1.0e-3) << "stopped soon after the fault at 0.5 mm";
 }

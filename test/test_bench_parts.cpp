@@ -368,8 +368,54 @@ TEST(BenchConfig, LcmAcceptsOnlyTheCommandsTheConfigurationLists) {
       parse_bench_config(head + "[lcm]\naccept_commands = [\"start\", \"resume\", \"pause\", \"abort\"]\n", "b.toml", dir)
           .lcm.accept_commands;
   EXPECT_EQ(take_command(pack_command(BenchCommand::kStart, CommandSource::kLcm), all).command, BenchCommand::kStart);
-  EXPECT_NE(bench_config_error(head + "[lcm]\naccept_commands = [\"jog\"]\n").find("lcm.accept_commands[0] = \"jog\" is not one of"),
+  EXPECT_NE(bench_config_error(head + "[lcm]\naccept_commands = [\"fly\"]\n").find("lcm.accept_commands[0] = \"fly\" is not one of"),
             std::string::npos);
+  EXPECT_EQ(take_command(pack_command(BenchCommand::kJog, CommandSource::kLcm), by_default).refused, BenchCommand::kJog)
+      << "a jog moves the needle: the console's unless listed";
+  EXPECT_EQ(take_command(pack_command(BenchCommand::kReset, CommandSource::kLcm), by_default).refused, BenchCommand::kReset);
+  const std::uint8_t jog = parse_bench_config(head + "[lcm]\naccept_commands = [\"jog\"]\n", "b.toml", dir).lcm.accept_commands;
+  EXPECT_EQ(take_command(pack_command(BenchCommand::kJog, CommandSource::kLcm), jog).command, BenchCommand::kJog);
+}
+
+TEST(BenchConfig, AJogFasterThanTheDrivesAndAnUnknownRecoveryAreRefusedNamingTheKey) {
+  const std::string head = "scenario = \"../scenarios/paper-ladrc.toml\"\n[drives]\nmax_speed_mm_s = 8\n";
+  const std::string fast = bench_config_error(head + "jog_speed_mm_s = 9\n");
+  EXPECT_NE(fast.find("drives.jog_speed_mm_s = 9 must be at most drives.max_speed_mm_s = 8"), std::string::npos) << fast;
+  const std::string rec = bench_config_error(head + "[safety]\nrecovery = \"auto\"\n");
+  EXPECT_NE(rec.find("safety.recovery = \"auto\" is not one of \"exit\", \"operator\""), std::string::npos) << rec;
+  const std::string dir = std::string(PBN_SOURCE_DIR) + "/config";
+  EXPECT_FALSE(parse_bench_config(head, "b.toml", dir).safety.operator_recovery) << "by default a fault ends the run";
+  EXPECT_TRUE(parse_bench_config(head + "[safety]\nrecovery = \"operator\"\n", "b.toml", dir).safety.operator_recovery);
+}
+
+TEST(OperatorCommand, ALineIsACommandWithItsArgumentsOrAnErrorThatSaysWhatIsAllowed) {
+  std::string why;
+  const OperatorCommand jog = parse_operator_line("jog 3 -1.25", &why);
+  EXPECT_EQ(jog.command, BenchCommand::kJog);
+  EXPECT_EQ(jog.segment, 3);
+  EXPECT_DOUBLE_EQ(jog.distance_m, -1.25e-3);
+  EXPECT_EQ(parse_operator_line("  reset\r", &why).command, BenchCommand::kReset);
+  for (const char* bad : {"jog", "jog 0 1", "jog 5 1", "jog 2.5 1", "jog 2 0", "jog 2 250", "jog 2 nan", "jog 2 1 mm"}) {
+    EXPECT_EQ(parse_operator_line(bad, &why).command, BenchCommand::kNone) << bad;
+    EXPECT_NE(why.find("jog SEGMENT MM, SEGMENT 1..4, MM non-zero within +-200"), std::string::npos) << bad << ": " << why;
+  }
+  EXPECT_EQ(parse_operator_line("start now", &why).command, BenchCommand::kNone);
+  EXPECT_NE(why.find("start takes no argument"), std::string::npos) << why;
+  EXPECT_EQ(parse_operator_line("retract", &why).command, BenchCommand::kNone);
+  EXPECT_NE(why.find("unknown command 'retract'"), std::string::npos) << why;
+}
+
+TEST(OperatorCommand, TheMailboxCarriesTheSourceAndTheJogsArgumentsInOneWord) {
+  CommandMailbox box;
+  unsigned packed = 0;
+  EXPECT_EQ(box.take(&packed).command, BenchCommand::kNone);
+  box.post(OperatorCommand{BenchCommand::kJog, 4, -0.1999}, CommandSource::kLcm);
+  const OperatorCommand c = box.take(&packed);
+  EXPECT_EQ(c.command, BenchCommand::kJog);
+  EXPECT_EQ(c.segment, 4);
+  EXPECT_NEAR(c.distance_m, -0.1999, 1e-9);
+  EXPECT_EQ(packed, pack_command(BenchCommand::kJog, CommandSource::kLcm));
+  EXPECT_EQ(box.take(&packed).command, BenchCommand::kNone) << "taken once";
 }
 
 TEST(BenchConfig, TheSimulatorsOracleFeedbackIsReplacedOnTheBenchAndTheOperatorIsTold) {

@@ -84,7 +84,8 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
                                                 "homing_speed_mm_s",
                                                 "homing_zero_speed_mm_s",
                                                 "homing_acceleration_mm_s2",
-                                                "homing_timeout_s"})) {
+                                                "homing_timeout_s",
+                                                "jog_speed_mm_s"})) {
     double n[kSegments];
     if (r.numbers(t, "drives", "node_ids", n, kSegments, 1.0, 127.0))
       for (int i = 0; i < kSegments; ++i) ids[static_cast<std::size_t>(i)] = static_cast<int>(n[i]);
@@ -118,6 +119,7 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
     if (r.number(t, "drives", "homing_zero_speed_mm_s", v, 0.0, 50.0, true)) d.homing_zero_speed_mps = mm_to_m(v);
     if (r.number(t, "drives", "homing_acceleration_mm_s2", v, 0.0, 10000.0, true)) d.homing_acceleration_mps2 = mm_to_m(v);
     r.number(t, "drives", "homing_timeout_s", d.homing_timeout_s, 0.1, 600.0);
+    if (r.number(t, "drives", "jog_speed_mm_s", v, 0.0, 50.0, true)) c.jog_speed_mps = mm_to_m(v);
   }
   for (int i = 0; i < kSegments; ++i) {
     c.drives[static_cast<std::size_t>(i)] = d;
@@ -128,6 +130,9 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
   if (d.min_position_m > -o_max)
     r.fail(root.get("drives"), "drives.min_position_mm = " + Reader::fmt(units::m_to_mm(d.min_position_m)) + " must be at most -o_max = " +
                                    Reader::fmt(-units::m_to_mm(o_max)) + " mm: at the entry Algorithm 2 retracts a segment by up to o_max");
+  if (c.jog_speed_mps > d.max_speed_mps)
+    r.fail(root.get("drives"), "drives.jog_speed_mm_s = " + Reader::fmt(units::m_to_mm(c.jog_speed_mps)) +
+                                   " must be at most drives.max_speed_mm_s = " + Reader::fmt(units::m_to_mm(d.max_speed_mps)));
   const ProgrammingConfig& pg = c.mission.controller.programming;
   if (std::max(pg.nu_s_mps, pg.nu_all_mps) > d.max_speed_mps)
     r.fail(root.get("drives"), "drives.max_speed_mm_s = " + Reader::fmt(units::m_to_mm(d.max_speed_mps)) +
@@ -180,7 +185,7 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
   if (const toml::table* t = r.table("lcm", {"url", "shape_hz", "drives_hz", "stats_hz", "accept_commands"})) {
     r.string(t, "lcm", "url", c.lcm.url, {});
     std::vector<std::string> accepted;
-    if (r.strings(t, "lcm", "accept_commands", accepted, {"start", "pause", "resume", "abort", "reset"})) {
+    if (r.strings(t, "lcm", "accept_commands", accepted, {"start", "pause", "resume", "abort", "reset", "jog", "stop"})) {
       c.lcm.accept_commands = 0;
       for (const std::string& a : accepted) c.lcm.accept_commands |= command_bit(parse_command(a.c_str()));
     }

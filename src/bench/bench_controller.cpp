@@ -289,9 +289,13 @@ void BenchController::publish(double t) noexcept {
 }
 
 bool BenchController::cycle(double t) noexcept {
-  const auto [cmd, refused] = take_command(pending_.exchange(0, std::memory_order_acq_rel), cfg_.lcm.accept_commands);
+  unsigned packed = 0;
+  (void)box_.take(&packed);  // no command of the insertion takes an argument
+  const auto [cmd, refused] = take_command(packed, cfg_.lcm.accept_commands);
   if (refused != BenchCommand::kNone)
     sink_.event(t, state_, Severity::kWarning, "command-refused", "'%s' from LCM: not in lcm.accept_commands", to_string(refused));
+  if (cmd == BenchCommand::kJog || cmd == BenchCommand::kStop)
+    sink_.event(t, state_, Severity::kWarning, "command-ignored", "'%s' is for pbn-controller --drives-only", to_string(cmd));
   // Inputs: the CAN bus (the positions), then the interrogator (paired with them).
   net_.poll(t);
   aligner_.on_feedback(net_, actual_insertion());

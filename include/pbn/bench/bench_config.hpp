@@ -80,6 +80,7 @@ struct BenchConfig {
   double can_cycle_hz = 100.0;
   canopen::MasterConfig master;
   std::array<canopen::DriveConfig, kSegments> drives{};
+  double jog_speed_mps = 1e-3;  ///< drives.jog_speed_mm_s: a jog's speed (--drives-only) [m/s]
   interrogator::Protocol interrogator_protocol = interrogator::Protocol::kPbn;  ///< interrogator.protocol
   interrogator::ReceiverConfig interrogator;                                    ///< "pbn": the UDP datagram
   interrogator::StreamConfig stream;                                            ///< "hyperion", "illumisense": the instrument's TCP stream

@@ -65,9 +65,8 @@ class BenchController {
 
   /// A command for the next cycle (any thread). One from LCM that lcm.accept_commands does not
   /// list is refused there, logged as an event, and changes nothing.
-  void command(BenchCommand c, CommandSource from = CommandSource::kConsole) noexcept {
-    pending_.store(pack_command(c, from), std::memory_order_release);
-  }
+  void command(BenchCommand c, CommandSource from = CommandSource::kConsole) noexcept { command(OperatorCommand{c}, from); }
+  void command(const OperatorCommand& c, CommandSource from = CommandSource::kConsole) noexcept { box_.post(c, from); }
   void set_auto_start(bool on) { auto_start_ = on; }
   /// Stops the run when the lead segment reaches this depth (< 0: the scenario's stop rule only).
   void set_stop_depth(double depth_m) { seq_.set_stop_depth(depth_m); }
@@ -138,7 +137,7 @@ class BenchController {
 
   BenchState state_ = BenchState::kConnect, held_from_ = BenchState::kProgramming;
   std::atomic<std::uint8_t> state_atomic_{0};
-  std::atomic<std::uint8_t> pending_{0};  ///< pack_command()
+  CommandMailbox box_;
   std::atomic<int> exit_code_{exit_code::kError};
   int verdict_code_ = exit_code::kError;  ///< the safe-state verdict's code, stored once the drives are released
   bool auto_start_ = false, paused_ = false, have_sample_ = false;

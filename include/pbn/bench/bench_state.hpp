@@ -2,7 +2,9 @@
 // The bench controller's vocabulary: its states, the operator's commands, the events' severity,
 // the tare's hand-over and pbn-controller's exit codes (docs/bench.md).
 
+#include <atomic>
 #include <cstdint>
+#include <string>
 
 namespace pbn {
 
@@ -13,10 +15,25 @@ constexpr bool terminal(BenchState s) noexcept { return s == BenchState::kDone |
 /// kReset: after a fault whose safe state is confirmed (safety.recovery = "operator"), clear the
 /// drives' faults and enable them again where they stopped, then hold; kResume then continues
 /// the insertion from where the needle is (docs/bench.md, "Recovery after a fault").
-enum class BenchCommand : std::uint8_t { kNone, kStart, kPause, kResume, kAbort, kReset };
-/// "start", "pause", "resume", "abort", "reset" -> the command (kNone for anything else).
+/// kJog (pbn-controller --drives-only): one segment by a signed distance; kStop ends a
+/// commissioning session (the drives released).
+enum class BenchCommand : std::uint8_t { kNone, kStart, kPause, kResume, kAbort, kReset, kJog, kStop };
+/// "start", "pause", "resume", "abort", "reset", "jog", "stop" -> the command (kNone for anything else).
 BenchCommand parse_command(const char* text) noexcept;
 const char* to_string(BenchCommand c) noexcept;
+
+/// A command with its arguments (jog's segment and distance).
+struct OperatorCommand {
+  BenchCommand command = BenchCommand::kNone;
+  int segment = 0;          ///< kJog: 1..4
+  double distance_m = 0.0;  ///< kJog: along the insertion, signed [m]
+};
+/// The largest jog one command may ask for [mm] (the software limits still apply).
+constexpr double kMaxJogMm = 200.0;
+/// One line from the console or PBN_COMMAND: "start", ..., "jog SEGMENT MM" (MM signed, in mm).
+/// A malformed line gives kNone and *error says what is wrong and what is allowed (not for the
+/// real-time thread).
+OperatorCommand parse_operator_line(const std::string& line, std::string* error);
 /// Where a command came from: the console (stdin, signals) is the operator at the bench; LCM is
 /// any process that can publish on the multicast group.
 enum class CommandSource : std::uint8_t { kConsole, kLcm };
@@ -38,6 +55,33 @@ constexpr TakenCommand take_command(unsigned packed, std::uint8_t lcm_allowed) n
   if ((packed & kFromLcm) && c != BenchCommand::kNone && !(lcm_allowed & command_bit(c))) return {BenchCommand::kNone, c};
   return {c, BenchCommand::kNone};
 }
+
+/// The command mailbox between any thread and the cycle: the last command posted wins, with its
+/// source and arguments in one atomic word (lock-free, for the real-time side).
+class CommandMailbox {
+  static_assert(std::atomic<std::uint64_t>::is_always_lock_free, "the real-time side takes no lock");
+
+ public:
+  void post(const OperatorCommand& c, CommandSource from) noexcept {
+    const auto nm = static_cast<std::int64_t>(c.distance_m * 1e9);  // |jog| <= kMaxJogMm: fits 32 bits
+    const std::uint64_t word = pack_command(c.command, from) | (static_cast<std::uint64_t>(c.segment & 0xFF) << 8) |
+                               (static_cast<std::uint64_t>(static_cast<std::uint32_t>(static_cast<std::int32_t>(nm))) << 32);
+    v_.store(word, std::memory_order_release);
+  }
+  /// The cycle takes what was posted (command kNone when nothing was); packed: pack_command().
+  OperatorCommand take(unsigned* packed) noexcept {
+    const std::uint64_t w = v_.exchange(0, std::memory_order_acq_rel);
+    *packed = static_cast<unsigned>(w & 0xFF);
+    OperatorCommand c;
+    c.command = static_cast<BenchCommand>(w & 0xFF & ~kFromLcm);
+    c.segment = static_cast<int>((w >> 8) & 0xFF);
+    c.distance_m = static_cast<double>(static_cast<std::int32_t>(static_cast<std::uint32_t>(w >> 32))) * 1e-9;
+    return c;
+  }
+
+ private:
+  std::atomic<std::uint64_t> v_{0};
+};
 
 /// An event's severity (event_t.severity on LCM: 0, 1, 2).
 enum class Severity : std::int8_t { kInfo = 0, kWarning = 1, kFault = 2 };
