@@ -216,14 +216,14 @@ TEST(BenchController, ADriveFaultQuickStopsEveryDriveAndNamesTheNode) {
 }
 
 namespace {
-void operator_recovery(BenchConfig& c) { c.safety.operator_recovery = true; }
+void wait_after_fault(BenchConfig& c) { c.session.wait_after_fault = true; }
 /// An event with this code (or, whole, one that begins with this text).
 bool has_event(const InProcessBench& b, const std::string& code, bool whole = false) {
   const std::string head = whole ? code : code + ": ";
   return std::any_of(b.events.begin(), b.events.end(), [&](const std::string& e) { return e.rfind(head, 0) == 0; });
 }
 
-// safety.recovery = "operator", node 2 faulted mid-insertion: every drive stops, the safe state
+// operator.after_fault = "wait", node 2 faulted mid-insertion: every drive stops, the safe state
 // is confirmed, and the controller waits with the drives stopped (not released, the heartbeat on).
 // 'resume' alone is ignored; 'reset' clears node 2's fault and enables every drive where it
 // stopped, without homing or re-zeroing; the bench holds until 'resume', which goes on from where
@@ -273,14 +273,14 @@ void reset_resume_and_complete(InProcessBench& b, const char* interrupted) {
 }  // namespace
 
 TEST(BenchController, AfterADriveFaultMidAdvanceTheOperatorResetsResumesAndTheInsertionCompletes) {
-  InProcessBench b(47690, {parse_virtual_fault("drive-fault:2@depth=3")}, {}, -1.0, operator_recovery);
+  InProcessBench b(47690, {parse_virtual_fault("drive-fault:2@depth=3")}, {}, -1.0, wait_after_fault);
   b.bench.set_stop_depth(6e-3);
   ASSERT_TRUE(b.run_until(BenchState::kFault, 60.0)) << to_string(b.bench.state());
   reset_resume_and_complete(b, "advancing");
 }
 
 TEST(BenchController, AfterADriveFaultMidProgrammingTheOperatorResetsResumesAndTheInsertionCompletes) {
-  InProcessBench b(47720, {}, {}, -1.0, operator_recovery);
+  InProcessBench b(47720, {}, {}, -1.0, wait_after_fault);
   b.bench.set_stop_depth(6e-3);
   while (!(b.bench.state() == BenchState::kProgramming && b.vb->plant().depth_m() > 2e-3 && b.bench.insertion_cycle().ticks() >= 3))
     ASSERT_TRUE(b.step() && b.t < 60.0) << to_string(b.bench.state());
@@ -289,19 +289,19 @@ TEST(BenchController, AfterADriveFaultMidProgrammingTheOperatorResetsResumesAndT
   reset_resume_and_complete(b, "programming");
 }
 
-TEST(BenchController, AFaultAResetCannotClearEndsTheRunEvenWithOperatorRecovery) {
-  // The needle off its path is a safety rule's fault, not the hardware's: with recovery on, the
-  // run still ends (exit 3) and the drives are released.
-  InProcessBench b(47700, {}, {}, 1e-3, operator_recovery);
-  while (b.step()) {
+TEST(BenchController, AFaultPbnCannotBringTheDrivesBackFromEndsTheRunEvenWhenTheOperatorIsAwaited) {
+  // A drive gone silent (its heartbeat lost) cannot be reset from the master: with
+  // after_fault = "wait" the run still ends, unconfirmed (exit 4), and nothing waits.
+  InProcessBench b(47700, {parse_virtual_fault("heartbeat-loss:3@depth=2")}, {}, -1.0, wait_after_fault);
+  for (int k = 0; k < 120000 && b.step(); ++k) {
   }
   EXPECT_EQ(b.bench.state(), BenchState::kFault);
-  EXPECT_EQ(b.bench.exit_code(), exit_code::kFaultSafe);
+  EXPECT_EQ(b.bench.exit_code(), exit_code::kFaultUnconfirmed);
   EXPECT_FALSE(has_event(b, "awaiting-operator"));
 }
 
 TEST(BenchController, AnAbortWhileAFaultWaitsEndsTheRunAsTheFault) {
-  InProcessBench b(47710, {parse_virtual_fault("drive-fault:3@depth=2")}, {}, -1.0, operator_recovery);
+  InProcessBench b(47710, {parse_virtual_fault("drive-fault:3@depth=2")}, {}, -1.0, wait_after_fault);
   ASSERT_TRUE(b.run_until(BenchState::kFault, 60.0));
   b.run_until(BenchState::kDone, 1.0);
   ASSERT_TRUE(has_event(b, "awaiting-operator"));
@@ -429,13 +429,20 @@ TEST(DrivesOnly, HomesJogsOneSegmentRefusesAJogBeyondTheLimitsOrOMaxAndEndsRelea
             std::string::npos)
       << all;
 
+  b.drives.command(OperatorCommand{BenchCommand::kJog, 2, -1.5e-3});  // and back: the needle out again
+  ASSERT_TRUE(b.run_until(BenchState::kAdvancing, 0.1));
+  ASSERT_TRUE(b.run_until(BenchState::kReady, 5.0)) << b.drives.fault_message();
+  b.run_until(BenchState::kDone, 0.2);
+  EXPECT_NEAR(b.drives.lengths_m()(1), 0.0, 5e-6);
+  EXPECT_LT(b.vb->plant().depth_m(), 10e-6) << "the virtual needle followed the segment back";
+
   b.drives.command(OperatorCommand{BenchCommand::kStop});
   while (b.step()) {
   }
   EXPECT_EQ(b.drives.state(), BenchState::kDone);
   EXPECT_EQ(b.drives.exit_code(), exit_code::kDone);
   EXPECT_EQ(b.drives.network().released_count(), canopen::kDrives);
-  EXPECT_EQ(b.drives.counts().jogs, 1);
+  EXPECT_EQ(b.drives.counts().jogs, 2);
   EXPECT_EQ(b.cycle_allocations, 0u) << "the cycle allocates nothing, jogs and refusals included";
 }
 
@@ -450,4 +457,72 @@ TEST(DrivesOnly, ADriveFaultDuringAJogStopsEveryDrive) {
   EXPECT_NE(b.drives.fault_message().find("node 2: EMCY 0x2310"), std::string::npos) << b.drives.fault_message();
   EXPECT_TRUE(b.vb->drives_stopped());
   EXPECT_LT(b.drives.lengths_m()(0), 1.0e-3) << "stopped soon after the fault at 0.5 mm";
+}
+
+namespace {
+void wait_after_done(BenchConfig& c) { c.session.wait_after_done = c.session.wait_after_fault = true; }
+}  // namespace
+
+TEST(BenchController, ARunARetractAndASecondRunWithoutRestartingTheDrives) {
+  // operator.after_done = "wait": after "done" at 4 mm the needle stays in, the drives stopped
+  // under the master. 'retract' enables them where they stopped and brings every segment back
+  // together (the offsets unchanged while the needle is in tissue), then to home; the controller
+  // tares again and is ready; the second run (auto-start) also reaches 4 mm, without homing or
+  // re-zeroing; 'stop' ends the session with the drives released. Nothing allocates.
+  InProcessBench b(47750, {}, {}, -1.0, wait_after_done);
+  b.bench.set_stop_depth(4e-3);
+  ASSERT_TRUE(b.run_until(BenchState::kDone, 120.0)) << to_string(b.bench.state()) << ": " << b.bench.fault_message();
+  b.run_until(BenchState::kFault, 0.5);
+  ASSERT_EQ(b.bench.state(), BenchState::kDone);
+  ASSERT_TRUE(has_event(b, "awaiting-operator"));
+  EXPECT_EQ(b.bench.exit_code(), exit_code::kError) << "the session goes on";
+  const double deepest = b.vb->plant().depth_m();
+  EXPECT_NEAR(deepest, 4e-3, 0.1e-3);
+
+  b.count = true;
+  b.bench.command(BenchCommand::kRetract);
+  ASSERT_TRUE(b.run_until(BenchState::kRetracting, 1.0)) << to_string(b.bench.state()) << ": " << b.bench.fault_message();
+  ASSERT_TRUE(b.run_until(BenchState::kHome, 60.0)) << to_string(b.bench.state()) << ": " << b.bench.fault_message();
+  EXPECT_TRUE(has_event(b, "retracted"));
+  EXPECT_LT(b.vb->plant().depth_m(), 20e-6) << "the virtual needle is out";
+  for (int i = 0; i < kSegments; ++i)
+    EXPECT_NEAR(b.bench.network().link(i).status().position_m, 0.0, 25e-6) << "segment " << i + 1 << " at home (the homed counter's 0)";
+  const std::string m1 = b.vb->metrics_json(b.t);
+  EXPECT_NE(m1.find("\"permissibility_violation\": false"), std::string::npos) << m1;
+
+  ASSERT_TRUE(b.run_until(BenchState::kProgramming, 10.0)) << to_string(b.bench.state()) << ": " << b.bench.fault_message();
+  ASSERT_TRUE(b.run_until(BenchState::kDone, 120.0)) << to_string(b.bench.state()) << ": " << b.bench.fault_message();
+  EXPECT_NEAR(b.vb->plant().depth_m(), 4e-3, 0.1e-3) << "the second insertion";
+  EXPECT_EQ(b.bench.metrics().runs, 2);
+  EXPECT_EQ(b.bench.metrics().retracts, 1);
+  b.run_until(BenchState::kFault, 0.5);
+  b.bench.command(BenchCommand::kStop);
+  while (b.step()) {
+  }
+  EXPECT_EQ(b.bench.state(), BenchState::kDone);
+  EXPECT_EQ(b.bench.exit_code(), exit_code::kDone);
+  EXPECT_EQ(b.bench.network().released_count(), canopen::kDrives);
+  EXPECT_EQ(b.cycle_allocations, 0u);
+  const std::string m = b.vb->metrics_json(b.t);
+  EXPECT_NE(m.find("\"permissibility_violation\": false"), std::string::npos) << m;
+  EXPECT_EQ(std::count(m.begin(), m.end(), '{') - 1, 2) << "two insertions in the truth: " << m;
+}
+
+TEST(BenchController, AfterASafetyRulesFaultTheNeedleCanBeRetractedButNotResumed) {
+  // The tip off its path (a 1 mm limit, the needle starting 2.1 mm from it): with
+  // after_fault = "wait" the controller waits; 'reset' then holds, 'resume' is refused, and
+  // 'retract' brings the needle home.
+  InProcessBench b(47760, {}, {}, 1e-3, wait_after_done);
+  ASSERT_TRUE(b.run_until(BenchState::kFault, 60.0));
+  b.run_until(BenchState::kDone, 0.5);
+  ASSERT_TRUE(has_event(b, "awaiting-operator"));
+  b.bench.command(BenchCommand::kReset);
+  ASSERT_TRUE(b.run_until(BenchState::kHolding, 2.0)) << b.bench.fault_message();
+  b.bench.command(BenchCommand::kResume);
+  b.run_until(BenchState::kProgramming, 0.2);
+  EXPECT_EQ(b.bench.state(), BenchState::kHolding);
+  EXPECT_TRUE(has_event(b, "resume-refused"));
+  b.bench.command(BenchCommand::kRetract);
+  ASSERT_TRUE(b.run_until(BenchState::kHome, 60.0)) << to_string(b.bench.state()) << ": " << b.bench.fault_message();
+  EXPECT_LT(b.vb->plant().depth_m(), 20e-6);
 }

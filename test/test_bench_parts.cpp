@@ -358,13 +358,13 @@ TEST(BenchConfig, TheInterrogatorsProtocolPicksTheSourceItsPortAndWhatTheVirtual
 TEST(BenchConfig, LcmAcceptsOnlyTheCommandsTheConfigurationLists) {
   const std::string head = "scenario = \"../scenarios/paper-ladrc.toml\"\n[drives]\nmax_speed_mm_s = 8\n";
   const std::string dir = std::string(PBN_SOURCE_DIR) + "/config";
-  const std::uint8_t by_default = parse_bench_config(head, "b.toml", dir).lcm.accept_commands;
+  const std::uint16_t by_default = parse_bench_config(head, "b.toml", dir).lcm.accept_commands;
   EXPECT_EQ(take_command(pack_command(BenchCommand::kStart, CommandSource::kLcm), by_default).refused, BenchCommand::kStart);
   EXPECT_EQ(take_command(pack_command(BenchCommand::kResume, CommandSource::kLcm), by_default).command, BenchCommand::kNone);
   EXPECT_EQ(take_command(pack_command(BenchCommand::kAbort, CommandSource::kLcm), by_default).command, BenchCommand::kAbort);
   EXPECT_EQ(take_command(pack_command(BenchCommand::kStart, CommandSource::kConsole), by_default).command, BenchCommand::kStart);
   EXPECT_EQ(take_command(0, by_default).refused, BenchCommand::kNone) << "no command is not a refusal";
-  const std::uint8_t all =
+  const std::uint16_t all =
       parse_bench_config(head + "[lcm]\naccept_commands = [\"start\", \"resume\", \"pause\", \"abort\"]\n", "b.toml", dir)
           .lcm.accept_commands;
   EXPECT_EQ(take_command(pack_command(BenchCommand::kStart, CommandSource::kLcm), all).command, BenchCommand::kStart);
@@ -373,7 +373,7 @@ TEST(BenchConfig, LcmAcceptsOnlyTheCommandsTheConfigurationLists) {
   EXPECT_EQ(take_command(pack_command(BenchCommand::kJog, CommandSource::kLcm), by_default).refused, BenchCommand::kJog)
       << "a jog moves the needle: the console's unless listed";
   EXPECT_EQ(take_command(pack_command(BenchCommand::kReset, CommandSource::kLcm), by_default).refused, BenchCommand::kReset);
-  const std::uint8_t jog = parse_bench_config(head + "[lcm]\naccept_commands = [\"jog\"]\n", "b.toml", dir).lcm.accept_commands;
+  const std::uint16_t jog = parse_bench_config(head + "[lcm]\naccept_commands = [\"jog\"]\n", "b.toml", dir).lcm.accept_commands;
   EXPECT_EQ(take_command(pack_command(BenchCommand::kJog, CommandSource::kLcm), jog).command, BenchCommand::kJog);
 }
 
@@ -381,11 +381,12 @@ TEST(BenchConfig, AJogFasterThanTheDrivesAndAnUnknownRecoveryAreRefusedNamingThe
   const std::string head = "scenario = \"../scenarios/paper-ladrc.toml\"\n[drives]\nmax_speed_mm_s = 8\n";
   const std::string fast = bench_config_error(head + "jog_speed_mm_s = 9\n");
   EXPECT_NE(fast.find("drives.jog_speed_mm_s = 9 must be at most drives.max_speed_mm_s = 8"), std::string::npos) << fast;
-  const std::string rec = bench_config_error(head + "[safety]\nrecovery = \"auto\"\n");
-  EXPECT_NE(rec.find("safety.recovery = \"auto\" is not one of \"exit\", \"operator\""), std::string::npos) << rec;
+  const std::string rec = bench_config_error(head + "[operator]\nafter_fault = \"auto\"\n");
+  EXPECT_NE(rec.find("operator.after_fault = \"auto\" is not one of \"exit\", \"wait\""), std::string::npos) << rec;
   const std::string dir = std::string(PBN_SOURCE_DIR) + "/config";
-  EXPECT_FALSE(parse_bench_config(head, "b.toml", dir).safety.operator_recovery) << "by default a fault ends the run";
-  EXPECT_TRUE(parse_bench_config(head + "[safety]\nrecovery = \"operator\"\n", "b.toml", dir).safety.operator_recovery);
+  EXPECT_FALSE(parse_bench_config(head, "b.toml", dir).session.wait_after_fault) << "by default a fault ends the run";
+  EXPECT_TRUE(parse_bench_config(head + "[operator]\nafter_fault = \"wait\"\n", "b.toml", dir).session.wait_after_fault);
+  EXPECT_TRUE(parse_bench_config(head + "[operator]\nafter_done = \"wait\"\n", "b.toml", dir).session.wait_after_done);
 }
 
 TEST(OperatorCommand, ALineIsACommandWithItsArgumentsOrAnErrorThatSaysWhatIsAllowed) {
@@ -401,8 +402,10 @@ TEST(OperatorCommand, ALineIsACommandWithItsArgumentsOrAnErrorThatSaysWhatIsAllo
   }
   EXPECT_EQ(parse_operator_line("start now", &why).command, BenchCommand::kNone);
   EXPECT_NE(why.find("start takes no argument"), std::string::npos) << why;
-  EXPECT_EQ(parse_operator_line("retract", &why).command, BenchCommand::kNone);
-  EXPECT_NE(why.find("unknown command 'retract'"), std::string::npos) << why;
+  EXPECT_EQ(parse_operator_line("fly", &why).command, BenchCommand::kNone);
+  EXPECT_NE(why.find("unknown command 'fly' (start, pause, resume, abort, reset, retract, jog SEGMENT MM, stop)"), std::string::npos)
+      << why;
+  EXPECT_EQ(parse_operator_line("retract", &why).command, BenchCommand::kRetract);
 }
 
 TEST(OperatorCommand, TheMailboxCarriesTheSourceAndTheJogsArgumentsInOneWord) {

@@ -16,7 +16,8 @@ using units::mm_to_m;
 BenchConfig parse_bench_config(const std::string& text, const std::string& name, const std::string& base_dir) {
   const toml::table root = config::parse_toml(text, name);
   Reader r(root, name);
-  r.check_keys(root, "", {"scenario", "time_scale", "executive", "can", "drives", "interrogator", "lcm", "safety", "virtual_bench"});
+  r.check_keys(root, "",
+               {"scenario", "time_scale", "executive", "can", "drives", "interrogator", "lcm", "safety", "operator", "virtual_bench"});
   BenchConfig c;
   c.file = name;
   std::string scen;
@@ -185,7 +186,7 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
   if (const toml::table* t = r.table("lcm", {"url", "shape_hz", "drives_hz", "stats_hz", "accept_commands"})) {
     r.string(t, "lcm", "url", c.lcm.url, {});
     std::vector<std::string> accepted;
-    if (r.strings(t, "lcm", "accept_commands", accepted, {"start", "pause", "resume", "abort", "reset", "jog", "stop"})) {
+    if (r.strings(t, "lcm", "accept_commands", accepted, {"start", "pause", "resume", "abort", "reset", "jog", "stop", "retract"})) {
       c.lcm.accept_commands = 0;
       for (const std::string& a : accepted) c.lcm.accept_commands |= command_bit(parse_command(a.c_str()));
     }
@@ -193,16 +194,19 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
     r.number(t, "lcm", "drives_hz", c.lcm.drives_hz, 0.0, 1000.0);
     r.number(t, "lcm", "stats_hz", c.lcm.stats_hz, 0.0, 100.0);
   }
+  if (const toml::table* t = r.table("operator", {"after_fault", "after_done"})) {
+    std::string after;
+    if (r.string(t, "operator", "after_fault", after, {"exit", "wait"})) c.session.wait_after_fault = after == "wait";
+    if (r.string(t, "operator", "after_done", after, {"exit", "wait"})) c.session.wait_after_done = after == "wait";
+  }
   if (const toml::table* t = r.table("safety", {"speed_margin", "offset_tolerance_mm", "position_tolerance_mm", "settle_timeout_s",
-                                                "safe_state_timeout_s", "max_tracking_error_mm", "recovery"})) {
+                                                "safe_state_timeout_s", "max_tracking_error_mm"})) {
     if (r.number(t, "safety", "max_tracking_error_mm", v, 0.0, 100.0, true)) c.safety.max_tracking_error_m = mm_to_m(v);
     r.number(t, "safety", "speed_margin", c.safety.speed_margin, 1.0, 2.0);
     if (r.number(t, "safety", "offset_tolerance_mm", v, 0.0, 1.0)) c.safety.offset_tolerance_m = mm_to_m(v);
     if (r.number(t, "safety", "position_tolerance_mm", v, 0.0, 1.0, true)) c.safety.position_tolerance_m = mm_to_m(v);
     r.number(t, "safety", "settle_timeout_s", c.safety.settle_timeout_s, 0.01, 60.0);
     r.number(t, "safety", "safe_state_timeout_s", c.safety.safe_state_timeout_s, 0.01, 60.0);
-    std::string recovery;
-    if (r.string(t, "safety", "recovery", recovery, {"exit", "operator"})) c.safety.operator_recovery = recovery == "operator";
   }
   c.virtual_bench.interrogator_protocol = c.interrogator_protocol;  // by default the instrument speaks what the controller reads
   if (const toml::table* t =
@@ -304,10 +308,9 @@ std::string describe_bench_config(const BenchConfig& c) {
     << units::s_to_ms(c.watchdog.freshness_s) << " ms, fault after " << c.watchdog.silence_fault_s << " s\n";
   o << "  lcm: " << (c.lcm.url.empty() ? std::string("off") : c.lcm.url) << "; executive " << c.executive.rate_hz << " Hz; scenario "
     << c.scenario_file << "\n";
-  o << "  safety: the tip at most " << units::m_to_mm(c.safety.max_tracking_error_m) << " mm from the path; after a fault "
-    << (c.safety.operator_recovery ? "a reset can clear: wait for the console's reset (safety.recovery = \"operator\")"
-                                   : "the run ends (safety.recovery = \"exit\")")
-    << "\n";
+  o << "  safety: the tip at most " << units::m_to_mm(c.safety.max_tracking_error_m) << " mm from the path; operator: after a fault "
+    << (c.session.wait_after_fault ? "wait for reset" : "exit") << ", after done "
+    << (c.session.wait_after_done ? "wait for retract" : "exit") << "\n";
   return o.str();
 }
 

@@ -66,6 +66,7 @@ void BenchController::fault_with(double t, const char* code, const rt::DeferredT
   fault_text_ = text;
   fault_code_ = code;
   fault_from_ = state_ == BenchState::kHolding ? held_from_ : state_;
+  resumable_ = (recovered_ ? resumable_ : true) && fault_from_ != BenchState::kRetracting && !safety_rule(code);
   net_.quick_stop_all();
   metrics_.fault_t_s = t - t_begin_s_;
   profile_.stop();
@@ -95,7 +96,7 @@ void BenchController::on_sample(double t) noexcept {
     tare_.add(sample_);
     return;
   }
-  if (state_ == BenchState::kConnect) return;
+  if (state_ == BenchState::kConnect || state_ == BenchState::kRetracting) return;  // the needle going out is not sensed
   // The depths at the sample's own time, not at its arrival (sample_alignment.hpp).
   const Offsets depths = seq_.distal_from_insertion(aligner_.at_sample(sample_.timestamp_ns, t, actual_insertion()));
   const ShapeEstimate& e = pipe_.update(sample_, depths, t - t_begin_s_);
@@ -148,9 +149,9 @@ void BenchController::home(double t) noexcept {
   feedback_.reset();
   sink_.put(TelemetryRecord::kReference, t, state_,
             [&](TelemetryRecord& r) { telemetry::pack_reference(r.reference, cfg_.mission.sensor, pipe_.assigner().reference()); });
+  seq_.reset(pipe_.estimate().tip_curvature);  // a new insertion (after a retract too): no bend, no counts
   s_cmd_m_ = actual_distal();
   guard_.reset(s_cmd_m_, t);
-  seq_.reset(pipe_.estimate().tip_curvature);
   if (ts == TareState::kDone)
     sink_.event(t, state_, Severity::kInfo, "tared", "references from %d samples of the straight needle", tare_.samples_taken());
   else
@@ -257,6 +258,7 @@ void BenchController::hold(double t, bool paused) noexcept {
 }
 
 void BenchController::send_cycle(double t) noexcept {
+  if (state_ == BenchState::kRetracting) send_retract(t);
   if (profile_.moving() && (state_ == BenchState::kProgramming || state_ == BenchState::kAdvancing)) {
     Offsets p, v;
     profile_.at(t, s_cmd_m_, p, v);
@@ -294,7 +296,7 @@ bool BenchController::cycle(double t) noexcept {
   const auto [cmd, refused] = take_command(packed, cfg_.lcm.accept_commands);
   if (refused != BenchCommand::kNone)
     sink_.event(t, state_, Severity::kWarning, "command-refused", "'%s' from LCM: not in lcm.accept_commands", to_string(refused));
-  if (cmd == BenchCommand::kJog || cmd == BenchCommand::kStop)
+  if (cmd == BenchCommand::kJog || (cmd == BenchCommand::kStop && !awaiting_operator_))
     sink_.event(t, state_, Severity::kWarning, "command-ignored", "'%s' is for pbn-controller --drives-only", to_string(cmd));
   // Inputs: the CAN bus (the positions), then the interrogator (paired with them).
   net_.poll(t);
@@ -340,6 +342,7 @@ bool BenchController::cycle(double t) noexcept {
     case BenchState::kHome: home(t); break;
     case BenchState::kReady:
       if ((cmd == BenchCommand::kStart || auto_start_) && fresh) {
+        if (metrics_.runs++ > 0) metrics_.errors.reset(cfg_.mission.run.settle_m), metrics_.stopped_by_rule = false;  // the new run's own
         push_controller(t, DecisionKind::kStart);
         start_cycle(t);
       }
@@ -351,7 +354,17 @@ bool BenchController::cycle(double t) noexcept {
       else
         run_phase(t);
       break;
+    case BenchState::kRetracting: run_retract(t); break;
     case BenchState::kHolding:
+      if (cmd == BenchCommand::kRetract) {
+        begin_retract(t);
+        break;
+      }
+      if (cmd == BenchCommand::kResume && recovered_ && !resumable_) {
+        sink_.event(t, state_, Severity::kWarning, "resume-refused",
+                    "the fault ('%s') was a safety rule's or came in a retract: 'retract' or 'abort'", fault_code_);
+        break;
+      }
       if (cmd == BenchCommand::kPause) paused_ = true;
       if (cmd == BenchCommand::kResume) paused_ = false;
       if (!paused_ && fresh && recovered_) {
@@ -367,7 +380,7 @@ bool BenchController::cycle(double t) noexcept {
     case BenchState::kDone:
     case BenchState::kAborted:
     case BenchState::kFault:
-      if (state_ == BenchState::kFault && recover(t, cmd)) break;
+      if (recover(t, cmd)) break;  // the operator is awaited (bench_recovery.cpp)
       finish(t);
       if (exit_code_.load(std::memory_order_relaxed) != exit_code::kError) return false;
       break;

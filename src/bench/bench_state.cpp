@@ -20,6 +20,7 @@ const char* to_string(BenchState s) noexcept {
     case BenchState::kDone: return "done";
     case BenchState::kFault: return "fault";
     case BenchState::kAborted: return "aborted";
+    case BenchState::kRetracting: return "retracting";
   }
   return "?";
 }
@@ -34,6 +35,7 @@ const char* to_string(BenchCommand c) noexcept {
     case BenchCommand::kReset: return "reset";
     case BenchCommand::kJog: return "jog";
     case BenchCommand::kStop: return "stop";
+    case BenchCommand::kRetract: return "retract";
   }
   return "?";
 }
@@ -46,6 +48,7 @@ BenchCommand parse_command(const char* t) noexcept {
   if (std::strcmp(t, "reset") == 0) return BenchCommand::kReset;
   if (std::strcmp(t, "jog") == 0) return BenchCommand::kJog;
   if (std::strcmp(t, "stop") == 0) return BenchCommand::kStop;
+  if (std::strcmp(t, "retract") == 0) return BenchCommand::kRetract;
   return BenchCommand::kNone;
 }
 
@@ -59,7 +62,7 @@ OperatorCommand parse_operator_line(const std::string& line, std::string* error)
   }
   const BenchCommand cmd = parse_command(word.c_str());
   if (cmd == BenchCommand::kNone) {
-    *error = "unknown command '" + word + "' (start, pause, resume, abort, reset, jog SEGMENT MM, stop)";
+    *error = "unknown command '" + word + "' (start, pause, resume, abort, reset, retract, jog SEGMENT MM, stop)";
     return c;
   }
   if (cmd == BenchCommand::kJog) {

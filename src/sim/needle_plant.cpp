@@ -26,6 +26,10 @@ void NeedlePlant::configure(const PlantConfig& plant, const PbnModel& model, con
   hist_.reserve(static_cast<std::size_t>(max_depth_m / kHistStep_m) + 8);
   tip_ = ptf::Frame::from_pose(entry_pose);
   depth_ = 0.0;
+  bend_.setZero();
+  marks_.clear();
+  marks_.reserve(hist_.capacity());
+  marks_.push_back({0.0, tip_, bend_});
 }
 
 Eigen::Vector2d NeedlePlant::bias_at(double depth) const {
@@ -60,6 +64,20 @@ void NeedlePlant::advance(const ptf::Curvature& c, double ds) {
     hist_[idx] = c;
   }
   depth_ = end;
+  bend_ += c * ds;
+  if (std::floor(depth_ / kHistStep_m) > std::floor(marks_.back().depth_m / kHistStep_m)) marks_.push_back({depth_, tip_, bend_});
+}
+
+void NeedlePlant::retract_to(double depth) {
+  depth = std::max(depth, 0.0);
+  if (!(depth < depth_)) return;
+  while (marks_.size() > 1 && marks_.back().depth_m > depth) marks_.pop_back();
+  const Mark& m = marks_.back();
+  const ptf::Curvature c = curvature_at(m.depth_m);
+  tip_ = m.tip;
+  if (depth > m.depth_m) ptf::advance(tip_, c, depth - m.depth_m);  // within one history bin
+  bend_ = m.bend + c * (depth - m.depth_m);
+  depth_ = depth;
 }
 
 double NeedlePlant::follow(const Offsets& s, double max_step) {

@@ -30,6 +30,14 @@ constexpr double kPermissibilityLagSpeedTolerance_m_s = 20e-6;
 constexpr double kPermissibilityLagSpeedFraction = 0.02;
 // A stall longer than this (2 s) is not caught up beyond it: the controller has faulted by then.
 constexpr long long kMaxCatchUpPeriods = 2000;
+// The lead this far behind the tip is a retract; from there the plant follows the lead back. A
+// smaller pull-back is not followed (the tip stays where it cut; the lead going forward again
+// follows its own channel): tip programming with a needle gain not yet known pulls the lead back
+// by 50 um at times (the true step past the believed one), and the drives lag by a few um.
+constexpr double kRetractThreshold_m = 1e-3;
+// After a retract, every drive within this of insertion 0 (or behind) is the needle out of the
+// tissue; its lead beyond it again is a new insertion (its own truth figures).
+constexpr double kOutOfTissue_m = 2e-6;
 }  // namespace
 
 VirtualFault parse_virtual_fault(const std::string& spec) {
@@ -169,9 +177,36 @@ void VirtualBench::move(double t, can::Bus& bus) {
   Offsets l;
   for (int i = 0; i < kSegments; ++i)  // a drive of polarity -1 counts down as its segment advances
     l(i) = cfg_.drives[static_cast<std::size_t>(i)].units.polarity * drives_[static_cast<std::size_t>(i)].position_inc() / inc_per_m_;
+  const double before = plant_.depth_m();
+  // Every drive at or behind insertion 0 after a retract: the needle is out, and straight.
+  if (retracted_ && l.maxCoeff() <= kOutOfTissue_m) {
+    plant_.retract_to(0.0);
+    truth_discrepancy_.reset();
+    out_ = true;
+  }
   const Offsets s_new = truth_discrepancy_.distal_from_insertion(l);
   const Offsets v = (s_new - s_true_) / dt_;
-  const double before = plant_.depth_m();
+  const double lead = s_new.maxCoeff();
+  if (retracted_) {
+    if (out_ && lead > kOutOfTissue_m) {  // in again from the entry: a new insertion, in fresh tissue
+      retracted_ = out_ = false;
+      ++insertion_;
+    } else {
+      // Followed back all the way; forward again only once out (a retract is not resumed).
+      if (lead < before) {
+        plant_.retract_to(lead);
+        truth_discrepancy_.set_bend_integral(plant_.bend_integral());  // the part still inserted
+      }
+      s_true_ = s_new;
+      return;
+    }
+  } else if (lead < before - kRetractThreshold_m) {  // a retract: the lead this far behind the tip
+    retracted_ = true;
+    plant_.retract_to(lead);
+    truth_discrepancy_.set_bend_integral(plant_.bend_integral());
+    s_true_ = s_new;
+    return;
+  }
   const double grown = plant_.follow(s_new);
   if (grown > 0.0) truth_discrepancy_.accumulate(plant_.curvature_at(before), grown);
   // With the real, lagging positions. Drives following the same ramp lag by different amounts:
@@ -220,7 +255,7 @@ void VirtualBench::step(double t) {
     fwd_.sample(shape_, s_true_, sample_);
     sample_.timestamp_ns = static_cast<std::int64_t>(t * 1e9);
     const Eigen::Vector3d tip = plant_.tip().p;
-    rows_.push_back({t, plant_.depth_m(), tip, path_.closest_point(tip).distance_m});
+    if (!retracted_) rows_.push_back({t, plant_.depth_m(), tip, path_.closest_point(tip).distance_m, insertion_});
     if (!(silence_until_ >= 0 && t < silence_until_)) interrogator_->send(sample_, imp_);
   }
   interrogator_->serve(t);
@@ -233,8 +268,9 @@ bool VirtualBench::drives_stopped() const {
 }
 
 std::string VirtualBench::metrics_json(double t) const {
-  InsertionErrorStats errors(world_.run.settle_m);  // the true tip (docs/metrics.md)
-  for (const TruthRow& r : rows_) errors.add(r.depth_m, r.e_pos_m);
+  InsertionErrorStats errors(world_.run.settle_m);  // the true tip (docs/metrics.md), of the first insertion
+  for (const TruthRow& r : rows_)
+    if (r.insertion == 0) errors.add(r.depth_m, r.e_pos_m);
   const ErrorSummary d = errors.depth_weighted(), tw = errors.time_weighted();
   const Eigen::Vector3d tip = plant_.tip().p;
   std::string states;
@@ -258,8 +294,24 @@ std::string VirtualBench::metrics_json(double t) const {
   w.boolean("permissibility_violation", perm_violation_)
       .fixed("permissibility_tolerance_mm", m_to_mm(kPermissibilityLagTolerance_m), 3)
       .integer("following_error_faults", following)
-      .integer("drives_faulted", faulted)  // at the end: after a clean release, none
-      .end_object();
+      .integer("drives_faulted", faulted);  // at the end: after a clean release, none
+  // Each insertion on its own (one unless the needle was retracted and went in again): the true
+  // tip's depth-weighted errors, its deepest point and the error there.
+  w.begin_array("insertions");
+  for (int k = 0; k <= insertion_; ++k) {
+    InsertionErrorStats e(world_.run.settle_m);
+    const TruthRow* deepest = nullptr;
+    for (const TruthRow& r : rows_)
+      if (r.insertion == k) {
+        e.add(r.depth_m, r.e_pos_m);
+        if (deepest == nullptr || r.depth_m > deepest->depth_m) deepest = &r;
+      }
+    const ErrorSummary s = e.depth_weighted();
+    w.begin_object().fixed("true_mean_mm", m_to_mm(s.mean_m), 6).fixed("true_max_mm", m_to_mm(s.max_m), 6);
+    w.fixed("depth_mm", deepest ? m_to_mm(deepest->depth_m) : 0.0, 4).fixed("true_final_mm", deepest ? m_to_mm(deepest->e_pos_m) : 0.0, 6);
+    w.end_object();
+  }
+  w.end_array().end_object();
   return w.str();
 }
 

@@ -64,13 +64,19 @@ CASES = {
     # run faults when nothing comes for interrogator.silence_fault_s, as with the datagram.
     "hyperion-silence": (["--stop-depth-mm", "60"], ["--fault", "interrogator-silence@depth=25"], 3,
                          {"reaction_max_s": 1.1, "safe_max_s": 0.3, "faulted_max": 0, "config_edits": HYPERION, "timeouts_min": 1}),
-    # A drive fault mid-insertion with safety.recovery = "operator": the safe state, then the
+    # A drive fault mid-insertion with operator.after_fault = "wait": the safe state, then the
     # console's "reset" (node 2's fault cleared, every drive enabled where it stopped) and
     # "resume": the insertion goes on from where the needle is to the end, as accurate as table2.
     "drive-fault-reset": (["--stop-depth-mm", "60"], ["--fault", "drive-fault:2@depth=25"], 0,
-                          {"config_edits": [("[safety]\n", '[safety]\nrecovery = "operator"\n')], "true_mean_max_mm": 0.2,
+                          {"config_edits": [("[safety]\n", '[operator]\nafter_fault = "wait"\n\n[safety]\n')], "true_mean_max_mm": 0.2,
                            "true_max_max_mm": 0.5, "recoveries_min": 1, "replay": True,
                            "console": [("awaiting-operator", "reset"), ("reset-done", "resume")]}),
+    # operator.after_done = "wait": Table II to the end, the console's "retract" (every segment
+    # back together, then home; a new tare), the second run (--auto-start) to the end as
+    # accurate as the first, then "stop": the drives released, never restarted between the runs.
+    "retract-rerun": ([], [], 0, {"config_edits": [("[safety]\n", '[operator]\nafter_done = "wait"\n\n[safety]\n')], "insertions": 2,
+                                  "true_mean_max_mm": 0.2, "true_max_max_mm": 0.5, "runs_min": 2, "retracts_min": 1, "replay": True,
+                                  "console": [("awaiting-operator", "retract"), ("awaiting-operator", "stop")]}),
     # Faults mid-insertion: the safe state within the stated time.
     "drive-fault": (["--stop-depth-mm", "60"], ["--fault", "drive-fault:2@depth=25"], 3, {"reaction_max_s": 0.05, "safe_max_s": 0.3,
                                                                                           "faulted_max": 1}),
@@ -255,8 +261,18 @@ def run_case(build, src, case, base, out):
             fails.append("datagrams %s = %d, expected at most %d" % (field, d[field], checks[field + "_max"]))
     if "fault_re" in checks and not re.search(checks["fault_re"], c["fault"]):
         fails.append("fault '%s', expected one matching '%s'" % (c["fault"], checks["fault_re"]))
-    if "recoveries_min" in checks and c["recoveries"] < checks["recoveries_min"]:
-        fails.append("recoveries = %d, expected at least %d" % (c["recoveries"], checks["recoveries_min"]))
+    for field in ("recoveries", "runs", "retracts"):
+        if field + "_min" in checks and c[field] < checks[field + "_min"]:
+            fails.append("%s = %d, expected at least %d" % (field, c[field], checks[field + "_min"]))
+    if "insertions" in checks:  # each insertion's truth, as accurate as a single run's
+        ins = v["insertions"]
+        if len(ins) != checks["insertions"]:
+            fails.append("%d insertions in the truth, expected %d" % (len(ins), checks["insertions"]))
+        for k, i in enumerate(ins):
+            if not (i["true_mean_mm"] <= checks["true_mean_max_mm"] and i["true_max_mm"] <= checks["true_max_max_mm"]):
+                fails.append("insertion %d: true mean %.3f mm, max %.3f mm" % (k + 1, i["true_mean_mm"], i["true_max_mm"]))
+        print("insertions: " + "; ".join("%d: true mean %.3f mm, max %.3f mm, to %.1f mm, final %.3f mm" % (
+            k + 1, i["true_mean_mm"], i["true_max_mm"], i["depth_mm"], i["true_final_mm"]) for k, i in enumerate(ins)))
     if "holds_min" in checks and c["holds"] < checks["holds_min"]:
         fails.append("holds = %d, expected at least %d" % (c["holds"], checks["holds_min"]))
     reaction = safe = None

@@ -45,10 +45,13 @@ def main():
         fails.append("not back at home: %s" % [d["from_home_mm"] for d in m["drives"]])
     if vb_rc != 0 or v["drives_faulted"] or any(s.strip() != "switch on disabled" for s in v["drive_states"].split(",")):
         fails.append("virtual bench exit %d, drives %s" % (vb_rc, v["drive_states"]))
-    if not 1.4 < v["depth_mm"] < 1.6:
-        fails.append("the virtual needle's deepest segment reached %.3f mm, expected the 1.5 mm jog" % v["depth_mm"])
-    print("drives-only: exit %d, %d jogs, %d refused, drives %s, needle depth %.3f mm; %s" % (
-        rc, m["jogs"], m["jogs_refused"], v["drive_states"], v["depth_mm"], "; ".join(fails) or "ok"))
+    deepest = v["insertions"][0]["depth_mm"]
+    if not 1.4 < deepest < 1.6:
+        fails.append("the virtual needle went to %.3f mm, expected the 1.5 mm jog" % deepest)
+    if not v["depth_mm"] < 0.05:
+        fails.append("the virtual needle ends at %.3f mm, expected back at the entry" % v["depth_mm"])
+    print("drives-only: exit %d, %d jogs, %d refused, drives %s, the needle to %.3f mm and back to %.3f mm; %s" % (
+        rc, m["jogs"], m["jogs_refused"], v["drive_states"], deepest, v["depth_mm"], "; ".join(fails) or "ok"))
     return 1 if fails else 0
 
 

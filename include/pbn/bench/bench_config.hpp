@@ -34,7 +34,7 @@ struct LcmConfig {
   double drives_hz = 10.0;                              ///< PBN_DRIVES rate
   double stats_hz = 1.0;                                ///< PBN_LOOP_STATS rate
   /// The commands PBN_COMMAND may give (lcm.accept_commands; the console may give all of them).
-  std::uint8_t accept_commands = kDefaultLcmCommands;
+  std::uint16_t accept_commands = kDefaultLcmCommands;
 };
 
 struct BenchSafety {
@@ -43,15 +43,22 @@ struct BenchSafety {
   double position_tolerance_m = 20e-6;  ///< a planned setpoint the drives must reach before the next phase
   double settle_timeout_s = 2.0;        ///< to reach it
   double safe_state_timeout_s = 1.0;    ///< every drive stopped within this after a fault
-  /// safety.recovery = "operator": a fault that a reset can clear (a drive's own fault, the
-  /// interrogator's silence, a settle timeout) keeps the drives stopped, the master's heartbeat
-  /// on, and waits for the console's "reset" (then "resume") or "abort". "exit" (false, the
-  /// default): every fault ends the run once the safe state is confirmed.
-  bool operator_recovery = false;
-  double advance_check_step_m = 1e-3;  ///< capsule length along the predicted advance
+  double advance_check_step_m = 1e-3;   ///< capsule length along the predicted advance
   /// The reconstructed tip farther than this from the path during the insertion: fault (quick
   /// stop, safe state); a run that left the path never ends "done" [m].
   double max_tracking_error_m = 3e-3;
+};
+
+/// The operator at the console ([operator]; docs/bench.md, "Recovery after a fault" and "Retract").
+struct OperatorSession {
+  /// after_fault = "wait": once the safe state is confirmed, a fault that pbn can bring the
+  /// drives back from keeps them stopped under the master (its heartbeat on) and waits for the
+  /// console's "reset" (then "resume" or "retract") or "abort". "exit" (false, the default):
+  /// every fault ends the run there.
+  bool wait_after_fault = false;
+  /// after_done = "wait": after "done" the needle stays in, the drives stopped under the master,
+  /// until "retract" (then a new run: tare, ready, "start") or "stop". "exit": the run ends.
+  bool wait_after_done = false;
 };
 
 struct VirtualBenchConfig {
@@ -87,6 +94,7 @@ struct BenchConfig {
   InterrogatorWatchdog watchdog;
   LcmConfig lcm;
   BenchSafety safety;
+  OperatorSession session;  ///< [operator]
   VirtualBenchConfig virtual_bench;
   /// The command guard's limits: o_max, max(nu_s, nu_all) x the speed margin, the drives' limits.
   CommandGuardConfig command_guard() const;

@@ -6,7 +6,8 @@
 //   programming/advancing -> holding (pause, or stale interrogator data) -> back where it was
 //   any -> fault (quick stop of every drive, safe state confirmed) ; any -> aborted (operator)
 //   fault -> (reset) holding -> (resume) programming/advancing, from where the needle is, when
-//   safety.recovery = "operator" and the fault is one a reset clears (bench_recovery.cpp)
+//   operator.after_fault = "wait" and the fault is one a reset clears (bench_recovery.cpp)
+//   holding, or done/fault waiting for the operator -> (retract) retracting -> home -> ready
 // Its parts live beside it: the SetpointProfile turns plans and advances into setpoints, the
 // CommandGuard checks every setpoint, the SafeStateMonitor confirms the stop, the TareMailbox hands
 // the tare to the main thread, telemetry_pack fills the records. configure() validates and allocates; cycle() is
@@ -45,6 +46,7 @@ struct BenchMetrics {
   bool stopped_by_rule = false;
   double fault_t_s = -1.0, safe_t_s = -1.0;  ///< fault detected, safe state confirmed (the first fault)
   int recoveries = 0;                        ///< faults cleared by the operator's reset
+  int runs = 0, retracts = 0;                ///< insertions started, retracts completed (errors: the last run's)
 };
 
 class BenchController {
@@ -110,6 +112,9 @@ class BenchController {
   [[nodiscard]] bool recoverable_fault() const noexcept;
   [[nodiscard]] bool recover(double t, BenchCommand cmd) noexcept;  ///< true while the fault waits for the operator
   void resume_after_fault(double t) noexcept;
+  void begin_retract(double t) noexcept;
+  void run_retract(double t) noexcept;
+  void send_retract(double t) noexcept;
   void send_cycle(double t) noexcept;
   void publish(double t) noexcept;
   void push_controller(double t, DecisionKind kind) noexcept;
@@ -146,6 +151,9 @@ class BenchController {
   BenchState fault_from_ = BenchState::kConnect;
   const char* fault_code_ = "";
   bool awaiting_operator_ = false, resetting_ = false, recovered_ = false, gave_up_ = false;
+  bool resumable_ = true;                          ///< the fault was not a safety rule's: resume may continue
+  BenchState after_reset_ = BenchState::kHolding;  ///< where a reset leads: holding, or retracting
+  RetractProfile retract_;
   double reset_t_s_ = 0.0;
   double t_state_s_ = 0.0, t_begin_s_ = 0.0, last_sample_t_s_ = -1.0, hold_t0_s_ = 0.0;
   double next_can_t_s_ = 0.0, can_period_s_ = 0.01;

@@ -8,17 +8,19 @@
 
 namespace pbn {
 
-enum class BenchState : std::uint8_t { kConnect, kHome, kReady, kProgramming, kAdvancing, kHolding, kDone, kFault, kAborted };
+/// kRetracting: the needle pulled out to home (RetractProfile), then home again (the tare) and ready.
+enum class BenchState : std::uint8_t { kConnect, kHome, kReady, kProgramming, kAdvancing, kHolding, kDone, kFault, kAborted, kRetracting };
 const char* to_string(BenchState s) noexcept;
 constexpr bool terminal(BenchState s) noexcept { return s == BenchState::kDone || s == BenchState::kFault || s == BenchState::kAborted; }
 
-/// kReset: after a fault whose safe state is confirmed (safety.recovery = "operator"), clear the
+/// kReset: after a fault whose safe state is confirmed (operator.after_fault = "wait"), clear the
 /// drives' faults and enable them again where they stopped, then hold; kResume then continues
 /// the insertion from where the needle is (docs/bench.md, "Recovery after a fault").
 /// kJog (pbn-controller --drives-only): one segment by a signed distance; kStop ends a
-/// commissioning session (the drives released).
-enum class BenchCommand : std::uint8_t { kNone, kStart, kPause, kResume, kAbort, kReset, kJog, kStop };
-/// "start", "pause", "resume", "abort", "reset", "jog", "stop" -> the command (kNone for anything else).
+/// commissioning session, or a bench session waiting after "done" (the drives released).
+/// kRetract: the needle out to home, the offsets kept while it is in tissue (docs/bench.md).
+enum class BenchCommand : std::uint8_t { kNone, kStart, kPause, kResume, kAbort, kReset, kJog, kStop, kRetract };
+/// "start", "pause", "resume", "abort", "reset", "jog", "stop", "retract" -> the command (kNone for anything else).
 BenchCommand parse_command(const char* text) noexcept;
 const char* to_string(BenchCommand c) noexcept;
 
@@ -38,9 +40,9 @@ OperatorCommand parse_operator_line(const std::string& line, std::string* error)
 /// any process that can publish on the multicast group.
 enum class CommandSource : std::uint8_t { kConsole, kLcm };
 /// A set of commands as bits (lcm.accept_commands).
-constexpr std::uint8_t command_bit(BenchCommand c) noexcept { return static_cast<std::uint8_t>(1u << static_cast<unsigned>(c)); }
+constexpr std::uint16_t command_bit(BenchCommand c) noexcept { return static_cast<std::uint16_t>(1u << static_cast<unsigned>(c)); }
 /// By default LCM may only stop the needle: pause and abort.
-constexpr std::uint8_t kDefaultLcmCommands = command_bit(BenchCommand::kPause) | command_bit(BenchCommand::kAbort);
+constexpr std::uint16_t kDefaultLcmCommands = command_bit(BenchCommand::kPause) | command_bit(BenchCommand::kAbort);
 /// A command as the cycle takes it from its mailbox: the command (its source in kFromLcm).
 constexpr unsigned kFromLcm = 0x80;
 constexpr std::uint8_t pack_command(BenchCommand c, CommandSource from) noexcept {
@@ -50,7 +52,7 @@ struct TakenCommand {
   BenchCommand command = BenchCommand::kNone;  ///< what the cycle acts on
   BenchCommand refused = BenchCommand::kNone;  ///< one from LCM that lcm_allowed does not list
 };
-constexpr TakenCommand take_command(unsigned packed, std::uint8_t lcm_allowed) noexcept {
+constexpr TakenCommand take_command(unsigned packed, std::uint16_t lcm_allowed) noexcept {
   const auto c = static_cast<BenchCommand>(packed & ~kFromLcm);
   if ((packed & kFromLcm) && c != BenchCommand::kNone && !(lcm_allowed & command_bit(c))) return {BenchCommand::kNone, c};
   return {c, BenchCommand::kNone};
@@ -82,6 +84,10 @@ class CommandMailbox {
  private:
   std::atomic<std::uint64_t> v_{0};
 };
+
+/// A fault code of a safety rule (the tip off its path, a no-go zone, the command guard, a plan
+/// Algorithm 2 refused), not of the hardware: after it the needle may be retracted, not resumed.
+bool safety_rule(const char* fault_code) noexcept;
 
 /// An event's severity (event_t.severity on LCM: 0, 1, 2).
 enum class Severity : std::int8_t { kInfo = 0, kWarning = 1, kFault = 2 };

@@ -27,8 +27,9 @@ class CommandGuard {
   void reset(const Offsets& p_m, double t_s) noexcept;
   /// Distal positions p [m] with velocities v [m/s], insertion lengths l [m] from home, home
   /// the drives' absolute positions at insertion 0 [m]. false: refused; why() says what.
-  [[nodiscard]] bool check(double t_s, const Offsets& p, const Offsets& v, const Offsets& l,
-                           const std::array<double, kSegments>& home_m) noexcept;
+  /// in_tissue = false (a retract's last phase, every tip behind the entry): P1-P2 not checked.
+  [[nodiscard]] bool check(double t_s, const Offsets& p, const Offsets& v, const Offsets& l, const std::array<double, kSegments>& home_m,
+                           bool in_tissue = true) noexcept;
   /// The setpoint p was sent at t.
   void sent(const Offsets& p, double t_s) noexcept {
     last_sent_ = p;

@@ -17,6 +17,39 @@ enum class AdvanceProgress : std::uint8_t {
   kTimedOut,  ///< not reached within the settle timeout
 };
 
+/// The retract, in insertion lengths (the drives' frame): every segment back together at speed v
+/// until the lead segment is at 0, so the offsets do not change while any part of the needle is
+/// in tissue (P1-P3 hold as in an advance); then the segments behind it forward to 0, out of
+/// tissue. Real-time safe.
+class RetractProfile {
+ public:
+  void start(const Offsets& from_m, double speed_mps, double t_s) noexcept { from_m_ = from_m, v_ = speed_mps, t0_s_ = t_s; }
+  /// The lengths l [m] and velocities v [m/s] at t; in_tissue: still in the first phase.
+  void at(double t_s, Offsets& l, Offsets& v, bool& in_tissue) const noexcept {
+    const double lead = std::max(from_m_.maxCoeff(), 0.0), s = v_ * std::max(t_s - t0_s_, 0.0);
+    in_tissue = s < lead;
+    if (in_tissue) {
+      l = from_m_ - Offsets::Constant(s);
+      v = Offsets::Constant(-v_);
+      return;
+    }
+    for (int i = 0; i < kSegments; ++i) {
+      const double behind = from_m_(i) - lead + (s - lead);  // forward from where phase 1 left it (<= 0)
+      l(i) = std::min(behind, 0.0);
+      v(i) = behind < 0.0 ? v_ : 0.0;
+    }
+  }
+  /// Both phases are over at t.
+  bool over(double t_s) const noexcept {
+    const double lead = std::max(from_m_.maxCoeff(), 0.0);
+    return v_ * (t_s - t0_s_) >= lead + std::max(0.0, lead - from_m_.minCoeff());
+  }
+
+ private:
+  Offsets from_m_ = Offsets::Zero();
+  double v_ = 0.0, t0_s_ = 0.0;
+};
+
 class SetpointProfile {
  public:
   /// programmer must outlive the profile.

@@ -110,6 +110,8 @@ class OffsetDiscrepancy {
     reset();
   }
   void reset() noexcept { bend_integral_.setZero(); }
+  /// The bend integral of what is inserted now [rad] (a needle pulled back: its remaining part).
+  void set_bend_integral(const Eigen::Vector2d& bend) noexcept { bend_integral_ = bend; }
   /// Adds a length ds_m travelled at curvature pair c.
   void accumulate(const ptf::Curvature& c, double ds_m) noexcept { bend_integral_ += c * ds_m; }
   /// rho u_i . I for each segment [m]: l_i = s_i - correction_i.

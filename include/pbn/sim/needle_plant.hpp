@@ -31,6 +31,12 @@ class NeedlePlant {
   double follow(const Offsets& s_m, double max_step_m = 0.25e-3);
   /// Advances the tip by exactly ds_m with curvature c (the simulator's substeps).
   void advance(const ptf::Curvature& c, double ds_m);
+  /// The needle pulled back to depth_m (< depth_m(), >= 0): the tip goes back along the path it
+  /// cut (the frame where it was, from a mark kept every history bin); the tissue keeps the
+  /// curvature history, which a new advance overwrites from there.
+  void retract_to(double depth_m);
+  /// The bend integral I = integral of the tip's curvature over the inserted length [rad].
+  const Eigen::Vector2d& bend_integral() const { return bend_; }
 
   const ptf::Frame& tip() const { return tip_; }
   double depth_m() const { return depth_; }
@@ -46,6 +52,13 @@ class NeedlePlant {
   std::vector<ptf::Curvature> hist_;
   ptf::Frame tip_;
   double depth_ = 0.0;
+  Eigen::Vector2d bend_ = Eigen::Vector2d::Zero();
+  struct Mark {
+    double depth_m;
+    ptf::Frame tip;
+    Eigen::Vector2d bend;
+  };
+  std::vector<Mark> marks_;  ///< where the tip was, at the first advance's end in each history bin (for retract_to)
   Eigen::Vector2d bias_at(double depth_m) const;
 };
 

@@ -32,6 +32,7 @@ struct TruthRow {
   double t_s, depth_m;
   Eigen::Vector3d tip_m;
   double e_pos_m;
+  int insertion;  ///< 0 for the first; a new one begins when the needle goes in again after a retract
 };
 
 class VirtualBench {
@@ -79,6 +80,10 @@ class VirtualBench {
   double next_sample_ = 0.0, silence_until_ = -1.0, busoff_until_ = -1.0, last_rx_t_ = -1.0, first_fault_t_ = -1.0;
   bool controller_seen_ = false;
   bool perm_violation_ = false;
+  /// The needle is being pulled back (or waits at the entry after it): the plant follows the lead
+  /// back, the permissibility check (an insertion's rules) and the truth rows pause.
+  bool retracted_ = false, out_ = false;  ///< out_: after the retract, every drive at insertion 0 or behind
+  int insertion_ = 0;
   Offsets s_true_ = Offsets::Zero();
   std::vector<TruthRow> rows_;
   std::vector<std::string> events_;
