@@ -526,3 +526,24 @@ TEST(BenchController, AfterASafetyRulesFaultTheNeedleCanBeRetractedButNotResumed
   ASSERT_TRUE(b.run_until(BenchState::kHome, 60.0)) << to_string(b.bench.state()) << ": " << b.bench.fault_message();
   EXPECT_LT(b.vb->plant().depth_m(), 20e-6);
 }
+
+TEST(BenchController, RetareInReadyTakesTheStraightNeedlesReferencesAgain) {
+  // The operator has straightened the needle (or changed the fibre's temperature): 'retare' in
+  // ready collects interrogator.tare_samples samples again and returns to ready; nothing moves.
+  InProcessBench b(47770);
+  b.bench.set_auto_start(false);
+  ASSERT_TRUE(b.run_until(BenchState::kReady, 5.0)) << b.bench.fault_message();
+  b.count = true;
+  b.bench.command(BenchCommand::kRetare);
+  ASSERT_TRUE(b.run_until(BenchState::kHome, 0.1));
+  ASSERT_TRUE(b.run_until(BenchState::kReady, 5.0)) << b.bench.fault_message();
+  EXPECT_EQ(std::count_if(b.events.begin(), b.events.end(), [](const std::string& e) { return e.rfind("tared: references from", 0) == 0; }),
+            2);
+  EXPECT_TRUE(has_event(b, "retare"));
+  EXPECT_LT(b.vb->plant().depth_m(), 1e-9) << "nothing moved";
+  EXPECT_EQ(b.cycle_allocations, 0u);
+  b.bench.command(BenchCommand::kAbort);
+  while (b.step()) {
+  }
+  EXPECT_EQ(b.bench.exit_code(), exit_code::kAborted);
+}

@@ -403,7 +403,8 @@ TEST(OperatorCommand, ALineIsACommandWithItsArgumentsOrAnErrorThatSaysWhatIsAllo
   EXPECT_EQ(parse_operator_line("start now", &why).command, BenchCommand::kNone);
   EXPECT_NE(why.find("start takes no argument"), std::string::npos) << why;
   EXPECT_EQ(parse_operator_line("fly", &why).command, BenchCommand::kNone);
-  EXPECT_NE(why.find("unknown command 'fly' (start, pause, resume, abort, reset, retract, jog SEGMENT MM, stop)"), std::string::npos)
+  EXPECT_NE(why.find("unknown command 'fly' (start, pause, resume, abort, reset, retract, retare, jog SEGMENT MM, stop)"),
+            std::string::npos)
       << why;
   EXPECT_EQ(parse_operator_line("retract", &why).command, BenchCommand::kRetract);
 }

@@ -186,7 +186,8 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
   if (const toml::table* t = r.table("lcm", {"url", "shape_hz", "drives_hz", "stats_hz", "accept_commands"})) {
     r.string(t, "lcm", "url", c.lcm.url, {});
     std::vector<std::string> accepted;
-    if (r.strings(t, "lcm", "accept_commands", accepted, {"start", "pause", "resume", "abort", "reset", "jog", "stop", "retract"})) {
+    if (r.strings(t, "lcm", "accept_commands", accepted,
+                  {"start", "pause", "resume", "abort", "reset", "jog", "stop", "retract", "retare"})) {
       c.lcm.accept_commands = 0;
       for (const std::string& a : accepted) c.lcm.accept_commands |= command_bit(parse_command(a.c_str()));
     }

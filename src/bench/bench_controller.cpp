@@ -341,7 +341,11 @@ bool BenchController::cycle(double t) noexcept {
       break;
     case BenchState::kHome: home(t); break;
     case BenchState::kReady:
-      if ((cmd == BenchCommand::kStart || auto_start_) && fresh) {
+      if (cmd == BenchCommand::kRetare) {  // the operator says the needle is straight: its references again
+        sink_.event(t, state_, Severity::kInfo, "retare", "taring the straight needle again (%d samples)", cfg_.watchdog.tare_samples);
+        tare_.begin(true);
+        enter(BenchState::kHome, t);
+      } else if ((cmd == BenchCommand::kStart || auto_start_) && fresh) {
         if (metrics_.runs++ > 0) metrics_.errors.reset(cfg_.mission.run.settle_m), metrics_.stopped_by_rule = false;  // the new run's own
         push_controller(t, DecisionKind::kStart);
         start_cycle(t);

@@ -36,6 +36,7 @@ const char* to_string(BenchCommand c) noexcept {
     case BenchCommand::kJog: return "jog";
     case BenchCommand::kStop: return "stop";
     case BenchCommand::kRetract: return "retract";
+    case BenchCommand::kRetare: return "retare";
   }
   return "?";
 }
@@ -49,6 +50,7 @@ BenchCommand parse_command(const char* t) noexcept {
   if (std::strcmp(t, "jog") == 0) return BenchCommand::kJog;
   if (std::strcmp(t, "stop") == 0) return BenchCommand::kStop;
   if (std::strcmp(t, "retract") == 0) return BenchCommand::kRetract;
+  if (std::strcmp(t, "retare") == 0) return BenchCommand::kRetare;
   return BenchCommand::kNone;
 }
 
@@ -62,7 +64,7 @@ OperatorCommand parse_operator_line(const std::string& line, std::string* error)
   }
   const BenchCommand cmd = parse_command(word.c_str());
   if (cmd == BenchCommand::kNone) {
-    *error = "unknown command '" + word + "' (start, pause, resume, abort, reset, retract, jog SEGMENT MM, stop)";
+    *error = "unknown command '" + word + "' (start, pause, resume, abort, reset, retract, retare, jog SEGMENT MM, stop)";
     return c;
   }
   if (cmd == BenchCommand::kJog) {

@@ -19,8 +19,10 @@ constexpr bool terminal(BenchState s) noexcept { return s == BenchState::kDone |
 /// kJog (pbn-controller --drives-only): one segment by a signed distance; kStop ends a
 /// commissioning session, or a bench session waiting after "done" (the drives released).
 /// kRetract: the needle out to home, the offsets kept while it is in tissue (docs/bench.md).
-enum class BenchCommand : std::uint8_t { kNone, kStart, kPause, kResume, kAbort, kReset, kJog, kStop, kRetract };
-/// "start", "pause", "resume", "abort", "reset", "jog", "stop", "retract" -> the command (kNone for anything else).
+/// kRetare: in ready, the straight needle's references taken again.
+enum class BenchCommand : std::uint8_t { kNone, kStart, kPause, kResume, kAbort, kReset, kJog, kStop, kRetract, kRetare };
+/// "start", "pause", "resume", "abort", "reset", "jog", "stop", "retract", "retare" -> the command
+/// (kNone for anything else).
 BenchCommand parse_command(const char* text) noexcept;
 const char* to_string(BenchCommand c) noexcept;
 
