@@ -200,8 +200,7 @@ void BenchController::run_retract(double t) noexcept {
                 m_to_mm(off));
     tare_.begin(!have_reference_);  // the needle out and straight: the references again
     enter(BenchState::kHome, t);
-  } else if (t - t_state_s_ > cfg_.safety.settle_timeout_s &&
-             retract_.over(t - cfg_.safety.settle_timeout_s)) {  // the ramp long over, the drives not home
+  } else if (retract_.over(t - cfg_.safety.settle_timeout_s)) {  // the ramp over for the settle timeout, the drives not home
     fault(t, "settle-timeout", "the retract did not bring every segment home within %.2f mm in %.1f s (%.3f mm off)",
           m_to_mm(cfg_.safety.position_tolerance_m), cfg_.safety.settle_timeout_s, m_to_mm(off));
   }
