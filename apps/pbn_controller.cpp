@@ -116,6 +116,7 @@ std::string metrics_json(const pbn::BenchMetrics& m, const pbn::BenchController&
   w.fixed("advance_s", m.advance_s, 3).fixed("held_s", m.held_s, 3).integer("cycles", m.cycles).integer("llc_ticks", m.llc_ticks);
   w.integer("saturated_ticks", m.saturated_ticks).integer("holds", m.holds).integer("guard_rejections", m.guard_rejections);
   w.integer("recoveries", m.recoveries).integer("runs", m.runs).integer("retracts", m.retracts);
+  w.fixed("sample_max_delay_ms", pbn::units::s_to_ms(m.sample_max_delay_s), 3);
   w.boolean("stopped_by_rule", m.stopped_by_rule).fixed("fault_t_s", m.fault_t_s, 4).fixed("safe_t_s", m.safe_t_s, 4);
   w.string("fault", fault ? c.fault_message() : "").integer("samples", d.samples).integer("time_samples", tw.samples);
   // A stream's records count as datagrams; the last six are the streams' own (0 for the datagram).

@@ -142,8 +142,10 @@ TEST(InterrogatorClock, StampsMapOntoTheControllersClockByTheFastestSampleAndARe
     const double local = clock.to_local(stamp, t + delays[k]);
     EXPECT_LE(local, t + delays[k]);  // never later than the arrival
   }
-  EXPECT_NEAR(clock.offset(), 100.0 + 0.2e-3, 1e-9);  // the fastest datagram bounds the offset
+  EXPECT_NEAR(clock.offset(), 100.0 + 0.2e-3, 1e-9);      // the fastest datagram bounds the offset
+  EXPECT_NEAR(clock.max_delay_s(), 3e-3 - 0.4e-3, 1e-9);  // the 3 ms one, beyond the fastest before it
   EXPECT_NEAR(clock.to_local(static_cast<std::int64_t>((t - 100.0) * 1e9), t + 5e-3), t + 0.2e-3, 1e-9);
+  EXPECT_NEAR(clock.max_delay_s(), 5e-3 - 0.2e-3, 1e-9);  // a sample held up 4.8 ms on its way
   // The fastest sample leaves the window after two blocks: a slow drift is followed.
   for (int k = 0; k < 25; ++k, t += 0.02) (void)clock.to_local(static_cast<std::int64_t>((t - 100.0) * 1e9), t + 1e-3);
   EXPECT_NEAR(clock.offset(), 100.0 + 1e-3, 1e-9);
@@ -151,6 +153,7 @@ TEST(InterrogatorClock, StampsMapOntoTheControllersClockByTheFastestSampleAndARe
   // first sample after it is known only to have arrived).
   EXPECT_NEAR(clock.to_local(static_cast<std::int64_t>(0.5e9), t + 1e-3), t + 1e-3, 1e-9);
   EXPECT_NEAR(clock.offset(), t + 1e-3 - 0.5, 1e-9);
+  EXPECT_NEAR(clock.max_delay_s(), 4.8e-3, 1e-9);  // the worst delay outlives the resync
   // An interrogator without time stamps: the arrival is all there is.
   EXPECT_DOUBLE_EQ(clock.to_local(0, 7.0), 7.0);
 }
@@ -353,6 +356,19 @@ TEST(BenchConfig, TheInterrogatorsProtocolPicksTheSourceItsPortAndWhatTheVirtual
             std::string::npos);
   const std::string slow = bench_config_error(head + "[interrogator]\nprotocol = \"hyperion\"\ntimeout_ms = 2000\n");
   EXPECT_NE(slow.find("interrogator.timeout_ms = 2000 must be below interrogator.silence_fault_s"), std::string::npos) << slow;
+}
+
+TEST(BenchConfig, TheStreamThreadRunsBelowTheLoopsPriorityNeverAtOrAboveIt) {
+  const std::string head = "scenario = \"../scenarios/paper-ladrc.toml\"\n[drives]\nmax_speed_mm_s = 8\n";
+  const std::string dir = std::string(PBN_SOURCE_DIR) + "/config";
+  EXPECT_EQ(parse_bench_config(head, "b.toml", dir).stream.priority, 70) << "by default 10 below executive.priority = 80";
+  EXPECT_EQ(parse_bench_config(head + "[executive]\npriority = 5\n", "b.toml", dir).stream.priority, 1);
+  EXPECT_EQ(parse_bench_config(head + "[executive]\npriority = 0\n", "b.toml", dir).stream.priority, 0) << "SCHED_OTHER, as the loop";
+  EXPECT_EQ(parse_bench_config(head + "[interrogator]\npriority = 0\n", "b.toml", dir).stream.priority, 0);
+  const std::string above = bench_config_error(head + "[interrogator]\npriority = 80\n");
+  EXPECT_NE(above.find("interrogator.priority = 80 must be below executive.priority = 80"), std::string::npos) << above;
+  const std::string range = bench_config_error(head + "[interrogator]\npriority = 99\n");
+  EXPECT_NE(range.find("interrogator.priority"), std::string::npos) << range;
 }
 
 TEST(BenchConfig, LcmAcceptsOnlyTheCommandsTheConfigurationLists) {

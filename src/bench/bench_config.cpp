@@ -32,6 +32,7 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
   c.requested_feedback = c.mission.run.curvature_feedback;
   if (!bench_realizable(c.mission.run.curvature_feedback)) c.mission.run.curvature_feedback = CurvatureFeedback::kAdaptive;
   double v = 0.0;
+  bool stream_priority_set = false;  // interrogator.priority given (else derived from executive.priority)
 
   if (const toml::table* e = r.table("executive", {"rate_hz", "priority", "cpu", "lock_memory"})) {
     r.number(e, "executive", "rate_hz", c.executive.rate_hz, 50.0, 5000.0);
@@ -142,7 +143,7 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
 
   if (const toml::table* t = r.table(
           "interrogator", {"protocol", "host", "bind_host", "port", "source_host", "source_port", "min_nm", "max_nm", "freshness_ms",
-                           "silence_fault_s", "tare_samples", "rate_hz", "average", "timeout_ms", "reconnect_ms"})) {
+                           "silence_fault_s", "tare_samples", "rate_hz", "average", "timeout_ms", "reconnect_ms", "priority"})) {
     std::string proto = "pbn";
     if (r.string(t, "interrogator", "protocol", proto, {"pbn", "hyperion", "illumisense"}))
       (void)interrogator::parse_protocol(proto, c.interrogator_protocol);
@@ -154,6 +155,7 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
     r.boolean(t, "interrogator", "average", c.stream.average);
     if (r.number(t, "interrogator", "timeout_ms", v, 1.0, 60000.0)) c.stream.timeout_s = units::ms_to_s(v);
     if (r.number(t, "interrogator", "reconnect_ms", v, 0.0, 60000.0)) c.stream.reconnect_s = units::ms_to_s(v);
+    if (r.number(t, "interrogator", "priority", v, 0.0, 98.0)) c.stream.priority = static_cast<int>(v), stream_priority_set = true;
     r.string(t, "interrogator", "source_host", c.interrogator.source_host, {});
     if (r.number(t, "interrogator", "source_port", v, 0.0, 65535.0)) c.interrogator.source_port = static_cast<int>(v);
     r.number(t, "interrogator", "min_nm", c.interrogator.limits.min_nm, 1000.0, 2000.0);
@@ -169,6 +171,12 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
   c.interrogator.limits.channels = c.mission.sensor.cores;
   c.stream.limits = c.interrogator.limits;
   c.stream.time_scale = c.time_scale;
+  // The stream thread's default: 10 below the loop's SCHED_FIFO priority (SCHED_OTHER with it).
+  if (!stream_priority_set) c.stream.priority = c.executive.priority > 10 ? c.executive.priority - 10 : c.executive.priority > 1 ? 1 : 0;
+  if (c.stream.priority > 0 && c.stream.priority >= c.executive.priority)
+    r.fail(root.get("interrogator"), "interrogator.priority = " + std::to_string(c.stream.priority) +
+                                         " must be below executive.priority = " + std::to_string(c.executive.priority) +
+                                         " (0: SCHED_OTHER): the stream thread must never preempt the control cycle");
   if (c.stream.port == 0) c.stream.port = interrogator::default_port(c.stream.protocol);
   if (c.interrogator_protocol != interrogator::Protocol::kPbn) {
     if (c.stream.timeout_s >= c.watchdog.silence_fault_s)

@@ -4,6 +4,8 @@
 #include <fcntl.h>
 #include <netinet/in.h>
 #include <poll.h>
+#include <pthread.h>
+#include <sched.h>
 #include <sys/socket.h>
 #include <time.h>
 #include <unistd.h>
@@ -51,6 +53,7 @@ void StreamConfig::validate() const {
   if (!(reconnect_s >= 0.0 && reconnect_s <= 60.0)) bad("reconnect_ms", "[0, 60000]", reconnect_s * 1e3);
   if (!(rate_hz >= 0.0 && rate_hz <= 100000.0)) bad("rate_hz", "[0, 100000]", rate_hz);
   if (!(time_scale > 0.0)) bad("time_scale", "(0, inf)", time_scale);
+  if (priority < 0 || priority > 98) bad("priority", "[0, 98]", priority);
   in_addr a{};
   if (inet_pton(AF_INET, host.c_str(), &a) != 1) throw std::invalid_argument("interrogator.host = \"" + host + "\" is not an IPv4 address");
 }
@@ -65,13 +68,21 @@ StreamClient::StreamClient(const StreamConfig& cfg) : cfg_(cfg) {
   ring_ = std::make_unique<rt::SpscRing<Item>>(kRingItems);
   buf_.resize(kMaxRecordBytes + kReadChunk);
   thread_ = std::thread([this] { run(); });
+  sched_ = "stream thread SCHED_OTHER";
+  if (cfg_.priority > 0) {
+    sched_param sp{};
+    sp.sched_priority = cfg_.priority;
+    const int e = pthread_setschedparam(thread_.native_handle(), SCHED_FIFO, &sp);
+    sched_ = e == 0 ? "stream thread SCHED_FIFO " + std::to_string(cfg_.priority)
+                    : sched_ + " (SCHED_FIFO " + std::to_string(cfg_.priority) + " refused: " + std::strerror(e) + ")";
+  }
 }
 
 std::string StreamClient::describe() const {
   std::string s = std::string(to_string(cfg_.protocol)) + " over tcp to " + cfg_.host + ":" + std::to_string(port_);
   if (cfg_.rate_hz > 0.0)
     s += ", at " + std::to_string(static_cast<long>(std::lround(cfg_.rate_hz))) + " Hz (" + (cfg_.average ? "mean" : "newest") + ")";
-  return s;
+  return s + ", " + sched_;
 }
 
 StreamClient::~StreamClient() {

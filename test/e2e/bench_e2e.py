@@ -131,11 +131,17 @@ ATTEMPTS = 3
 
 
 def host_stall_s(c, v, controller_counts=True):
-    """The worse of the two loops' latest wake-up, in physical seconds, and which program it was
-    (only the virtual bench's when not controller_counts: a case that stalls the controller)."""
-    worst = max((c.get("loop_max_late_ms", 0.0) if controller_counts else 0.0, "pbn-controller"),
-                (v.get("loop_max_late_ms", 0.0), "pbn-virtual-bench"))
-    return worst[0] * 1e-3 * SCALE, worst[1]
+    """The worst stall, in physical seconds, and what stalled: the two loops' latest wake-up and
+    the controller's worst interrogator sample delivery (sample_max_delay_ms, physical already: its
+    stream thread, off the loop, can be held up while both loops keep time). Only the virtual
+    bench's counts when not controller_counts: a case that stalls the controller."""
+    wall = lambda ms: ms * 1e-3 * SCALE  # noqa: E731
+    worst = [(wall(v.get("loop_max_late_ms", 0.0)), "pbn-virtual-bench woke %.1f ms late" % v.get("loop_max_late_ms", 0.0))]
+    if controller_counts:
+        worst += [(wall(c.get("loop_max_late_ms", 0.0)), "pbn-controller woke %.1f ms late" % c.get("loop_max_late_ms", 0.0)),
+                  (c.get("sample_max_delay_ms", 0.0) * 1e-3, "an interrogator sample reached pbn-controller's loop %.1f ms late" %
+                   (c.get("sample_max_delay_ms", 0.0) / SCALE))]
+    return max(worst)
 
 
 def with_stall_retries(name, attempt, controller_counts=True):
@@ -148,8 +154,8 @@ def with_stall_retries(name, attempt, controller_counts=True):
         stall, who = host_stall_s(c or {}, v or {}, controller_counts)
         if stall <= STALL_LIMIT_S or k == ATTEMPTS:
             return False
-        print("%s: attempt %d invalid: %s woke %.1f ms late (%.3f s physical at %gx, limit %.3f s); running it again" % (
-            name, k, who, stall / SCALE * 1e3, stall, SCALE, STALL_LIMIT_S), flush=True)
+        print("%s: attempt %d invalid: %s (%.3f s physical at %gx, limit %.3f s); running it again" % (
+            name, k, who, stall, SCALE, STALL_LIMIT_S), flush=True)
     return False
 
 

@@ -12,13 +12,14 @@ import bench_e2e  # noqa: E402
 
 
 def runs(*results):
-    """attempt() that returns the given (passed, controller late ms, virtual bench late ms) in turn."""
+    """attempt() that returns the given (passed, controller late ms, virtual bench late ms[, the
+    controller's worst sample delay, physical ms]) in turn."""
     calls = []
 
     def attempt():
-        ok, c_ms, v_ms = results[len(calls)]
+        ok, c_ms, v_ms, delay_ms = (results[len(calls)] + (0.0,))[:4]
         calls.append(ok)
-        return ok, {"loop_max_late_ms": c_ms}, {"loop_max_late_ms": v_ms}
+        return ok, {"loop_max_late_ms": c_ms, "sample_max_delay_ms": delay_ms}, {"loop_max_late_ms": v_ms}
 
     return attempt, calls
 
@@ -52,6 +53,18 @@ class StallRetries(unittest.TestCase):
         attempt, calls = runs((False, 1.0, 2 * self.limit_ms), (True, 1.0, 1.0))
         self.assertTrue(self.retry(attempt))
         self.assertIn("pbn-virtual-bench", self.out.getvalue())
+
+    def test_samples_held_up_on_their_way_to_the_controllers_loop_count_as_a_stall(self):
+        limit_physical_ms = bench_e2e.STALL_LIMIT_S * 1e3
+        attempt, calls = runs((False, 1.0, 1.0, 0.5 * limit_physical_ms))
+        self.assertFalse(self.retry(attempt))  # a delay within the limit: the failure is real
+        self.assertEqual(len(calls), 1)
+        attempt, calls = runs((False, 1.0, 1.0, 3 * limit_physical_ms), (True, 1.0, 1.0))
+        self.assertTrue(self.retry(attempt))
+        self.assertEqual(len(calls), 2)
+        self.assertIn("an interrogator sample reached pbn-controller's loop", self.out.getvalue())
+        attempt, calls = runs((False, 150.0, 1.0, 3 * limit_physical_ms))
+        self.assertFalse(self.retry(attempt, controller_counts=False))  # the frozen controller's samples wait too
 
     def test_a_case_that_freezes_the_controller_retries_only_on_a_virtual_bench_stall(self):
         attempt, calls = runs((False, 150.0, 1.0), (True, 150.0, 1.0))

@@ -47,6 +47,7 @@ struct BenchMetrics {
   double fault_t_s = -1.0, safe_t_s = -1.0;  ///< fault detected, safe state confirmed (the first fault)
   int recoveries = 0;                        ///< faults cleared by the operator's reset
   int runs = 0, retracts = 0;                ///< insertions started, retracts completed (errors: the last run's)
+  double sample_max_delay_s = 0.0;           ///< a sample's worst delivery delay (InterrogatorClock::max_delay_s)
 };
 
 class BenchController {
@@ -83,6 +84,7 @@ class BenchController {
     const CycleCounters& c = seq_.counters();
     m.cycles = c.cycles, m.llc_ticks = c.llc_ticks, m.saturated_ticks = c.saturated_ticks, m.programming_s = c.programming_s;
     m.guard_rejections = guard_.rejections();
+    m.sample_max_delay_s = aligner_.clock().max_delay_s();
     return m;
   }
   const canopen::DriveNetwork& network() const { return net_; }

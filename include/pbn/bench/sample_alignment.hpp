@@ -22,7 +22,9 @@ namespace pbn {
 /// sample that travelled fastest bounds the offset, and the window follows a slow drift between
 /// the clocks. A stamp of 0 (an interrogator without time stamps) gives the arrival time. A
 /// jump of the offset by more than kResyncS (the interrogator restarted or its clock was set)
-/// starts the estimate afresh.
+/// starts the estimate afresh. The latest a sample arrived beyond the fastest in the window is kept
+/// as max_delay_s(): the delivery's worst delay (the instrument, the network, the thread that
+/// hands the samples over), over the object's life.
 class InterrogatorClock {
  public:
   static constexpr double kResyncS = 0.5;
@@ -52,6 +54,7 @@ class InterrogatorClock {
       cur_min_ = d;
       n_ = 0;
     }
+    if (d - offset() > max_delay_s_) max_delay_s_ = d - offset();
     const double t = stamp_s + offset();
     return t < arrival_s ? t : arrival_s;
   }
@@ -61,12 +64,15 @@ class InterrogatorClock {
     if (!have_) return 0.0;
     return prev_min_ < cur_min_ ? prev_min_ : cur_min_;
   }
+  /// The largest (arrival - stamp) - offset() seen [s]; 0 before the first stamp. reset() keeps it.
+  double max_delay_s() const noexcept { return max_delay_s_; }
 
  private:
   int block_;
   bool have_ = false;
   int n_ = 0;
   double prev_min_ = 0.0, cur_min_ = 0.0;
+  double max_delay_s_ = 0.0;
 };
 
 /// The drives' positions as latched at each SYNC, for the last kCapacity CAN cycles.

@@ -30,6 +30,10 @@ struct StreamConfig {
   double rate_hz = 0.0;            ///< at most this rate of the source's stamps (0: every record) [Hz]
   bool average = false;            ///< each period's records averaged (same peak counts), not the newest alone
   double time_scale = 1.0;         ///< physical seconds per wall second
+  /// The stream thread's SCHED_FIFO priority (0: SCHED_OTHER). It hands the real-time loop its
+  /// samples, so on a loaded host a SCHED_OTHER thread delivers them late (seen: 46 ms of wall
+  /// time on this 2-core VM with both cores busy; docs/bench.md, Threads). Below the loop's: it must never preempt the control cycle.
+  int priority = 0;
   DatagramLimits limits;
   /// Throws std::invalid_argument naming interrogator.<key> and the allowed range.
   void validate() const;
@@ -72,6 +76,7 @@ class StreamClient final : public SampleSource {
   std::unique_ptr<rt::SpscRing<Item>> ring_;
   std::atomic<bool> stop_{false}, connected_{false};
   std::thread thread_;
+  std::string sched_;  // the stream thread's scheduling, as set (or refused), for describe()
   // The stream thread's own.
   std::vector<std::uint8_t> buf_;
   ReceiverCounters mine_;
