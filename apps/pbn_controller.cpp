@@ -19,6 +19,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <iostream>
 #include <string>
 #include <thread>
@@ -109,14 +110,27 @@ std::string metrics_json(const pbn::BenchMetrics& m, const pbn::BenchController&
   pbn::JsonWriter w;
   w.begin_object().string("state", pbn::to_string(c.state())).integer("exit_code", c.exit_code());
   w.string("curvature_feedback", pbn::to_string(cfg.mission.run.curvature_feedback));
-  w.fixed("mean_mm", m_to_mm(d.mean_m), 6).fixed("std_mm", m_to_mm(d.std_m), 6).fixed("max_mm", m_to_mm(d.max_m), 6);
-  w.fixed("time_mean_mm", m_to_mm(tw.mean_m), 6).fixed("time_std_mm", m_to_mm(tw.std_m), 6).fixed("time_max_mm", m_to_mm(tw.max_m), 6);
+  // Target mode has no path: the errors along it are null, target_mm is the tip's distance to the target.
+  const double path_only = c.target_mode() ? std::numeric_limits<double>::quiet_NaN() : 1.0;
+  w.string("mode", c.target_mode() ? "target" : "path");
+  w.fixed("mean_mm", path_only * m_to_mm(d.mean_m), 6).fixed("std_mm", path_only * m_to_mm(d.std_m), 6);
+  w.fixed("max_mm", path_only * m_to_mm(d.max_m), 6).fixed("time_mean_mm", path_only * m_to_mm(tw.mean_m), 6);
+  w.fixed("time_std_mm", path_only * m_to_mm(tw.std_m), 6).fixed("time_max_mm", path_only * m_to_mm(tw.max_m), 6);
   w.fixed("target_mm", m_to_mm(m.final_e_m), 6).fixed("goal_distance_mm", m_to_mm(m.goal_distance_m), 6);
   w.fixed("depth_mm", m_to_mm(m.depth_m), 4).fixed("duration_s", m.duration_s, 3).fixed("programming_s", m.programming_s, 3);
   w.fixed("advance_s", m.advance_s, 3).fixed("held_s", m.held_s, 3).integer("cycles", m.cycles).integer("llc_ticks", m.llc_ticks);
   w.integer("saturated_ticks", m.saturated_ticks).integer("holds", m.holds).integer("guard_rejections", m.guard_rejections);
   w.integer("recoveries", m.recoveries).integer("runs", m.runs).integer("retracts", m.retracts);
   w.fixed("sample_max_delay_ms", pbn::units::s_to_ms(m.sample_max_delay_s), 3);
+  if (c.target_mode())
+    w.begin_object("targets")
+        .integer("received", static_cast<long long>(m.targets.received))
+        .integer("accepted", static_cast<long long>(m.targets.accepted))
+        .integer("not_finite", static_cast<long long>(m.targets.not_finite))
+        .integer("out_of_range", static_cast<long long>(m.targets.out_of_range))
+        .integer("out_of_order", static_cast<long long>(m.targets.out_of_order))
+        .integer("dropped", static_cast<long long>(m.targets.dropped))
+        .end_object();
   w.boolean("stopped_by_rule", m.stopped_by_rule).fixed("fault_t_s", m.fault_t_s, 4).fixed("safe_t_s", m.safe_t_s, 4);
   w.string("fault", fault ? c.fault_message() : "").integer("samples", d.samples).integer("time_samples", tw.samples);
   // A stream's records count as datagrams; the last six are the streams' own (0 for the datagram).
@@ -393,6 +407,7 @@ static int run(int argc, char** argv) {
     bus = pbn::can::open_bus(cfg.bus);
     open_sensing_io(cfg, "pbn-controller", log, out, quiet, ring, rx, pub);
     bench.configure(cfg, *bus, *rx, ring);
+    if (bench.target_mode()) pub->feed_targets(bench.target_input());  // the target from PBN_TARGET
   } catch (const std::exception& e) {
     std::fprintf(stderr, "pbn-controller: %s\n", e.what());
     return pbn::exit_code::kConfig;

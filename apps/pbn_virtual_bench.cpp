@@ -9,10 +9,14 @@
 // SPEC = KIND[:ARG[:ARG]]@t=SECONDS | @depth=MM (docs/bench.md):
 //   drive-fault:SEG[:EMCY_HEX]  heartbeat-loss:SEG  interrogator-silence[:S]  bus-off[:S]
 //   loss:P  malformed:P  bad-peak:P (one peak of a sample NaN)  connection-drop[:S] (TCP: the client cut off; for S s no connection taken)
+//   target-silence[:S] (target mode: no reading on PBN_TARGET for S s)
+// Target mode (the scenario's [target]): the moving target is published on PBN_TARGET at
+// virtual_bench.target_hz, as an imaging system would observe it.
 
 #include <time.h>
 
 #include <atomic>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <fstream>
@@ -20,6 +24,7 @@
 #include <string>
 #include <vector>
 
+#include "pbn/bench/telemetry.hpp"
 #include "pbn/virtual_bench/virtual_bench.hpp"
 #include "pbn/rt/executive.hpp"
 #include "pbn/units.hpp"
@@ -88,10 +93,12 @@ int main(int argc, char** argv) {
   pbn::BenchConfig cfg;
   std::unique_ptr<pbn::can::Bus> bus;
   std::unique_ptr<pbn::VirtualBench> vb;
+  std::unique_ptr<pbn::TargetSender> target;
   try {
     cfg = pbn::load_bench_config(config);
     bus = pbn::can::open_bus(cfg.virtual_bus);
     vb = std::make_unique<pbn::VirtualBench>(cfg, *bus, imp, faults);
+    if (vb->target_mode()) target = std::make_unique<pbn::TargetSender>(cfg.lcm.url);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "pbn-virtual-bench: %s\n", e.what());
     return 2;
@@ -114,6 +121,7 @@ int main(int argc, char** argv) {
     t = static_cast<double>(now - t0) * 1e-9 * cfg.time_scale;
     if (g_stop.load() || t > max_s) return false;
     vb->step(t);
+    if (target && vb->target_due(t)) target->send(vb->target_m().x(), vb->target_m().y(), vb->target_m().z());
     return vb->controller_silence_s(t) <= 1.0;
   });
   if (!quiet)
@@ -135,14 +143,22 @@ int main(int argc, char** argv) {
   if (!out.empty()) {
     std::ofstream(out + "/virtual_bench_metrics.json") << js;
     std::ofstream csv(out + "/truth.csv");
-    csv << "t_s,depth_mm,tip_x_mm,tip_y_mm,tip_z_mm,e_pos_true_mm\n";
-    for (const pbn::TruthRow& r : vb->truth())
+    // e_pos_true_mm: to the path, or in target mode to the target (whose columns are empty in path mode).
+    csv << "t_s,depth_mm,tip_x_mm,tip_y_mm,tip_z_mm,e_pos_true_mm,target_x_mm,target_y_mm,target_z_mm\n";
+    for (const pbn::TruthRow& r : vb->truth()) {
       csv << r.t_s << ',' << m_to_mm(r.depth_m) << ',' << m_to_mm(r.tip_m.x()) << ',' << m_to_mm(r.tip_m.y()) << ',' << m_to_mm(r.tip_m.z())
-          << ',' << m_to_mm(r.e_pos_m) << '\n';
-    std::ofstream ref(out + "/reference.csv");
+          << ',' << m_to_mm(r.e_pos_m);
+      for (int i = 0; i < 3; ++i) {
+        csv << ',';
+        if (std::isfinite(r.target_m(i))) csv << m_to_mm(r.target_m(i));
+      }
+      csv << '\n';
+    }
+    std::ofstream ref(out + "/reference.csv");  // target mode: the header alone
     ref << "x_mm,y_mm,z_mm\n";
-    for (std::size_t i = 0; i < vb->path().size(); ++i)
-      ref << m_to_mm(vb->path().point(i).x()) << ',' << m_to_mm(vb->path().point(i).y()) << ',' << m_to_mm(vb->path().point(i).z()) << '\n';
+    for (std::size_t i = 0; vb->path() != nullptr && i < vb->path()->size(); ++i)
+      ref << m_to_mm(vb->path()->point(i).x()) << ',' << m_to_mm(vb->path()->point(i).y()) << ',' << m_to_mm(vb->path()->point(i).z())
+          << '\n';
     std::ofstream ev(out + "/virtual_bench_events.txt");
     for (const auto& s : vb->events()) ev << s << '\n';
   }

@@ -114,6 +114,8 @@ pbn_add_library(bench
     bench/telemetry_pack.cpp
     bench/bench_controller.cpp
     bench/bench_recovery.cpp
+    bench/bench_target.cpp
+    bench/target_input.cpp
     bench/drives_only.cpp
     bench/telemetry.cpp
     bench/replay.cpp

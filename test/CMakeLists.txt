@@ -49,7 +49,7 @@ pbn_add_test(simulator pbn::sim)
 # ---- the bench, end to end: two processes over real sockets (test/e2e/bench_e2e.py) ----
 set(PBN_E2E_CASES table2 gain-high gain-low datagram-loss malformed-burst interrogator-gap drive-fault heartbeat-loss interrogator-silence bus-off
                    controller-freeze hyperion illumisense hyperion-drop illumisense-malformed hyperion-silence drive-fault-reset
-                   retract-rerun)
+                   retract-rerun moving-target)
 set(port 48000)
 foreach(case ${PBN_E2E_CASES})
   add_test(NAME Bench.EndToEnd.${case}

@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <fstream>
+#include <iterator>
 
 #include "alloc_counter.hpp"
 #include "pbn/bench/bench_controller.hpp"
@@ -47,9 +49,17 @@ struct InProcessBench {
   // Both sides advance 1 ms; the telemetry ring is drained as the publisher thread would.
   int vb_period_stride = 1;         ///< the virtual bench's host runs one period in this many
   std::vector<std::string> events;  ///< "code: text" of every event, as the publisher would print it
+  std::int64_t target_sequence = 0;
   bool step() {
     t += 1e-3;
     if (cycles % vb_period_stride == 0) vb->step(t);
+    if (vb->target_due(t)) {  // target mode: the moving target, as PBN_TARGET's handler posts it
+      TargetReading r;
+      r.position_m = vb->target_m();
+      r.sequence = ++target_sequence;
+      r.utime = static_cast<std::int64_t>(t * 1e6);
+      (void)bench.target_input().post(r);
+    }
     bool go;
     {
       test::AllocationScope scope;
@@ -150,17 +160,25 @@ TEST(BenchController, LcmMayPauseAndAbortButNotStartUnlessTheConfigurationSaysSo
   EXPECT_EQ(b.bench.exit_code(), exit_code::kAborted) << "and may abort";
 }
 
-TEST(BenchController, HoldsOnStaleInterrogatorDataAndResumesWhereItStopped) {
-  InProcessBench b(47610, {parse_virtual_fault("interrogator-silence:0.4@depth=3")});
+namespace {
+/// A silence injected at 3 mm: the needle holds, nothing moves for watch_s, then the readings
+/// come back and the insertion goes on to 5 mm, with one hold.
+void holds_still_then_goes_on(InProcessBench& b, double watch_s) {
   ASSERT_TRUE(b.run_until(BenchState::kHolding, 60.0)) << to_string(b.bench.state()) << ": " << b.bench.fault_message();
   const double held_at = b.vb->plant().depth_m();
-  b.run_until(BenchState::kDone, 0.2);
+  b.run_until(BenchState::kDone, watch_s);
   EXPECT_NEAR(b.vb->plant().depth_m(), held_at, 20e-6) << "nothing moves on stale data";
   b.bench.set_stop_depth(5e-3);
   while (b.step()) {
   }
   EXPECT_EQ(b.bench.state(), BenchState::kDone) << b.bench.fault_message();
   EXPECT_EQ(b.bench.metrics().holds, 1);
+}
+}  // namespace
+
+TEST(BenchController, HoldsOnStaleInterrogatorDataAndResumesWhereItStopped) {
+  InProcessBench b(47610, {parse_virtual_fault("interrogator-silence:0.4@depth=3")});
+  holds_still_then_goes_on(b, 0.2);
 }
 
 TEST(BenchController, TheVirtualDrivesKeepMovingWhileTheirOwnHostSkipsPeriods) {
@@ -546,4 +564,53 @@ TEST(BenchController, RetareInReadyTakesTheStraightNeedlesReferencesAgain) {
   while (b.step()) {
   }
   EXPECT_EQ(b.bench.exit_code(), exit_code::kAborted);
+}
+
+namespace {
+// Section VI.C's moving target (scenarios/target-hitting.toml) on the virtual bench.
+void target_mode(BenchConfig& c) {
+  std::ifstream in(std::string(PBN_SOURCE_DIR) + "/config/virtual-bench.toml");
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string from = "scenarios/paper-ladrc.toml";
+  text.replace(text.find(from), from.size(), "scenarios/target-hitting.toml");
+  c = parse_bench_config(text, "virtual-bench.toml", std::string(PBN_SOURCE_DIR) + "/config");
+}
+}  // namespace
+
+TEST(BenchController, InTargetModeItHitsTheMovingTargetReadOnItsChannelWithoutAllocating) {
+  // Section VI.C on the virtual bench: the target starts 110 mm ahead and moves by a fifth of the
+  // tip's advance at 20 deg; the controller reads it as PBN_TARGET's handler posts it (20 Hz).
+  InProcessBench b(47780, {}, {}, -1.0, target_mode);
+  ASSERT_TRUE(b.bench.target_mode());
+  ASSERT_TRUE(b.run_until(BenchState::kReady, 5.0)) << to_string(b.bench.state()) << ": " << b.bench.fault_message();
+  b.count = true;
+  while (b.step()) {
+  }
+  ASSERT_EQ(b.bench.state(), BenchState::kDone) << b.bench.fault_message();
+  EXPECT_TRUE(b.bench.metrics().stopped_by_rule) << "the target reached the tip's normal plane";
+  EXPECT_EQ(b.cycle_allocations, 0u) << "over " << b.cycles << " cycles";
+  const TargetCounts n = b.bench.metrics().targets;
+  EXPECT_GT(n.accepted, 2000u) << "20 Hz for the whole run";
+  EXPECT_EQ(n.accepted, n.received);
+  EXPECT_GT((b.vb->target_m() - b.cfg.mission.target.start_m).norm(), 20e-3) << "it moved about 22 mm";
+  // Hit: the true tip where the target truly is (the simulator: 0.017 mm mean over 20 seeds).
+  EXPECT_LT((b.vb->plant().tip().p - b.vb->target_m()).norm(), 0.1e-3);
+  EXPECT_LT(b.bench.metrics().final_e_m, 0.1e-3) << "the reconstructed tip at the last reading";
+}
+
+TEST(BenchController, InTargetModeAStaleTargetHoldsTheNeedleAndASilentOneFaults) {
+  {
+    // Readings gone for 1 s: older than target.freshness_ms (0.5 s), so the needle holds.
+    InProcessBench b(47790, {parse_virtual_fault("target-silence:1.0@depth=3")}, {}, -1.0, target_mode);
+    holds_still_then_goes_on(b, 0.3);
+    EXPECT_TRUE(has_event(b, "target-stale"));
+    EXPECT_FALSE(has_event(b, "interrogator-stale")) << "the hold names the input that went stale";
+  }
+  InProcessBench b(47800, {parse_virtual_fault("target-silence@depth=3")}, {}, -1.0, target_mode);
+  while (b.step()) {
+  }
+  EXPECT_EQ(b.bench.state(), BenchState::kFault);
+  EXPECT_EQ(b.bench.exit_code(), exit_code::kFaultSafe);
+  EXPECT_TRUE(has_event(b, "target-silent"));
+  EXPECT_NE(b.bench.fault_message().find("no valid target reading on PBN_TARGET"), std::string::npos) << b.bench.fault_message();
 }

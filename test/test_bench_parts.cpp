@@ -6,7 +6,10 @@
 #include <lcm/lcm-cpp.hpp>
 
 #include <algorithm>
+#include <chrono>
+#include <cmath>
 #include <cstdio>
+#include <thread>
 #include <vector>
 #include <fstream>
 #include <string>
@@ -22,6 +25,7 @@
 #include "pbn/bench/sample_alignment.hpp"
 #include "pbn/bench/setpoint_profile.hpp"
 #include "pbn/bench/tare_mailbox.hpp"
+#include "pbn/bench/target_input.hpp"
 #include "pbn/bench/telemetry_pack.hpp"
 #include "pbn/event_t.hpp"
 #include "pbn/json_writer.hpp"
@@ -600,6 +604,110 @@ TEST(TelemetryPublisher, FormatsEventsOffTheRealTimeThreadIntoTheLcmLog) {
   }
   EXPECT_EQ(events, 1);
   EXPECT_EQ(stats, 1);
+}
+
+}  // namespace
+}  // namespace pbn
+
+namespace pbn {
+namespace {
+TargetReading reading(double x_mm, double y_mm, double z_mm, std::int64_t sequence, std::int64_t utime = 0) {
+  TargetReading r;
+  r.position_m = Eigen::Vector3d(x_mm, y_mm, z_mm) * 1e-3;
+  r.sequence = sequence;
+  r.utime = utime;
+  return r;
+}
+
+TEST(TargetInput, RefusesANonFiniteAFarAndAnOutOfOrderReadingAndTheLoopTakesTheNewest) {
+  TargetInput in;
+  TargetInputConfig cfg;
+  cfg.max_distance_m = 0.2;
+  in.configure(cfg);
+  EXPECT_FALSE(in.have());
+  EXPECT_FALSE(in.fresh(0.0));
+  EXPECT_EQ(in.post(reading(0, 0, 110, 1)), TargetRefusal::kNone);
+  EXPECT_EQ(in.post(reading(2, 0, 110, 2)), TargetRefusal::kNone);
+  EXPECT_EQ(in.post(reading(std::nan(""), 0, 110, 3)), TargetRefusal::kNotFinite);
+  EXPECT_EQ(in.post(reading(0, 0, 250, 4)), TargetRefusal::kOutOfRange) << "250 mm from the entry, limit 200 mm";
+  EXPECT_EQ(in.post(reading(9, 9, 90, 2)), TargetRefusal::kOutOfOrder) << "a duplicate sequence number";
+  ASSERT_TRUE(in.poll(1.0));
+  EXPECT_NEAR(in.position_m().x(), 2e-3, 1e-15) << "the newest accepted, the refused ones never reach the loop";
+  EXPECT_TRUE(in.fresh(1.0 + cfg.freshness_s));
+  EXPECT_FALSE(in.fresh(1.0 + cfg.freshness_s + 1e-3)) << "older than target.freshness_ms: the needle holds";
+  EXPECT_DOUBLE_EQ(in.silent_s(4.0, 0.0), 3.0);
+  EXPECT_FALSE(in.poll(1.1)) << "nothing new";
+  const TargetCounts n = in.counts();
+  EXPECT_EQ(n.received, 5u);
+  EXPECT_EQ(n.accepted, 2u);
+  EXPECT_EQ(n.not_finite, 1u);
+  EXPECT_EQ(n.out_of_range, 1u);
+  EXPECT_EQ(n.out_of_order, 1u);
+}
+
+TEST(TargetInput, ASourceThatRestartsItsSequenceIsFollowedOnceItsClockHasMovedOn) {
+  TargetInput in;
+  in.configure(TargetInputConfig{});
+  EXPECT_EQ(in.post(reading(0, 0, 100, 500, 10'000'000)), TargetRefusal::kNone);
+  EXPECT_EQ(in.post(reading(0, 0, 100, 1, 10'500'000)), TargetRefusal::kOutOfOrder) << "within 1 s: a reordered datagram";
+  EXPECT_EQ(in.post(reading(0, 1, 100, 1, 12'000'000)), TargetRefusal::kNone) << "2 s later from 1: the source restarted";
+  EXPECT_EQ(in.post(reading(0, 2, 100, 2, 12'050'000)), TargetRefusal::kNone);
+}
+
+TEST(TargetInput, TheConfigurationNamesTheKeyAndItsRange) {
+  TargetInputConfig c;
+  c.freshness_s = 0.0;
+  EXPECT_THROW(c.validate(), std::invalid_argument);
+  try {
+    c.freshness_s = 0.5, c.silence_fault_s = 0.4;
+    c.validate();
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("target.silence_fault_s"), std::string::npos) << e.what();
+  }
+  const std::string head = "scenario = \"../scenarios/target-hitting.toml\"\n[drives]\nmax_speed_mm_s = 8\n";
+  const std::string dir = std::string(PBN_SOURCE_DIR) + "/config";
+  const BenchConfig t = parse_bench_config(head, "b.toml", dir);
+  EXPECT_TRUE(t.mission.target.enabled) << "the bench takes target mode";
+  EXPECT_NEAR(t.target.freshness_s, 0.5, 1e-12);
+  const std::string near = bench_config_error(head + "[target]\nmax_distance_mm = 50\n");
+  EXPECT_NE(near.find("the scenario's target starts 110 mm from the needle's start, beyond target.max_distance_mm = 50"), std::string::npos)
+      << near;
+  const std::string no_lcm = bench_config_error(head + "[lcm]\nurl = \"\"\n");
+  EXPECT_NE(no_lcm.find("lcm.url must be set"), std::string::npos) << no_lcm;
+}
+
+TEST(TargetInput, PostAndPollAllocateNothing) {
+  TargetInput in;
+  in.configure(TargetInputConfig{});
+  test::AllocationScope scope;
+  for (int k = 1; k <= 1000; ++k) {
+    (void)in.post(reading(0, 0.01 * k, 100, k));
+    (void)in.poll(0.001 * k);
+  }
+  EXPECT_EQ(scope.count(), 0u);
+  EXPECT_TRUE(in.have());
+}
+
+TEST(TargetChannel, ReadingsSentOnPbnTargetOverMulticastReachTheLoopThroughThePublishersThread) {
+  const std::string url = "udpm://239.255.76.67:47810?ttl=0";
+  TelemetryRing ring(64);
+  TelemetryPublisher pub(ring, url, "", false);
+  TargetInput in;
+  in.configure(TargetInputConfig{});
+  pub.feed_targets(in);
+  pub.start();
+  TargetSender sender(url);
+  for (int k = 0; k < 200 && !in.poll(0.0); ++k) {  // multicast may take a moment to join
+    sender.send(0.001, 0.002, 0.1);
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  pub.stop();
+  ASSERT_TRUE(in.have());
+  EXPECT_DOUBLE_EQ(in.position_m().y(), 0.002);
+  EXPECT_DOUBLE_EQ(in.position_m().z(), 0.1);
+  EXPECT_GE(in.counts().accepted, 1u);
+  EXPECT_EQ(in.counts().out_of_order, 0u) << "the sender's sequence numbers increase";
 }
 
 }  // namespace

@@ -16,8 +16,9 @@ using units::mm_to_m;
 BenchConfig parse_bench_config(const std::string& text, const std::string& name, const std::string& base_dir) {
   const toml::table root = config::parse_toml(text, name);
   Reader r(root, name);
-  r.check_keys(root, "",
-               {"scenario", "time_scale", "executive", "can", "drives", "interrogator", "lcm", "safety", "operator", "virtual_bench"});
+  r.check_keys(
+      root, "",
+      {"scenario", "time_scale", "executive", "can", "drives", "interrogator", "lcm", "safety", "operator", "target", "virtual_bench"});
   BenchConfig c;
   c.file = name;
   std::string scen;
@@ -25,7 +26,6 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
     r.fail(nullptr, "'scenario' (the scenario file with the controller, path and sensor) is required");
   c.scenario_file = scen.empty() || scen[0] == '/' ? scen : base_dir + "/" + scen;
   c.mission = load_mission(c.scenario_file);
-  if (c.mission.target.enabled) r.fail(root.get("scenario"), "scenario: the bench follows a [path]; target mode is simulator-only");
   r.number(&root, "", "time_scale", c.time_scale, 1.0, 20.0);
   // The simulator's virtual FBG at the tip has no bench counterpart: the gain-and-bias fit
   // (GainBiasEstimator) stands in for "potential" (docs/bench.md); the controller says so.
@@ -220,7 +220,7 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
   c.virtual_bench.interrogator_protocol = c.interrogator_protocol;  // by default the instrument speaks what the controller reads
   if (const toml::table* t =
           r.table("virtual_bench", {"interrogator_target", "interrogator_source", "interrogator_protocol", "interrogator_hz",
-                                    "lag_time_constant_ms", "boot_time_ms", "supports_csp", "rate_hz"})) {
+                                    "lag_time_constant_ms", "boot_time_ms", "supports_csp", "rate_hz", "target_hz"})) {
     std::string proto;
     if (r.string(t, "virtual_bench", "interrogator_protocol", proto, {"pbn", "hyperion", "illumisense"}))
       (void)interrogator::parse_protocol(proto, c.virtual_bench.interrogator_protocol);
@@ -231,7 +231,24 @@ BenchConfig parse_bench_config(const std::string& text, const std::string& name,
     if (r.number(t, "virtual_bench", "boot_time_ms", v, 0.0, 60000.0)) c.virtual_bench.boot_time_s = units::ms_to_s(v);
     r.boolean(t, "virtual_bench", "supports_csp", c.virtual_bench.supports_csp);
     r.number(t, "virtual_bench", "rate_hz", c.virtual_bench.rate_hz, 100.0, 20000.0);
+    r.number(t, "virtual_bench", "target_hz", c.virtual_bench.target_hz, 0.1, 1000.0);
   }
+  // Target mode's readings (PBN_TARGET): their freshness and range (docs/bench.md, "Target mode").
+  c.target.origin_m = c.mission.start_pose().block<3, 1>(0, 3);
+  if (const toml::table* t = r.table("target", {"freshness_ms", "silence_fault_s", "max_distance_mm"})) {
+    if (r.number(t, "target", "freshness_ms", v, 1.0, 60000.0)) c.target.freshness_s = units::ms_to_s(v);
+    r.number(t, "target", "silence_fault_s", c.target.silence_fault_s, 0.01, 600.0);
+    if (r.number(t, "target", "max_distance_mm", v, 1.0, 2000.0)) c.target.max_distance_m = mm_to_m(v);
+  }
+  if (c.mission.target.enabled && c.lcm.url.empty())
+    r.fail(root.get("lcm"),
+           "the scenario's [target] puts the bench in target mode, which reads the target on PBN_TARGET: lcm.url must be set");
+  if (c.target.silence_fault_s <= c.target.freshness_s)
+    r.fail(root.get("target"), "target.silence_fault_s must exceed target.freshness_ms");
+  if (c.mission.target.enabled && (c.mission.target.start_m - c.target.origin_m).norm() > c.target.max_distance_m)
+    r.fail(root.get("target"),
+           "the scenario's target starts " + Reader::fmt(units::m_to_mm((c.mission.target.start_m - c.target.origin_m).norm())) +
+               " mm from the needle's start, beyond target.max_distance_mm = " + Reader::fmt(units::m_to_mm(c.target.max_distance_m)));
   if (c.executive.rate_hz < c.can_cycle_hz) r.fail(root.get("can"), "can.cycle_hz must not exceed executive.rate_hz");
   if (c.executive.rate_hz * c.time_scale > 20000.0)
     r.fail(root.get("time_scale"), "executive.rate_hz x time_scale = " + Reader::fmt(c.executive.rate_hz * c.time_scale) +

@@ -17,7 +17,11 @@ void BenchController::configure(const BenchConfig& cfg, can::Bus& bus, interroga
                                 const ReferenceWavelengths* reference) {
   cfg_ = cfg;
   const Mission& sc = cfg_.mission;
-  path_.emplace(sc.build_path());
+  target_mode_ = sc.target.enabled;  // Section VI.C: the goal is the target read on PBN_TARGET (bench_target.cpp)
+  if (!target_mode_) path_.emplace(sc.build_path());
+  const ReferencePath* path = target_mode_ ? nullptr : &*path_;
+  target_.configure(cfg_.target);
+  predictor_ = TargetPredictor(sc.target.prediction);
   model_.configure(sc.controller.needle);
   ReferenceWavelengths ref = reference ? *reference : ReferenceWavelengths::nominal(sc.sensor);
   if (!reference && !sc.reference_file.empty()) ref = ReferenceWavelengths::load(sc.reference_file, sc.sensor);
@@ -25,7 +29,7 @@ void BenchController::configure(const BenchConfig& cfg, can::Bus& bus, interroga
   pipe_.configure(sc.sensor, ref, sc.start_pose());
   tare_.configure(sc.sensor, cfg_.watchdog.tare_samples);
   feedback_.configure(sc.run.curvature_feedback, model_, sc.run.residual_alpha, sc.run.adaptive, pipe_);
-  seq_.configure(sc.controller, &*path_, sc.cycle_rules(&*path_), feedback_);
+  seq_.configure(sc.controller, path, sc.cycle_rules(path), feedback_);
   guard_.configure(model_, cfg_.command_guard());
   profile_.configure(seq_.controller().programmer(), sc.controller.programming.nu_all_mps, cfg_.safety.position_tolerance_m,
                      cfg_.safety.settle_timeout_s);
@@ -102,9 +106,10 @@ void BenchController::on_sample(double t) noexcept {
   const ShapeEstimate& e = pipe_.update(sample_, depths, t - t_begin_s_);
   feedback_.on_estimate(e);
   sink_.put(TelemetryRecord::kPeaks, t, state_, [&](TelemetryRecord& r) { telemetry::pack_peaks(r.peaks, sample_, depths); });
-  // Metrics: the reconstructed tip's distance to the path (Table III's e_pos).
-  const double e_pos = path_->closest_point(e.tip_pose.block<3, 1>(0, 3)).distance_m;
+  // Metrics: the reconstructed tip's distance to the path (Table III's e_pos), or to the target.
+  const double e_pos = tip_error_m(e.tip_pose.block<3, 1>(0, 3));
   metrics_.final_e_m = e_pos;
+  if (target_mode_) return;  // no path to be off: the no-go zones and the depth limits still hold
   // Tracking-error supervision: a needle off its path is stopped, whatever its loop believes.
   if (e_pos > cfg_.safety.max_tracking_error_m && (state_ == BenchState::kProgramming || state_ == BenchState::kAdvancing)) {
     fault(t, "tracking-error",
@@ -119,7 +124,7 @@ void BenchController::push_controller(double t, DecisionKind kind) noexcept {
   TelemetryRecord* r = sink_.claim(TelemetryRecord::kController, t, state_);
   if (r == nullptr) return;
   const double from = depth_m_, to = depth_m_ + seq_.last_start().advance_m;
-  telemetry::pack_controller(r->controller, kind, seq_, {&s_cmd_m_, &l_set_m_, metrics_.final_e_m, from, to});
+  telemetry::pack_controller(r->controller, kind, seq_, {&s_cmd_m_, &l_set_m_, &goal_m_, &aim_m_, metrics_.final_e_m, from, to});
   sink_.commit();
 }
 
@@ -150,6 +155,7 @@ void BenchController::home(double t) noexcept {
   sink_.put(TelemetryRecord::kReference, t, state_,
             [&](TelemetryRecord& r) { telemetry::pack_reference(r.reference, cfg_.mission.sensor, pipe_.assigner().reference()); });
   seq_.reset(pipe_.estimate().tip_curvature);  // a new insertion (after a retract too): no bend, no counts
+  predictor_.reset();
   s_cmd_m_ = actual_distal();
   guard_.reset(s_cmd_m_, t);
   if (ts == TareState::kDone)
@@ -161,9 +167,10 @@ void BenchController::home(double t) noexcept {
 
 void BenchController::start_cycle(double t) noexcept {
   const Eigen::Matrix4d pose = pipe_.estimate().tip_pose;
-  const Eigen::Vector3d goal = path_->end();
   const double lead = s_cmd_m_.maxCoeff();
-  const CycleStart& cs = seq_.start(pose, goal, lead);  // the stop rule, then Algorithm 1
+  choose_goal(pose, lead);  // the path's end, or the target and its prediction
+  const Eigen::Vector3d& goal = goal_m_;
+  const CycleStart& cs = seq_.start(pose, goal, lead, target_mode_ ? &aim_m_ : nullptr);  // the stop rule, then Algorithm 1
   if (cs.done()) {
     metrics_.stopped_by_rule = cs.stop == CycleStop::kGoalReached;
     metrics_.goal_distance_m = (pose.block<3, 1>(0, 3) - goal).norm();
@@ -251,9 +258,12 @@ void BenchController::hold(double t, bool paused) noexcept {
   ++metrics_.holds;
   if (paused)
     sink_.event(t, state_, Severity::kWarning, "paused", "operator pause; holding");
-  else
+  else if (!have_sample_ || t - last_sample_t_s_ > cfg_.watchdog.freshness_s)
     sink_.event(t, state_, Severity::kWarning, "interrogator-stale", "no valid interrogator sample for %.0f ms; holding",
                 s_to_ms(t - last_sample_t_s_));
+  else
+    sink_.event(t, state_, Severity::kWarning, "target-stale", "no valid target reading for %.0f ms (target.freshness_ms); holding",
+                s_to_ms(target_.silent_s(t, t_state_s_)));
   enter(BenchState::kHolding, t);
 }
 
@@ -306,6 +316,7 @@ bool BenchController::cycle(double t) noexcept {
     have_sample_ = true;
     on_sample(t);
   }
+  (void)target_.poll(t);  // target mode: the newest reading from PBN_TARGET
   // Supervision: drive faults, interrogator silence, the operator's abort.
   if (!terminal(state_)) {
     if (net_.any_fault()) {
@@ -328,7 +339,8 @@ bool BenchController::cycle(double t) noexcept {
     }
   }
 
-  const bool fresh = have_sample_ && t - last_sample_t_s_ <= cfg_.watchdog.freshness_s;
+  supervise_target(t);
+  const bool fresh = have_sample_ && t - last_sample_t_s_ <= cfg_.watchdog.freshness_s && (!target_mode_ || target_.fresh(t));
   switch (state_) {
     case BenchState::kConnect:
       if (net_.all_operational()) {

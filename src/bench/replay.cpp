@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <memory>
+#include <optional>
 #include <stdexcept>
 
 #include "pbn/bench/run_record.hpp"
@@ -16,6 +17,7 @@
 #include "pbn/run_record_t.hpp"
 #include "pbn/sensing/pipeline.hpp"
 #include "pbn/control/insertion_cycle.hpp"
+#include "pbn/control/target_prediction.hpp"
 #include "pbn/sensing/curvature_feedback.hpp"
 
 namespace pbn {
@@ -58,7 +60,13 @@ ReplayReport replay_log(const BenchConfig& cfg, const std::string& file) {
   lcm::LogFile log(file, "r");
   if (!log.good()) throw std::runtime_error(file + ": cannot read the LCM log");
   const Mission& sc = cfg.mission;
-  const ReferencePath path = sc.build_path();
+  // Target mode (the scenario's [target]): no path; each cycle's goal is the target reading the
+  // controller logged with its guidance step, and the aim is predicted again from it.
+  const bool target_mode = sc.target.enabled;
+  std::optional<ReferencePath> path;
+  if (!target_mode) path.emplace(sc.build_path());
+  const ReferencePath* path_ptr = target_mode ? nullptr : &*path;
+  TargetPredictor predictor(sc.target.prediction);
   // The same objects as the bench controller: the pipeline, the feedback and the cycle.
   PbnModel model;
   model.configure(sc.controller.needle);
@@ -66,9 +74,9 @@ ReplayReport replay_log(const BenchConfig& cfg, const std::string& file) {
   pipe->configure(sc.sensor, ReferenceWavelengths::nominal(sc.sensor), sc.start_pose());
   SensedCurvatureFeedback feedback;
   feedback.configure(sc.run.curvature_feedback, model, sc.run.residual_alpha, sc.run.adaptive, *pipe);
-  const CycleRules rules = sc.cycle_rules(&path);
+  const CycleRules rules = sc.cycle_rules(path_ptr);
   auto seq = std::make_unique<InsertionCycle>();
-  seq->configure(sc.controller, &path, rules, feedback);
+  seq->configure(sc.controller, path_ptr, rules, feedback);
   bool advancing = false;
   auto four = [](const double* v) {
     Offsets o;
@@ -110,6 +118,7 @@ ReplayReport replay_log(const BenchConfig& cfg, const std::string& file) {
       pipe->reset();
       feedback.reset();
       seq->reset(pipe->estimate().tip_curvature);
+      predictor.reset();
       advancing = false;
     } else if (ev->channel == channel::kPeaks) {
       pbn::fbg_peaks_t m;
@@ -150,7 +159,11 @@ ReplayReport replay_log(const BenchConfig& cfg, const std::string& file) {
         case pbn::controller_state_t::KIND_GUIDE: {
           if (advancing) seq->end_advance();
           advancing = false;
-          const CycleStart& cs = seq->start(pipe->estimate().tip_pose, path.end(), sd.maxCoeff());  // Algorithm 1 again
+          const Eigen::Matrix4d& pose = pipe->estimate().tip_pose;
+          const Eigen::Vector3d goal = target_mode ? Eigen::Vector3d(m.goal_m[0], m.goal_m[1], m.goal_m[2]) : path->end();
+          const Eigen::Vector3d aim = target_mode ? predictor.aim(goal, pose.block<3, 1>(0, 3), sd.maxCoeff()) : goal;
+          for (int i = 0; i < 3; ++i) R.max_aim_diff = std::max(R.max_aim_diff, std::abs(aim(i) - m.aim_m[i]));
+          const CycleStart& cs = seq->start(pose, goal, sd.maxCoeff(), target_mode ? &aim : nullptr);  // Algorithm 1 again
           if (cs.done()) ++R.decision_mismatches;
           R.max_cd_diff = std::max(R.max_cd_diff, diff2(seq->cd(), m.cd_per_m));
           ++R.guides;
@@ -185,15 +198,16 @@ ReplayReport replay_log(const BenchConfig& cfg, const std::string& file) {
   }
   constexpr double kTol = 1e-9;
   R.reproduced = R.guides > 0 && R.undecodable == 0 && R.decision_mismatches == 0 && R.max_cd_diff <= kTol && R.max_c_diff <= kTol &&
-                 R.max_od_diff <= kTol && R.max_u_diff <= kTol && R.max_zeta_diff <= kTol;
+                 R.max_od_diff <= kTol && R.max_u_diff <= kTol && R.max_zeta_diff <= kTol && R.max_aim_diff <= kTol;
   char buf[768];
   std::snprintf(buf, sizeof buf,
                 "replay %s: %ld events, %ld interrogator samples, %ld guidance steps, %ld commands, %ld observer updates, %ld advances\n"
                 "  max |c^d - logged| = %.3g 1/m, max |c - logged| = %.3g 1/m, max |o^d - logged| = %.3g m, max |u - logged| = %.3g 1/m, "
-                "max |zeta - logged| = %.3g; %ld decisions differ\n"
+                "max |zeta - logged| = %.3g, max |aim - logged| = %.3g m; %ld decisions differ\n"
                 "  %s\n",
                 file.c_str(), R.events, R.samples, R.guides, R.commands, R.observes, R.advances, R.max_cd_diff, R.max_c_diff, R.max_od_diff,
-                R.max_u_diff, R.max_zeta_diff, R.decision_mismatches, R.reproduced ? "every decision reproduced" : "NOT reproduced");
+                R.max_u_diff, R.max_zeta_diff, R.max_aim_diff, R.decision_mismatches,
+                R.reproduced ? "every decision reproduced" : "NOT reproduced");
   R.summary = buf;
   R.summary += R.record.empty() ? "  no run record in the log (recorded before pbn logged one): the configuration was not checked\n"
                                 : "  recorded by " + R.record + "; its mission matches the configuration\n";

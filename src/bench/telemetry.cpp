@@ -1,5 +1,6 @@
 #include "pbn/bench/telemetry.hpp"
 #include "pbn/bench/run_record.hpp"
+#include "pbn/bench/target_input.hpp"
 #include "pbn/units.hpp"
 
 #include <lcm/lcm-cpp.hpp>
@@ -22,6 +23,7 @@
 #include "pbn/loop_stats_t.hpp"
 #include "pbn/needle_shape_t.hpp"
 #include "pbn/run_record_t.hpp"
+#include "pbn/target_t.hpp"
 
 namespace pbn {
 
@@ -36,6 +38,15 @@ struct TelemetryPublisher::Impl {
     std::lock_guard<std::mutex> g(cmd_mutex);
     command = m->command;
   }
+  TargetInput* targets = nullptr;
+  void on_target(const lcm::ReceiveBuffer*, const std::string&, const pbn::target_t* m) {
+    if (log) log->publish(channel::kTarget, m);  // the readings as received, for the record
+    TargetReading r;
+    r.position_m = Eigen::Vector3d(m->position_m[0], m->position_m[1], m->position_m[2]);
+    r.sequence = m->sequence;
+    r.utime = m->utime;
+    (void)targets->post(r);  // refusals are counted there
+  }
   template <typename M>
   void publish(const char* ch, const M& m) {
     if (bus) bus->publish(ch, &m);
@@ -44,6 +55,9 @@ struct TelemetryPublisher::Impl {
 };
 
 namespace {
+std::runtime_error cannot_open(const std::string& url) {
+  return std::runtime_error("lcm.url = \"" + url + "\": LCM could not open it (a multicast route is needed: see docs/bench.md)");
+}
 std::int64_t utime_now() {
   return std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
 }
@@ -54,8 +68,7 @@ TelemetryPublisher::TelemetryPublisher(TelemetryRing& ring, const std::string& u
   impl_->echo = echo;
   if (!url.empty()) {
     impl_->bus = std::make_unique<lcm::LCM>(url);
-    if (!impl_->bus->good())
-      throw std::runtime_error("lcm.url = \"" + url + "\": LCM could not open it (a multicast route is needed: see docs/bench.md)");
+    if (!impl_->bus->good()) throw cannot_open(url);
     impl_->bus->subscribe(channel::kCommand, &Impl::on_command, impl_.get());
   }
   if (!log_file.empty()) {
@@ -71,6 +84,30 @@ std::string TelemetryPublisher::take_command() {
   std::string c;
   c.swap(impl_->command);
   return c;
+}
+
+struct TargetSender::Impl {
+  lcm::LCM bus;
+  std::int64_t sequence = 0;
+  explicit Impl(const std::string& url) : bus(url) {}
+};
+
+TargetSender::TargetSender(const std::string& url) : impl_(new Impl(url)) {
+  if (!impl_->bus.good()) throw cannot_open(url);
+}
+TargetSender::~TargetSender() = default;
+
+void TargetSender::send(double x_m, double y_m, double z_m) {
+  pbn::target_t m;
+  m.utime = utime_now();
+  m.sequence = ++impl_->sequence;
+  m.position_m[0] = x_m, m.position_m[1] = y_m, m.position_m[2] = z_m;
+  impl_->bus.publish(channel::kTarget, &m);
+}
+
+void TelemetryPublisher::feed_targets(TargetInput& in) {
+  impl_->targets = &in;
+  if (impl_->bus) impl_->bus->subscribe(channel::kTarget, &Impl::on_target, impl_.get());
 }
 
 void TelemetryPublisher::write_csv(const std::string& dir) {
@@ -175,7 +212,7 @@ void TelemetryPublisher::start() {
               m.s_distal_m[i] = c.s[i];
               m.insertion_setpoint_m[i] = c.l_set[i];
             }
-            for (int i = 0; i < 3; ++i) m.pseudo_target_m[i] = c.pseudo[i];
+            for (int i = 0; i < 3; ++i) m.pseudo_target_m[i] = c.pseudo[i], m.goal_m[i] = c.goal[i], m.aim_m[i] = c.aim[i];
             m.e_pos_m = c.e_pos;
             m.advance_from_m = c.adv_from;
             m.advance_to_m = c.adv_to;

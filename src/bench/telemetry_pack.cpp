@@ -68,7 +68,7 @@ void pack_controller(ControllerRecord& c, DecisionKind kind, const InsertionCycl
   copy4(c.s, *ctx.s_distal_m);
   copy4(c.l_set, *ctx.l_setpoint_m);
   const Eigen::Vector3d& ps = seq.controller().last_guidance().pseudo_target;
-  for (int i = 0; i < 3; ++i) c.pseudo[i] = ps(i);
+  for (int i = 0; i < 3; ++i) c.pseudo[i] = ps(i), c.goal[i] = (*ctx.goal_m)(i), c.aim[i] = (*ctx.aim_m)(i);
   c.e_pos = ctx.e_pos_m;
   c.adv_from = ctx.advance_from_m;
   c.adv_to = ctx.advance_to_m;

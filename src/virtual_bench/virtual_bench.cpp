@@ -62,8 +62,8 @@ VirtualFault parse_virtual_fault(const std::string& spec) {
       if (seg < 1 || seg > kSegments) throw std::invalid_argument("segment");
       if (f.kind == "drive-fault" && f.args.size() > 1) (void)std::stoul(f.args[1], nullptr, 16);
     }
-    if ((f.kind == "interrogator-silence" || f.kind == "bus-off" || f.kind == "connection-drop") && !f.args.empty() &&
-        !(std::stod(f.args[0]) > 0.0))
+    if ((f.kind == "interrogator-silence" || f.kind == "bus-off" || f.kind == "connection-drop" || f.kind == "target-silence") &&
+        !f.args.empty() && !(std::stod(f.args[0]) > 0.0))
       throw std::invalid_argument("duration");
     if (f.kind == "loss" || f.kind == "malformed" || f.kind == "bad-peak") {
       const double p = f.args.empty() ? -1.0 : std::stod(f.args[0]);
@@ -73,15 +73,17 @@ VirtualFault parse_virtual_fault(const std::string& spec) {
     throw std::runtime_error(
         "--fault " + spec + ": bad " + e.what() +
         " (examples: drive-fault:2@depth=30, drive-fault:2:7320@t=40, heartbeat-loss:3@depth=30, "
-        "interrogator-silence:2@t=50, bus-off:0.3@depth=30, loss:0.2@t=0, bad-peak:0.05@t=0, connection-drop:0.5@depth=15)");
+        "interrogator-silence:2@t=50, bus-off:0.3@depth=30, loss:0.2@t=0, bad-peak:0.05@t=0, connection-drop:0.5@depth=15, "
+        "target-silence:1@depth=40)");
   }
-  static const char* kinds[] = {"drive-fault", "heartbeat-loss", "interrogator-silence", "bus-off", "loss",
-                                "malformed",   "bad-peak",       "connection-drop"};
+  static const char* kinds[] = {"drive-fault", "heartbeat-loss", "interrogator-silence", "bus-off",       "loss",
+                                "malformed",   "bad-peak",       "connection-drop",      "target-silence"};
   bool ok = false;
   for (const char* k : kinds) ok = ok || f.kind == k;
   if (!ok)
     throw std::runtime_error("--fault " + spec + ": unknown kind '" + f.kind +
-                             "' (drive-fault, heartbeat-loss, interrogator-silence, bus-off, loss, malformed, bad-peak, connection-drop)");
+                             "' (drive-fault, heartbeat-loss, interrogator-silence, bus-off, loss, malformed, bad-peak, connection-drop, "
+                             "target-silence)");
   return f;
 }
 
@@ -102,14 +104,10 @@ class VirtualBench::Gate final : public can::Bus {
 };
 
 VirtualBench::VirtualBench(const BenchConfig& cfg, can::Bus& bus, const Impairments& imp, std::vector<VirtualFault> faults)
-    : cfg_(cfg),
-      world_(load_scenario(cfg.scenario_file)),
-      gate_(new Gate(bus)),
-      raw_(bus),
-      imp_(imp),
-      faults_(std::move(faults)),
-      path_(world_.build_path()) {
+    : cfg_(cfg), world_(load_scenario(cfg.scenario_file)), gate_(new Gate(bus)), raw_(bus), imp_(imp), faults_(std::move(faults)) {
   const Scenario& sc = world_;
+  if (!sc.target.enabled) path_.emplace(sc.build_path());
+  if (sc.target.enabled) target_m_ = sc.target.start_m;
   interrogator_ = std::make_unique<InterrogatorServer>(cfg_, imp.seed);
   inc_per_m_ = cfg_.drives[0].units.increments_per_m();
   for (int i = 0; i < kSegments; ++i) {
@@ -124,8 +122,9 @@ VirtualBench::VirtualBench(const BenchConfig& cfg, can::Bus& bus, const Impairme
   model_.configure(sc.controller.needle);
   truth_discrepancy_.configure(model_);
   const Eigen::Matrix4d entry = sc.start_pose();
+  entry_z_m_ = entry(2, 3);
   std::mt19937_64 rng(sc.sim.seed);
-  const double max_depth = sc.max_depth_m(&path_) + 0.02;
+  const double max_depth = sc.max_depth_m(path()) + 0.02;
   plant_.configure(sc.plant, model_, entry, max_depth + 0.01, rng);
   SensingPipeline unused;  // prepare_simulated_sensor also tares a pipeline; the controller tares its own
   prepare_simulated_sensor(sc.sensor, sc.noise, entry, sc.sim.seed + 1, 1, fwd_, unused);
@@ -165,6 +164,8 @@ void VirtualBench::inject(VirtualFault& fl, double t) {
     imp_.bad_peak = std::stod(fl.args.at(0));
   } else if (fl.kind == "connection-drop") {
     interrogator_->drop_connection(t, fl.args.empty() ? 0.0 : std::stod(fl.args[0]));
+  } else if (fl.kind == "target-silence") {
+    target_silent_until_ = fl.args.empty() ? 1e18 : t + std::stod(fl.args[0]);
   }
   char b[200];
   std::snprintf(b, sizeof b, "[%9.3f s] injected %s at depth %.2f mm", t, fl.spec.c_str(), m_to_mm(plant_.depth_m()));
@@ -234,6 +235,11 @@ void VirtualBench::step(double t) {
   const long long periods = last_step_t_ < 0.0 ? 1LL : std::clamp(std::llround((t - last_step_t_) / dt_), 1LL, kMaxCatchUpPeriods);
   last_step_t_ = t;
   for (long long k = periods - 1; k >= 0; --k) move(t - static_cast<double>(k) * dt_, bus);
+  if (world_.target.enabled) {  // Section VI.C's motion, continuous: ratio x the tip's advance in z (a new insertion starts it over)
+    const TargetConfig& tc = world_.target;
+    const double dz = std::max(0.0, plant_.tip().p.z() - entry_z_m_);
+    target_m_ = tc.start_m + tc.ratio * dz * Eigen::Vector3d(std::cos(tc.direction_rad), std::sin(tc.direction_rad), 0.0);
+  }
   for (VirtualFault& fl : faults_)
     if (!fl.fired && ((fl.at_t >= 0 && t >= fl.at_t) || (fl.at_depth_m >= 0 && plant_.depth_m() >= fl.at_depth_m))) inject(fl, t);
   if (busoff_until_ >= 0 && t >= busoff_until_) {
@@ -255,10 +261,17 @@ void VirtualBench::step(double t) {
     fwd_.sample(shape_, s_true_, sample_);
     sample_.timestamp_ns = static_cast<std::int64_t>(t * 1e9);
     const Eigen::Vector3d tip = plant_.tip().p;
-    if (!retracted_) rows_.push_back({t, plant_.depth_m(), tip, path_.closest_point(tip).distance_m, insertion_});
+    if (!retracted_) rows_.push_back({t, plant_.depth_m(), tip, true_error_m(tip), insertion_, target_m_});
     if (!(silence_until_ >= 0 && t < silence_until_)) interrogator_->send(sample_, imp_);
   }
   interrogator_->serve(t);
+}
+
+bool VirtualBench::target_due(double t) {
+  if (!world_.target.enabled || t < next_target_) return false;
+  next_target_ += 1.0 / cfg_.virtual_bench.target_hz;
+  if (next_target_ < t) next_target_ = t + 1.0 / cfg_.virtual_bench.target_hz;
+  return !(target_silent_until_ >= 0.0 && t < target_silent_until_);
 }
 
 bool VirtualBench::drives_stopped() const {
@@ -277,14 +290,24 @@ std::string VirtualBench::metrics_json(double t) const {
   for (const auto& d : drives_) states += std::string(states.empty() ? "" : ", ") + canopen::to_string(d.state());
   unsigned following = 0, faulted = 0;
   for (const auto& d : drives_) following += d.following_error_faults(), faulted += d.state() == canopen::DriveState::kFault ? 1 : 0;
+  // Target mode has no path: the errors along it are null; true_target_mm is the true tip's
+  // distance to where the target is at the end (the simulator's true_target_mm).
+  const double path_only = path_ ? 1.0 : std::numeric_limits<double>::quiet_NaN();
   JsonWriter w;
   w.begin_object()
-      .fixed("true_mean_mm", m_to_mm(d.mean_m), 6)
-      .fixed("true_std_mm", m_to_mm(d.std_m), 6)
-      .fixed("true_max_mm", m_to_mm(d.max_m), 6);
-  w.fixed("true_time_mean_mm", m_to_mm(tw.mean_m), 6).fixed("true_time_std_mm", m_to_mm(tw.std_m), 6);
-  w.fixed("true_target_mm", m_to_mm(path_.closest_point(tip).distance_m), 6);
-  w.fixed("true_goal_distance_mm", m_to_mm((tip - path_.end()).norm()), 6).fixed("depth_mm", m_to_mm(plant_.depth_m()), 4);
+      .string("mode", path_ ? "path" : "target")
+      .fixed("true_mean_mm", path_only * m_to_mm(d.mean_m), 6)
+      .fixed("true_std_mm", path_only * m_to_mm(d.std_m), 6)
+      .fixed("true_max_mm", path_only * m_to_mm(d.max_m), 6);
+  w.fixed("true_time_mean_mm", path_only * m_to_mm(tw.mean_m), 6).fixed("true_time_std_mm", path_only * m_to_mm(tw.std_m), 6);
+  w.fixed("true_target_mm", m_to_mm(true_error_m(tip)), 6);
+  w.fixed("true_goal_distance_mm", m_to_mm((tip - (path_ ? path_->end() : target_m_)).norm()), 6)
+      .fixed("depth_mm", m_to_mm(plant_.depth_m()), 4);
+  if (!path_) {
+    w.begin_array("target_final_mm");
+    for (int i = 0; i < 3; ++i) w.fixed(nullptr, m_to_mm(target_m_(i)), 4);
+    w.end_array();
+  }
   const InterrogatorServerCounts& n = interrogator_->counts();  // a stream's records count as datagrams
   w.fixed("duration_s", t, 3).string("interrogator_protocol", interrogator::to_string(interrogator_->protocol()));
   w.integer("datagrams_sent", n.sent).integer("datagrams_dropped", n.dropped);
@@ -307,7 +330,7 @@ std::string VirtualBench::metrics_json(double t) const {
         if (deepest == nullptr || r.depth_m > deepest->depth_m) deepest = &r;
       }
     const ErrorSummary s = e.depth_weighted();
-    w.begin_object().fixed("true_mean_mm", m_to_mm(s.mean_m), 6).fixed("true_max_mm", m_to_mm(s.max_m), 6);
+    w.begin_object().fixed("true_mean_mm", path_only * m_to_mm(s.mean_m), 6).fixed("true_max_mm", path_only * m_to_mm(s.max_m), 6);
     w.fixed("depth_mm", deepest ? m_to_mm(deepest->depth_m) : 0.0, 4).fixed("true_final_mm", deepest ? m_to_mm(deepest->e_pos_m) : 0.0, 6);
     w.end_object();
   }

@@ -77,6 +77,12 @@ CASES = {
     "retract-rerun": ([], [], 0, {"config_edits": [("[safety]\n", '[operator]\nafter_done = "wait"\n\n[safety]\n')], "insertions": 2,
                                   "true_mean_max_mm": 0.2, "true_max_max_mm": 0.5, "runs_min": 2, "retracts_min": 1, "replay": True,
                                   "console": [("awaiting-operator", "retract"), ("awaiting-operator", "stop")]}),
+    # Section VI.C on the bench (scenarios/target-hitting.toml): the virtual bench publishes its
+    # moving target on PBN_TARGET at 20 Hz, the controller aims at the predicted intercept; the
+    # true tip ends within true_target_max_mm of where the target truly is, and replay predicts
+    # every aim again from the logged readings.
+    "moving-target": ([], [], 0, {"config_edits": [('scenario = "../scenarios/paper-ladrc.toml"', 'scenario = "../scenarios/target-hitting.toml"')],
+                                  "true_target_max_mm": 0.5, "targets_min": 1000, "replay": True}),
     # Faults mid-insertion: the safe state within the stated time.
     "drive-fault": (["--stop-depth-mm", "60"], ["--fault", "drive-fault:2@depth=25"], 3, {"reaction_max_s": 0.05, "safe_max_s": 0.3,
                                                                                           "faulted_max": 1}),
@@ -259,6 +265,10 @@ def run_case(build, src, case, base, out):
         fails.append("true mean error %.3f mm > %.3f" % (v["true_mean_mm"], checks["true_mean_max_mm"]))
     if "true_max_max_mm" in checks and not v["true_max_mm"] <= checks["true_max_max_mm"]:
         fails.append("true max error %.3f mm > %.3f" % (v["true_max_mm"], checks["true_max_max_mm"]))
+    if "true_target_max_mm" in checks and not v["true_target_mm"] <= checks["true_target_max_mm"]:
+        fails.append("the true tip ended %.3f mm from the target, more than %.3f" % (v["true_target_mm"], checks["true_target_max_mm"]))
+    if "targets_min" in checks and not c.get("targets", {}).get("accepted", 0) >= checks["targets_min"]:
+        fails.append("%s target readings accepted, expected at least %d" % (c.get("targets", {}).get("accepted"), checks["targets_min"]))
     d = c["datagrams"]
     for field in ("invalid", "lost", "stale", "dropped_peaks", "combined", "connects", "disconnects", "timeouts"):
         if field + "_min" in checks and d[field] < checks[field + "_min"]:
@@ -301,9 +311,14 @@ def run_case(build, src, case, base, out):
         print(r.stdout.strip())
         if r.returncode != 0:
             fails.append("replay did not reproduce the decisions")
-    print("%s: controller exit %d (%s), true mean %.3f mm, max %.3f mm, depth %.1f mm, %.1f s physical in %.1f s wall%s%s, "
+    if v.get("mode") == "target":  # no path: the tip's distance to the target at the end
+        accuracy = "the true tip %.3f mm from the target (reconstructed %.3f mm), target at (%s) mm, %d readings" % (
+            v["true_target_mm"], c["target_mm"], ", ".join("%.2f" % x for x in v["target_final_mm"]), c["targets"]["accepted"])
+    else:
+        accuracy = "true mean %.3f mm, max %.3f mm" % (v["true_mean_mm"], v["true_max_mm"])
+    print("%s: controller exit %d (%s), %s, depth %.1f mm, %.1f s physical in %.1f s wall%s%s, "
           "latest wake-up %.1f ms (controller) %.1f ms (virtual bench); %s" % (
-              case, ctl_rc, c["state"], v["true_mean_mm"], v["true_max_mm"], v["depth_mm"], c["duration_s"], wall,
+              case, ctl_rc, c["state"], accuracy, v["depth_mm"], c["duration_s"], wall,
               "" if reaction is None else ", reaction %.3f s" % reaction, "" if safe is None else ", safe after %.3f s" % safe,
               c["loop_max_late_ms"], v["loop_max_late_ms"], c["fault"] or "no fault"))
     for f in fails:

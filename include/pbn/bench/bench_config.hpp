@@ -10,6 +10,7 @@
 #include <string>
 
 #include "pbn/bench/command_guard.hpp"
+#include "pbn/bench/target_input.hpp"
 #include "pbn/canopen/drive_network.hpp"
 #include "pbn/bench/bench_state.hpp"
 #include "pbn/interrogator/receiver.hpp"
@@ -72,6 +73,7 @@ struct VirtualBenchConfig {
   /// interrogator.host:port, as the instrument would.
   interrogator::Protocol interrogator_protocol = interrogator::Protocol::kPbn;
   double interrogator_hz = 0.0;  ///< the instrument's rate (0: the scenario's run.sample_hz) [Hz]
+  double target_hz = 20.0;       ///< target mode: the moving target published on PBN_TARGET at this rate [Hz]
 };
 
 struct BenchConfig {
@@ -95,6 +97,8 @@ struct BenchConfig {
   LcmConfig lcm;
   BenchSafety safety;
   OperatorSession session;  ///< [operator]
+  /// [target]: target mode's readings (the scenario's [target] puts the bench in target mode).
+  TargetInputConfig target;
   VirtualBenchConfig virtual_bench;
   /// The command guard's limits: o_max, max(nu_s, nu_all) x the speed margin, the drives' limits.
   CommandGuardConfig command_guard() const;

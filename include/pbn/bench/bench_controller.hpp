@@ -3,7 +3,8 @@
 // around the same InsertionCycle and SensingPipeline as the simulator, with the CANopen master
 // for the four drives and the interrogator receiver:
 //   connect -> home (zero + tare) -> ready -> programming <-> advancing -> done
-//   programming/advancing -> holding (pause, or stale interrogator data) -> back where it was
+//   programming/advancing -> holding (pause, or stale interrogator data, or in target mode a
+//   stale target) -> back where it was
 //   any -> fault (quick stop of every drive, safe state confirmed) ; any -> aborted (operator)
 //   fault -> (reset) holding -> (resume) programming/advancing, from where the needle is, when
 //   operator.after_fault = "wait" and the fault is one a reset clears (bench_recovery.cpp)
@@ -25,11 +26,13 @@
 #include "pbn/bench/safe_state.hpp"
 #include "pbn/bench/sample_alignment.hpp"
 #include "pbn/bench/setpoint_profile.hpp"
+#include "pbn/bench/target_input.hpp"
 #include "pbn/bench/tare_mailbox.hpp"
 #include "pbn/bench/telemetry.hpp"
 #include "pbn/bench/telemetry_pack.hpp"
 #include "pbn/canopen/drive_network.hpp"
 #include "pbn/control/insertion_cycle.hpp"
+#include "pbn/control/target_prediction.hpp"
 #include "pbn/geometry/reference_path.hpp"
 #include "pbn/error_statistics.hpp"
 #include "pbn/sensing/curvature_feedback.hpp"
@@ -48,6 +51,7 @@ struct BenchMetrics {
   int recoveries = 0;                        ///< faults cleared by the operator's reset
   int runs = 0, retracts = 0;                ///< insertions started, retracts completed (errors: the last run's)
   double sample_max_delay_s = 0.0;           ///< a sample's worst delivery delay (InterrogatorClock::max_delay_s)
+  TargetCounts targets;                      ///< target mode: the readings received on PBN_TARGET
 };
 
 class BenchController {
@@ -85,11 +89,16 @@ class BenchController {
     m.cycles = c.cycles, m.llc_ticks = c.llc_ticks, m.saturated_ticks = c.saturated_ticks, m.programming_s = c.programming_s;
     m.guard_rejections = guard_.rejections();
     m.sample_max_delay_s = aligner_.clock().max_delay_s();
+    m.targets = target_.counts();
     return m;
   }
   const canopen::DriveNetwork& network() const { return net_; }
   const SensingPipeline& pipeline() const { return pipe_; }
   const InsertionCycle& insertion_cycle() const { return seq_; }
+  /// Target mode (the scenario's [target]): the readings' way in. Its post() is for one
+  /// non-real-time thread (the LCM handler of PBN_TARGET).
+  TargetInput& target_input() { return target_; }
+  bool target_mode() const { return target_mode_; }
   /// The executive's statistics and set-up (SCHED_FIFO, locked memory) to publish; set by the
   /// owner of the executive, from the executive's thread.
   void set_loop_stats(const rt::ExecutiveStats* s, const rt::ExecutiveSetup* setup) {
@@ -109,6 +118,14 @@ class BenchController {
   void start_advance(double t) noexcept;
   void run_phase(double t) noexcept;
   void hold(double t, bool paused) noexcept;
+  // Target mode (bench_target.cpp).
+  /// The goal of the cycle starting with the tip at `pose` and the lead at lead_m: the path's
+  /// end, or the newest target reading (goal_m_), and the point to steer to (aim_m_).
+  void choose_goal(const Eigen::Matrix4d& pose, double lead_m) noexcept;
+  /// The target's readings during an insertion: none for target.silence_fault_s is a fault.
+  void supervise_target(double t) noexcept;
+  /// The tip's distance to the path (path mode) or to the target's newest reading [m].
+  double tip_error_m(const Eigen::Vector3d& tip_m) const noexcept;
   void finish(double t) noexcept;
   // Recovery after a fault (bench_recovery.cpp).
   [[nodiscard]] bool recoverable_fault() const noexcept;
@@ -125,7 +142,11 @@ class BenchController {
   Offsets actual_distal() const noexcept { return seq_.distal_from_insertion(actual_insertion()); }
 
   BenchConfig cfg_;
-  std::optional<ReferencePath> path_;
+  std::optional<ReferencePath> path_;  ///< empty in target mode
+  bool target_mode_ = false;
+  TargetInput target_;
+  TargetPredictor predictor_;
+  Eigen::Vector3d goal_m_ = Eigen::Vector3d::Zero(), aim_m_ = Eigen::Vector3d::Zero();  ///< this cycle's (choose_goal)
   PbnModel model_;
   SensingPipeline pipe_;
   SensedCurvatureFeedback feedback_;

@@ -16,8 +16,9 @@ struct ReplayReport {
   long events = 0, samples = 0, guides = 0, commands = 0, observes = 0, advances = 0, undecodable = 0;
   long decision_mismatches = 0;  ///< the cycle ended (or went on) where the logged run did not
   double max_cd_diff = 0.0, max_c_diff = 0.0, max_od_diff = 0.0, max_u_diff = 0.0, max_zeta_diff = 0.0;
-  bool reproduced = false;  ///< every decision the same, every value within 1e-9, at least one guidance step
-  std::string record;       ///< the run record's program, host and time ("" when the log has none)
+  double max_aim_diff = 0.0;  ///< target mode: the point steered to, predicted again from the logged reading [m]
+  bool reproduced = false;    ///< every decision the same, every value within 1e-9, at least one guidance step
+  std::string record;         ///< the run record's program, host and time ("" when the log has none)
   std::string summary;
 };
 

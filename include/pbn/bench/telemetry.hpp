@@ -47,7 +47,8 @@ enum class DecisionKind : std::int8_t { kStart = 0, kGuide = 1, kCommand = 2, kO
 struct ControllerRecord {
   std::int8_t kind;
   int cycle, tick;
-  double cd[2], c_meas[2], zeta1[2], zeta2[2], u[2], u_ach[2], od[4], o[4], s[4], l_set[4], pseudo[3], e_pos, adv_from, adv_to;
+  double cd[2], c_meas[2], zeta1[2], zeta2[2], u[2], u_ach[2], od[4], o[4], s[4], l_set[4], pseudo[3], goal[3], aim[3], e_pos, adv_from,
+      adv_to;
   bool saturated;
 };
 struct DrivesRecord {
@@ -98,10 +99,12 @@ constexpr const char* kEvent = "PBN_EVENT";
 constexpr const char* kStats = "PBN_LOOP_STATS";
 constexpr const char* kCommand = "PBN_COMMAND";
 constexpr const char* kRunRecord = "PBN_RUN_RECORD";
+constexpr const char* kTarget = "PBN_TARGET";
 }  // namespace channel
 
 using TelemetryRing = rt::SpscRing<TelemetryRecord>;
 struct RunRecord;
+class TargetInput;
 
 /// The non-real-time side: pops records and publishes them. Owns its LCM instances.
 class TelemetryPublisher {
@@ -122,6 +125,9 @@ class TelemetryPublisher {
   std::uint64_t published() const { return published_.load(); }
   /// Commands received on PBN_COMMAND (the latest), consumed by take_command().
   std::string take_command();
+  /// Target mode: each reading received on PBN_TARGET is logged and posted to `in` (from the
+  /// publisher's thread, its only producer). Before start().
+  void feed_targets(TargetInput& in);
 
  private:
   struct Impl;
@@ -130,6 +136,21 @@ class TelemetryPublisher {
   std::thread thread_;
   std::atomic<bool> stop_{false};
   std::atomic<std::uint64_t> published_{0};
+};
+
+/// A target source's end of PBN_TARGET (target_t): the virtual bench's moving target, or a bridge
+/// from an imaging system. Not for a real-time thread (it formats and sends a datagram).
+class TargetSender {
+ public:
+  /// Throws std::runtime_error naming the URL when LCM cannot open it.
+  explicit TargetSender(const std::string& url);
+  ~TargetSender();
+  /// One reading [m, the mission's frame]; the sequence numbers it sends increase by one.
+  void send(double x_m, double y_m, double z_m);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
 };
 
 }  // namespace pbn

@@ -67,8 +67,10 @@ void pack_reference(ReferenceRecord& r, const SensorConfig& sensor, const Refere
 
 /// What one decision of the cycle started from and produced (replay's input, docs/bench.md).
 struct DecisionContext {
-  const Offsets* s_distal_m;    ///< the commanded distal positions
-  const Offsets* l_setpoint_m;  ///< the last insertion setpoints sent
+  const Offsets* s_distal_m;      ///< the commanded distal positions
+  const Offsets* l_setpoint_m;    ///< the last insertion setpoints sent
+  const Eigen::Vector3d* goal_m;  ///< the cycle's goal: the path's end, or the target reading
+  const Eigen::Vector3d* aim_m;   ///< the point steered to (target mode: the prediction)
   double e_pos_m, advance_from_m, advance_to_m;
 };
 void pack_controller(ControllerRecord& r, DecisionKind kind, const InsertionCycle& seq, const DecisionContext& ctx) noexcept;

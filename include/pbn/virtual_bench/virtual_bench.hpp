@@ -5,7 +5,9 @@
 // sends pbn datagrams or serves an instrument's TCP stream (InterrogatorServer) at the
 // instrument's rate, with faults and network impairments on schedule.
 
+#include <limits>
 #include <memory>
+#include <optional>
 #include <random>
 #include <string>
 #include <vector>
@@ -31,8 +33,9 @@ VirtualFault parse_virtual_fault(const std::string& spec);
 struct TruthRow {
   double t_s, depth_m;
   Eigen::Vector3d tip_m;
-  double e_pos_m;
-  int insertion;  ///< 0 for the first; a new one begins when the needle goes in again after a retract
+  double e_pos_m;            ///< to the path, or (target mode) to the target
+  int insertion;             ///< 0 for the first; a new one begins when the needle goes in again after a retract
+  Eigen::Vector3d target_m;  ///< target mode: where the target is (NaN in path mode)
 };
 
 class VirtualBench {
@@ -46,7 +49,15 @@ class VirtualBench {
   double controller_silence_s(double t) const { return controller_seen_ && busoff_until_ < 0 ? t - last_rx_t_ : 0.0; }
 
   const NeedlePlant& plant() const { return plant_; }
-  const ReferencePath& path() const { return path_; }
+  /// The reference path; nullptr in target mode.
+  const ReferencePath* path() const { return path_ ? &*path_ : nullptr; }
+  /// Target mode (the scenario's [target]): the target moves by target.ratio x the true tip's
+  /// advance along z, in the direction target.direction_deg (Section VI.C, as the simulator).
+  bool target_mode() const { return world_.target.enabled; }
+  const Eigen::Vector3d& target_m() const { return target_m_; }
+  /// Target mode: true every 1 / virtual_bench.target_hz unless a target-silence fault holds it:
+  /// time to publish target_m() on PBN_TARGET.
+  bool target_due(double t);
   const std::vector<canopen::SimulatedDrive>& drives() const { return drives_; }
   std::vector<canopen::SimulatedDrive>& drives() { return drives_; }
   const std::vector<TruthRow>& truth() const { return rows_; }
@@ -59,6 +70,10 @@ class VirtualBench {
   void inject(VirtualFault& f, double t);
   /// One period of the hardware ending at t: the drives, the needle, the permissibility check.
   void move(double t, can::Bus& bus);
+  /// The true tip's distance to the path, or to the target [m].
+  double true_error_m(const Eigen::Vector3d& tip_m) const {
+    return path_ ? path_->closest_point(tip_m).distance_m : (tip_m - target_m_).norm();
+  }
   class Gate;
   BenchConfig cfg_;
   Scenario world_;  ///< the bench configuration's scenario file: the mission and its plant and noise
@@ -69,7 +84,9 @@ class VirtualBench {
   std::vector<canopen::SimulatedDrive> drives_;
   PbnModel model_;
   OffsetDiscrepancy truth_discrepancy_;
-  ReferencePath path_;
+  std::optional<ReferencePath> path_;  ///< empty in target mode
+  Eigen::Vector3d target_m_ = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
+  double next_target_ = 0.0, target_silent_until_ = -1.0, entry_z_m_ = 0.0;
   NeedlePlant plant_;
   FbgForwardModel fwd_;
   FbgForwardModel::ShapeFunction shape_;
