@@ -1,6 +1,6 @@
 // The bench controller in target mode (Section VI.C): the goal of each cycle is the target's
 // newest reading from PBN_TARGET, and the point steered to is its prediction (TargetPredictor,
-// the scenario's target.prediction), as in the simulator. docs/bench.md, "Target mode".
+// the scenario's target.predict), as in the simulator. docs/bench.md, "Target mode".
 #include "pbn/bench/bench_controller.hpp"
 
 namespace pbn {

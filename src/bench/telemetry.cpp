@@ -34,18 +34,21 @@ struct TelemetryPublisher::Impl {
   std::string command;
   std::unique_ptr<std::ofstream> shape_csv, decisions_csv;
 
-  void on_command(const lcm::ReceiveBuffer*, const std::string&, const pbn::command_t* m) {
-    std::lock_guard<std::mutex> g(cmd_mutex);
-    command = m->command;
-  }
   TargetInput* targets = nullptr;
-  void on_target(const lcm::ReceiveBuffer*, const std::string&, const pbn::target_t* m) {
-    if (log) log->publish(channel::kTarget, m);  // the readings as received, for the record
+  // Handlers as plain functions with a context (subscribeFunction): LCM's member-function
+  // subscription calls through a pointer to member, which UBSan reports as a null member access
+  // in lcm-cpp-impl.hpp (LCM 1.4, seen in CI's sanitize stage).
+  static void on_command(const lcm::ReceiveBuffer*, const std::string&, const pbn::command_t* m, Impl* self) {
+    std::lock_guard<std::mutex> g(self->cmd_mutex);
+    self->command = m->command;
+  }
+  static void on_target(const lcm::ReceiveBuffer*, const std::string&, const pbn::target_t* m, Impl* self) {
+    if (self->log) self->log->publish(channel::kTarget, m);  // the readings as received, for the record
     TargetReading r;
     r.position_m = Eigen::Vector3d(m->position_m[0], m->position_m[1], m->position_m[2]);
     r.sequence = m->sequence;
     r.utime = m->utime;
-    (void)targets->post(r);  // refusals are counted there
+    (void)self->targets->post(r);  // refusals are counted there
   }
   template <typename M>
   void publish(const char* ch, const M& m) {
@@ -69,7 +72,7 @@ TelemetryPublisher::TelemetryPublisher(TelemetryRing& ring, const std::string& u
   if (!url.empty()) {
     impl_->bus = std::make_unique<lcm::LCM>(url);
     if (!impl_->bus->good()) throw cannot_open(url);
-    impl_->bus->subscribe(channel::kCommand, &Impl::on_command, impl_.get());
+    impl_->bus->subscribeFunction(channel::kCommand, &Impl::on_command, impl_.get());
   }
   if (!log_file.empty()) {
     impl_->log = std::make_unique<lcm::LCM>("file://" + log_file + "?mode=w");
@@ -107,7 +110,7 @@ void TargetSender::send(double x_m, double y_m, double z_m) {
 
 void TelemetryPublisher::feed_targets(TargetInput& in) {
   impl_->targets = &in;
-  if (impl_->bus) impl_->bus->subscribe(channel::kTarget, &Impl::on_target, impl_.get());
+  if (impl_->bus) impl_->bus->subscribeFunction(channel::kTarget, &Impl::on_target, impl_.get());
 }
 
 void TelemetryPublisher::write_csv(const std::string& dir) {

@@ -3,6 +3,7 @@
 #include <arpa/inet.h>
 #include <fcntl.h>
 #include <netinet/in.h>
+#include <netinet/tcp.h>
 #include <poll.h>
 #include <pthread.h>
 #include <sched.h>
@@ -227,6 +228,13 @@ void StreamClient::run() {
         }
         have += static_cast<std::size_t>(n);
         last_rx = monotonic_ns();
+        // Acknowledge at once: an instrument that leaves Nagle's algorithm on holds each small
+        // record until the last one is acknowledged, and Linux delays an ACK by up to 40 ms.
+        // It helps only a little (a Hyperion run against a virtual instrument without
+        // TCP_NODELAY: worst sample delay 32 ms physical, 40 ms without it; 3 ms once the
+        // instrument sets TCP_NODELAY). TCP_QUICKACK does not stay set: it is set after every read.
+        const int one = 1;
+        (void)::setsockopt(fd, IPPROTO_TCP, TCP_QUICKACK, &one, sizeof one);
         const ReceiverCounters before = mine_;
         handed_ = false;
         const long used = parse(have);

@@ -1,6 +1,7 @@
 #include "pbn/virtual_bench/interrogator_server.hpp"
 
 #include <netinet/in.h>
+#include <netinet/tcp.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -95,6 +96,8 @@ void InterrogatorServer::serve(double t) {
   const int c = fd_ < 0 ? -1 : ::accept4(fd_, nullptr, nullptr, SOCK_NONBLOCK | SOCK_CLOEXEC);
   if (c >= 0) {  // the controller (re)connected: the new connection replaces the old
     if (client_ >= 0) drop_connection();
+    const int one = 1;  // each record leaves as it is written, as an instrument's peak stream should (no Nagle)
+    (void)::setsockopt(c, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
     client_ = c;
     ++n_.connections;
   }
