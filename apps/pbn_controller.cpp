@@ -121,7 +121,7 @@ std::string metrics_json(const pbn::BenchMetrics& m, const pbn::BenchController&
   w.fixed("advance_s", m.advance_s, 3).fixed("held_s", m.held_s, 3).integer("cycles", m.cycles).integer("llc_ticks", m.llc_ticks);
   w.integer("saturated_ticks", m.saturated_ticks).integer("holds", m.holds).integer("guard_rejections", m.guard_rejections);
   w.integer("recoveries", m.recoveries).integer("runs", m.runs).integer("retracts", m.retracts);
-  w.fixed("sample_max_delay_ms", pbn::units::s_to_ms(m.sample_max_delay_s), 3);
+  w.fixed("sample_max_delay_ms", pbn::units::s_to_ms(m.sample_max_delay_s), 3).integer("straddled_samples", m.straddled_samples);
   if (c.target_mode())
     w.begin_object("targets")
         .integer("received", static_cast<long long>(m.targets.received))

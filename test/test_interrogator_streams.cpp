@@ -296,10 +296,13 @@ TEST(StreamClient, ThousandHertzIsBroughtToTheConfiguredRateByTheNewestOrByTheMe
     if (!average) {  // records 0, 4, 8
       EXPECT_EQ(got[1].sequence, 104u);
       EXPECT_NEAR(got[1].peaks_nm[0][0], 1513.004, 1e-9);
+      EXPECT_EQ(got[1].first_stamp_ns, 0) << "a single record";
     } else {  // 0 alone (the first), then the mean of 1-4, of 5-8
       EXPECT_EQ(got[1].sequence, 104u);
       EXPECT_NEAR(got[1].peaks_nm[0][0], 1513.0025, 1e-9);
       EXPECT_EQ(got[1].timestamp_ns, 1000000000LL + 2500000LL);
+      EXPECT_EQ(got[1].first_stamp_ns, 1000000000LL + 1000000LL) << "the mean's oldest record, for the straddle check";
+      EXPECT_EQ(got[0].first_stamp_ns, 0) << "record 0 alone is no mean";
       EXPECT_NEAR(got[2].peaks_nm[2][7], 1513.0 + 2.4 * 7 + 0.0065, 1e-9);
     }
   }

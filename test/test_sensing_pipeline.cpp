@@ -22,6 +22,19 @@ TEST(SensingPipeline, NoiseFreeShapesAreReconstructedWithin50UmOver120Mm) {
   }
 }
 
+TEST(SensingPipeline, ASetEnteringTheTissueBetweenTwoDepthsIsSeen) {
+  SensorConfig cfg;  // the paper's: the tip set 12 mm behind each segment's tip
+  SensingPipeline p;
+  p.configure(cfg, ReferenceWavelengths::nominal(cfg), Eigen::Matrix4d::Identity());
+  const double tip_set = cfg.set_distance_from_tip_m(0), next = cfg.set_distance_from_tip_m(1);
+  EXPECT_TRUE(p.crosses_surface(Offsets::Constant(tip_set - 5e-6), Offsets::Constant(tip_set + 5e-6)));
+  EXPECT_TRUE(p.crosses_surface(Offsets::Constant(next + 1e-6), Offsets::Constant(next - 1e-6))) << "either way";
+  EXPECT_FALSE(p.crosses_surface(Offsets::Constant(tip_set + 1e-4), Offsets::Constant(tip_set + 2e-4)));
+  Offsets a = Offsets::Constant(0.5 * (tip_set + next)), b = a;
+  b(2) = tip_set - 1e-4;  // one segment's tip set only
+  EXPECT_TRUE(p.crosses_surface(a, b));
+}
+
 TEST(SensingPipeline, DeeperThanTheSensorizedLengthWithoutExtrapolation) {
   // 120 mm > 103 mm: the first 17 mm are known only from the memory written by the tip set.
   SyntheticInsertionConfig cfg = noise_free();

@@ -103,6 +103,15 @@ void BenchController::on_sample(double t) noexcept {
   if (state_ == BenchState::kConnect || state_ == BenchState::kRetracting) return;  // the needle going out is not sensed
   // The depths at the sample's own time, not at its arrival (sample_alignment.hpp).
   const Offsets depths = seq_.distal_from_insertion(aligner_.at_sample(sample_.timestamp_ns, t, actual_insertion()));
+  if (sample_.first_stamp_ns != 0) {  // an average of records: none may straddle a set's entry into tissue
+    const std::int64_t last_ns = 2 * sample_.timestamp_ns - sample_.first_stamp_ns;  // the mean is mid-way
+    const Offsets first = seq_.distal_from_insertion(aligner_.at_stamp(sample_.first_stamp_ns, t, actual_insertion()));
+    const Offsets last = seq_.distal_from_insertion(aligner_.at_stamp(last_ns, t, actual_insertion()));
+    if (pipe_.crosses_surface(first, last)) {
+      ++metrics_.straddled_samples;
+      return;
+    }
+  }
   const ShapeEstimate& e = pipe_.update(sample_, depths, t - t_begin_s_);
   feedback_.on_estimate(e);
   sink_.put(TelemetryRecord::kPeaks, t, state_, [&](TelemetryRecord& r) { telemetry::pack_peaks(r.peaks, sample_, depths); });

@@ -172,6 +172,7 @@ void StreamClient::on_record(InterrogatorSample& s) noexcept {
       acc_.peaks_nm[static_cast<std::size_t>(c)][static_cast<std::size_t>(k)] =
           sum_nm_[static_cast<std::size_t>(c)][static_cast<std::size_t>(k)] * inv;
   acc_.timestamp_ns = acc_t0_ns_ + static_cast<std::int64_t>(std::llround(acc_dt_ns_ * inv));
+  acc_.first_stamp_ns = acc_n_ > 1 ? acc_t0_ns_ : 0;
   acc_.sequence = s.sequence;
   acc_.host_ns = host_ns;
   mine_.combined += static_cast<std::uint64_t>(acc_n_ - 1);

@@ -52,6 +52,7 @@ struct BenchMetrics {
   int runs = 0, retracts = 0;                ///< insertions started, retracts completed (errors: the last run's)
   double sample_max_delay_s = 0.0;           ///< a sample's worst delivery delay (InterrogatorClock::max_delay_s)
   TargetCounts targets;                      ///< target mode: the readings received on PBN_TARGET
+  int straddled_samples = 0;                 ///< averaged samples left out: a set entered the tissue during them
 };
 
 class BenchController {

@@ -59,6 +59,12 @@ class InterrogatorClock {
     return t < arrival_s ? t : arrival_s;
   }
 
+  /// to_local() without updating the estimate: another stamp of the same sample (an average's oldest).
+  [[nodiscard]] double peek_local(std::int64_t stamp_ns, double arrival_s) const noexcept {
+    if (stamp_ns == 0 || !have_) return arrival_s;
+    const double t = static_cast<double>(stamp_ns) * 1e-9 + offset();
+    return t < arrival_s ? t : arrival_s;
+  }
   /// arrival - stamp of the fastest sample in the window [s] (0 before the first stamp).
   double offset() const noexcept {
     if (!have_) return 0.0;
@@ -160,6 +166,11 @@ class SampleAligner {
   [[nodiscard]] Offsets at_sample(std::int64_t stamp_ns, double arrival_s, const Offsets& now_m) noexcept {
     const double t = clock_.to_local(stamp_ns, arrival_s);
     return history_.empty() ? now_m : history_.at(t);
+  }
+  /// The insertion lengths [m] at another stamp of the sample at_sample() was last given (its
+  /// average's oldest record), without touching the clock's estimate.
+  [[nodiscard]] Offsets at_stamp(std::int64_t stamp_ns, double arrival_s, const Offsets& now_m) const noexcept {
+    return history_.empty() ? now_m : history_.at(clock_.peek_local(stamp_ns, arrival_s));
   }
   const InterrogatorClock& clock() const { return clock_; }
 

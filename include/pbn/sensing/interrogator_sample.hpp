@@ -14,6 +14,9 @@ struct InterrogatorSample {
   std::uint64_t sequence = 0;     ///< source sample number
   std::int64_t timestamp_ns = 0;  ///< source time stamp
   std::int64_t host_ns = 0;       ///< arrival on the host's monotonic clock, where the source stamps it (0: not stamped)
+  /// A mean of several records (StreamClient, interrogator.average): the oldest record's stamp;
+  /// timestamp_ns is then the records' mean stamp. 0: a single record.
+  std::int64_t first_stamp_ns = 0;
   int channels = 0;
   std::array<int, kMaxChannels> peak_count{};
   std::array<std::array<double, kMaxPeaksPerChannel>, kMaxChannels> peaks_nm{};

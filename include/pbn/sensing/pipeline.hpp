@@ -62,6 +62,17 @@ class SensingPipeline {
     }
   }
 
+  /// Whether a grating set is on one side of the tissue surface at segment depths a [m] and on
+  /// the other at b: its prediction steps by about 2 nm there, so a sample that averages
+  /// readings from both sides matches neither (docs/sensing.md).
+  [[nodiscard]] bool crosses_surface(const Offsets& a, const Offsets& b) const noexcept {
+    for (int f = 0; f < cfg_.fibers; ++f)
+      for (int k = 0; k < cfg_.gratings; ++k) {
+        const double d = cfg_.set_distance_from_tip_m(k);
+        if ((a(f) < d) != (b(f) < d)) return true;
+      }
+    return false;
+  }
   const ShapeEstimate& estimate() const { return estimate_; }
   const SensingCounters& counters() const { return counters_; }
   const ShapeMemory& memory() const { return memory_; }
