@@ -102,11 +102,12 @@ void BenchController::on_sample(double t) noexcept {
   }
   if (state_ == BenchState::kConnect || state_ == BenchState::kRetracting) return;  // the needle going out is not sensed
   // The depths at the sample's own time, not at its arrival (sample_alignment.hpp).
-  const Offsets depths = seq_.distal_from_insertion(aligner_.at_sample(sample_.timestamp_ns, t, actual_insertion()));
+  const Offsets now_m = actual_insertion();
+  const Offsets depths = seq_.distal_from_insertion(aligner_.at_sample(sample_.timestamp_ns, t, now_m));
   if (sample_.first_stamp_ns != 0) {  // an average of records: none may straddle a set's entry into tissue
     const std::int64_t last_ns = 2 * sample_.timestamp_ns - sample_.first_stamp_ns;  // the mean is mid-way
-    const Offsets first = seq_.distal_from_insertion(aligner_.at_stamp(sample_.first_stamp_ns, t, actual_insertion()));
-    const Offsets last = seq_.distal_from_insertion(aligner_.at_stamp(last_ns, t, actual_insertion()));
+    const Offsets first = seq_.distal_from_insertion(aligner_.at_stamp(sample_.first_stamp_ns, t, now_m));
+    const Offsets last = seq_.distal_from_insertion(aligner_.at_stamp(last_ns, t, now_m));
     if (pipe_.crosses_surface(first, last)) {
       ++metrics_.straddled_samples;
       return;
@@ -267,7 +268,7 @@ void BenchController::hold(double t, bool paused) noexcept {
   ++metrics_.holds;
   if (paused)
     sink_.event(t, state_, Severity::kWarning, "paused", "operator pause; holding");
-  else if (!have_sample_ || t - last_sample_t_s_ > cfg_.watchdog.freshness_s)
+  else if (!sample_fresh(t))
     sink_.event(t, state_, Severity::kWarning, "interrogator-stale", "no valid interrogator sample for %.0f ms; holding",
                 s_to_ms(t - last_sample_t_s_));
   else
@@ -349,7 +350,7 @@ bool BenchController::cycle(double t) noexcept {
   }
 
   supervise_target(t);
-  const bool fresh = have_sample_ && t - last_sample_t_s_ <= cfg_.watchdog.freshness_s && (!target_mode_ || target_.fresh(t));
+  const bool fresh = sample_fresh(t) && (!target_mode_ || target_.fresh(t));
   switch (state_) {
     case BenchState::kConnect:
       if (net_.all_operational()) {

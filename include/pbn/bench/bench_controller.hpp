@@ -119,6 +119,8 @@ class BenchController {
   void start_advance(double t) noexcept;
   void run_phase(double t) noexcept;
   void hold(double t, bool paused) noexcept;
+  /// A valid interrogator sample within interrogator.freshness_ms of t.
+  bool sample_fresh(double t) const noexcept { return have_sample_ && t - last_sample_t_s_ <= cfg_.watchdog.freshness_s; }
   // Target mode (bench_target.cpp).
   /// The goal of the cycle starting with the tip at `pose` and the lead at lead_m: the path's
   /// end, or the newest target reading (goal_m_), and the point to steer to (aim_m_).
