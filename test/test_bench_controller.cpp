@@ -328,7 +328,9 @@ TEST(BenchController, AnAbortWhileAFaultWaitsEndsTheRunAsTheFault) {
   }
   EXPECT_EQ(b.bench.state(), BenchState::kFault);
   EXPECT_EQ(b.bench.exit_code(), exit_code::kFaultSafe);
-  EXPECT_EQ(b.bench.network().released_count(), canopen::kDrives - 1) << "every drive but the faulted one released";
+  EXPECT_EQ(b.bench.network().released_count(), canopen::kDrives) << "the faulted drive too, keeping its fault";
+  EXPECT_EQ(b.bench.network().link(2).status().fault, canopen::DriveFault::kDriveFault);
+  EXPECT_EQ(b.bench.network().link(2).status().state, canopen::DriveState::kFault);
 }
 
 TEST(BenchController, APredictedContactWithANoGoZoneStopsTheNeedleBeforeTheAdvance) {

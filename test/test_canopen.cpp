@@ -240,6 +240,41 @@ TEST(DriveMaster, FaultResetIsAVerifiedRisingEdge) {
   EXPECT_NE(std::string(rig.net.link(0).status().describe()).find("still set"), std::string::npos) << rig.net.link(0).status().describe();
 }
 
+TEST(DriveMaster, ADriveInItsOwnFaultIsReleasedKeepingItAndAnEmcyBeforeTheNextBootUpIsNotTheNextSessionsFault) {
+  // Found against CANopenNode (test/cia402_device): a faulted drive left with its heartbeat
+  // consumer on faulted again when the master stopped, and that EMCY, arriving while the next
+  // session booted, failed it.
+  Rig rig(47596);
+  ASSERT_TRUE(rig.run_until([&] { return rig.net.all_operational(); }, 3.0));
+  rig.drives[1].inject_fault(0x4210, false, rig.t, *rig.drive_bus);
+  ASSERT_TRUE(rig.run_until([&] { return rig.net.any_fault(); }, 0.1));
+  rig.net.quick_stop_all();
+  ASSERT_TRUE(rig.run_until([&] { return rig.net.all_safe(); }, 1.0));
+  EXPECT_EQ(rig.net.release_all(rig.t), kDrives) << "the faulted drive too";
+  ASSERT_TRUE(rig.run_until([&] { return !rig.net.releasing(); }, 2.0));
+  EXPECT_EQ(rig.net.released_count(), kDrives) << rig.net.link(1).status().describe();
+  EXPECT_EQ(rig.net.link(1).status().fault, DriveFault::kDriveFault) << "it keeps its fault";
+  EXPECT_EQ(rig.drives[1].consumer_heartbeat(), 0u);
+  // The master gone for a second: no drive faults again.
+  for (int k = 0; k < 1000; ++k) {
+    rig.t += 1e-3;
+    can::Frame f;
+    while (rig.drive_bus->receive(f))
+      for (auto& d : rig.drives) d.on_frame(f, rig.t, *rig.drive_bus);
+    for (auto& d : rig.drives) d.step(rig.t, 1e-3, *rig.drive_bus);
+  }
+  EXPECT_EQ(rig.drives[1].fault_code(), 0x4210) << "its own fault, no heartbeat error on top";
+  EXPECT_EQ(rig.drives[0].state(), DriveState::kSwitchOnDisabled);
+  // The next session: an EMCY left from before the NMT reset is kept, not a fault; the enable
+  // sequence resets drive 2's fault and every drive comes up.
+  rig.net.begin(rig.t);
+  rig.net.poll(rig.t);
+  (void)rig.drive_bus->send(emcy(3, Emcy{0x8130, 0x11}));
+  ASSERT_TRUE(rig.run_until([&] { return rig.net.all_operational(); }, 3.0)) << rig.net.link(2).status().describe();
+  EXPECT_EQ(rig.net.link(2).status().last_emcy, 0x8130);
+  EXPECT_EQ(rig.drives[1].state(), DriveState::kOperationEnabled);
+}
+
 TEST(DriveMaster, BusOffFaultsEveryDrive) {
   Rig rig(47570);
   ASSERT_TRUE(rig.run_until([&] { return rig.net.all_operational(); }, 3.0));

@@ -102,7 +102,8 @@ void DrivesOnly::finish(double t) noexcept {
   }
   if (net_.releasing()) return;
   if (verdict_code_ != exit_code::kFaultUnconfirmed)
-    sink_.event(t, state_, Severity::kInfo, "released", "%d of %d drives disabled, heartbeat consumer off, NMT pre-operational",
+    sink_.event(t, state_, Severity::kInfo, "released",
+                "%d of %d drives disabled, heartbeat consumer off, NMT pre-operational (a faulted drive keeps its fault)",
                 net_.released_count(), kSegments);
   exit_code_.store(verdict_code_, std::memory_order_release);
   if (sink_.claim(TelemetryRecord::kEnd, t, state_) != nullptr) sink_.commit();

@@ -277,7 +277,12 @@ void DriveLink::on_frame(const can::Frame& f, double t) noexcept {
     ++st_.emcy_count;
     if (e.code != 0) {
       st_.last_emcy = e.code;
-      if (st_.phase != LinkPhase::kFaultReset && st_.phase != LinkPhase::kFailed)
+      // Before the enable sequence (boot, configure, start) nothing can move, and an EMCY may
+      // belong to the session before the master's NMT reset (a consumer that timed out when the
+      // last master stopped): kept, not a fault; a fault the drive still has is reset, or
+      // reported with this EMCY, by the enable sequence.
+      const bool before_enable = st_.phase == LinkPhase::kWaitBoot || st_.phase == LinkPhase::kConfigure || st_.phase == LinkPhase::kStart;
+      if (st_.phase != LinkPhase::kFaultReset && st_.phase != LinkPhase::kFailed && !before_enable)
         failf(DriveFault::kDriveFault, "EMCY 0x%04X (%s), error register 0x%02X", e.code, emcy_text(e.code), e.reg);
     }
     return;
@@ -390,8 +395,9 @@ void DriveLink::tick(double t, can::Bus& bus) noexcept {
         if (home) step_ = 0, step_sent_ = false, attempts_ = 1, homing_stage_ = 0;
         enter(quick_stop_ ? LinkPhase::kQuickStop : home ? LinkPhase::kHoming : LinkPhase::kOperational, t);
       } else if (waited > master_.enable_timeout_s) {
-        failf(DriveFault::kEnableTimeout, "enable: %s %.1f s after the CiA 402 sequence began (statusword 0x%04X)",
-              st_.feedback_valid ? to_string(st_.state) : "no TPDO feedback", waited, st_.statusword);
+        failf(DriveFault::kEnableTimeout, "enable: %s %.1f s after the CiA 402 sequence began (statusword 0x%04X; last EMCY 0x%04X %s)",
+              st_.feedback_valid ? to_string(st_.state) : "no TPDO feedback", waited, st_.statusword, st_.last_emcy,
+              emcy_text(st_.last_emcy));
       }
       break;
     case LinkPhase::kRelease:
@@ -402,7 +408,8 @@ void DriveLink::tick(double t, can::Bus& bus) noexcept {
         failf(DriveFault::kReleaseFailed, "release: %s %.1f s after the disable (statusword 0x%04X; the heartbeat consumer %s)",
               st_.feedback_valid ? to_string(st_.state) : "no TPDO feedback", waited, st_.statusword,
               step_sent_ ? "write 0x1016:01 unanswered" : "not yet written");
-      } else if (st_.feedback_valid && st_.state == DriveState::kSwitchOnDisabled && (!step_sent_ || t - step_t_ > master_.sdo_timeout_s)) {
+      } else if (st_.feedback_valid && (st_.state == DriveState::kSwitchOnDisabled || st_.state == DriveState::kFault) &&
+                 (!step_sent_ || t - step_t_ > master_.sdo_timeout_s)) {           // disabled, or in its own fault
         send(sdo_download_request(node(), od::kConsumerHeartbeat, 1, 0, 4), bus);  // 0: the consumer is off
         step_sent_ = true;
         step_t_ = t;
@@ -575,8 +582,11 @@ bool DriveLink::request_reenable(double t) noexcept {
 }
 
 bool DriveLink::request_release(double t) noexcept {
+  const bool own_fault = st_.phase == LinkPhase::kFault &&
+                         (st_.fault == DriveFault::kDriveFault || st_.fault == DriveFault::kResetFailed) && st_.feedback_valid &&
+                         st_.nmt == NmtState::kOperational;
   if (st_.phase != LinkPhase::kOperational && st_.phase != LinkPhase::kQuickStop && st_.phase != LinkPhase::kEnable &&
-      st_.phase != LinkPhase::kHoming)
+      st_.phase != LinkPhase::kHoming && !own_fault)
     return false;
   step_sent_ = release_acked_ = false;
   enter(LinkPhase::kRelease, t);

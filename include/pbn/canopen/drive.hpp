@@ -175,8 +175,10 @@ class DriveLink {
   /// The run is over and the drive stopped: disable it (controlword 0x0000, "switch on
   /// disabled"), switch its consumer of the master's heartbeat off (0x1016:01 = 0, verified by the
   /// SDO response) and put it in NMT pre-operational, so that the master's heartbeat can end
-  /// without faulting the drive. Only from kOperational, kQuickStop or kEnable; within
-  /// enable_timeout_s, else kReleaseFailed.
+  /// without faulting the drive. From kOperational, kQuickStop, kEnable or kHoming, and from
+  /// kFault when the fault is the drive's own and it still answers (it keeps its fault, and a
+  /// heartbeat error is not added to it when the master stops); within enable_timeout_s, else
+  /// kReleaseFailed.
   bool request_release(double t) noexcept;
   bool released() const noexcept { return st_.phase == LinkPhase::kReleased; }
   /// pbn never began the CiA 402 enable sequence on this drive (it failed in boot or configure):

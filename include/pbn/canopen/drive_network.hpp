@@ -38,7 +38,8 @@ class DriveNetwork {
   int recover_all(double t) noexcept;
 
   /// The end of a run, once every drive is confirmed stopped: DriveLink::request_release on each
-  /// drive that can be released (not faulted, not failed); the number started.
+  /// drive that can be released (not failed, not lost; a drive in its own fault keeps it); the
+  /// number started.
   int release_all(double t) noexcept;
   /// A release is still under way on some drive (each ends released or kReleaseFailed).
   bool releasing() const noexcept;

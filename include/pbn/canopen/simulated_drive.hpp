@@ -64,6 +64,8 @@ class SimulatedDrive {
   int node() const { return cfg_.node_id; }
   std::int8_t mode() const { return mode_; }
   std::uint32_t following_error_faults() const { return following_faults_; }
+  std::uint16_t fault_code() const { return fault_code_; }                             ///< the EMCY code of the present fault
+  std::uint32_t consumer_heartbeat() const { return get(od::kConsumerHeartbeat, 1); }  ///< 0x1016:01
 
  private:
   struct Entry {
