@@ -125,6 +125,31 @@ if(PBN_CANOPENLINUX AND EXISTS ${PBN_CANOPENLINUX}/Makefile)
                      COMMENT "CANopenNode's demo device (canopend) for the interoperability test" VERBATIM)
   add_custom_target(canopend ALL DEPENDS ${cono}/canopend)
   set(canopend_args -x ${cono}/canopend -e PBN_CANOPEND=${cono}/canopend)
+  # pbn's CiA 402 test device (test/cia402_device): CANopenNode with CANopenLinux's main, the
+  # example's DS301 dictionary plus the drive profile, and an EPOS4-like application. Plain C as
+  # the stack is; built without the sanitizer stages' flags (it is a peer, not pbn's code).
+  enable_language(C)
+  set(co ${PBN_CANOPENLINUX})
+  add_executable(pbn-cia402-device
+    cia402_device/OD.c cia402_device/cia402_app.c
+    ${co}/CO_driver.c ${co}/CO_error.c ${co}/CO_epoll_interface.c ${co}/CO_storageLinux.c ${co}/CO_main_basic.c
+    ${co}/CANopenNode/301/CO_ODinterface.c ${co}/CANopenNode/301/CO_NMT_Heartbeat.c ${co}/CANopenNode/301/CO_HBconsumer.c
+    ${co}/CANopenNode/301/CO_Emergency.c ${co}/CANopenNode/301/CO_SDOserver.c ${co}/CANopenNode/301/CO_SDOclient.c
+    ${co}/CANopenNode/301/CO_TIME.c ${co}/CANopenNode/301/CO_SYNC.c ${co}/CANopenNode/301/CO_PDO.c
+    ${co}/CANopenNode/301/crc16-ccitt.c ${co}/CANopenNode/301/CO_fifo.c ${co}/CANopenNode/303/CO_LEDs.c
+    ${co}/CANopenNode/304/CO_GFC.c ${co}/CANopenNode/304/CO_SRDO.c ${co}/CANopenNode/305/CO_LSSslave.c
+    ${co}/CANopenNode/305/CO_LSSmaster.c ${co}/CANopenNode/309/CO_gateway_ascii.c ${co}/CANopenNode/storage/CO_storage.c
+    ${co}/CANopenNode/extra/CO_trace.c ${co}/CANopenNode/CANopen.c)
+  target_include_directories(pbn-cia402-device BEFORE PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cia402_device ${co} ${co}/CANopenNode)
+  # A drive waits in pre-operational for the master's NMT start (no CO_NMT_STARTUP_TO_OPERATIONAL);
+  # a communication error (the master's heartbeat lost) sends it to pre-operational, a drive fault
+  # (error register bit 0) does not: the CiA 402 state machine handles that, as on an EPOS4.
+  target_compile_definitions(pbn-cia402-device PRIVATE CO_SINGLE_THREAD CO_CONFIG_STORAGE=0 CO_USE_APPLICATION
+                             "NMT_CONTROL=(CO_NMT_ERR_ON_ERR_REG|CO_ERR_REG_COMMUNICATION)")
+  target_link_libraries(pbn-cia402-device PRIVATE m)
+  set_target_properties(pbn-cia402-device PROPERTIES COMPILE_OPTIONS "-Wall" LINK_OPTIONS "" C_STANDARD 99 C_EXTENSIONS ON)
+  list(APPEND canopend_args -x $<TARGET_FILE:pbn-cia402-device> -e PBN_CIA402_DEVICE=$<TARGET_FILE:pbn-cia402-device>
+       -x ${CMAKE_CURRENT_SOURCE_DIR}/data/cia402-canopennode.toml -e PBN_CIA402_CONFIG=${CMAKE_CURRENT_SOURCE_DIR}/data/cia402-canopennode.toml)
 else()
   message(STATUS "pbn: CANopenLinux sources not found (PBN_CANOPENLINUX); the CANopenNode interoperability test skips")
 endif()

@@ -38,9 +38,11 @@ std::string env(const char* name, const char* fallback) {
   const char* v = std::getenv(name);
   return v ? v : fallback;
 }
-pid_t spawn(const std::vector<std::string>& argv, const std::string& out) {
+// argv[0] with its output in the file `out`; with `console` (a pipe), its stdin is the read end.
+pid_t spawn(const std::vector<std::string>& argv, const std::string& out, const int* console = nullptr) {
   const pid_t p = fork();
   if (p == 0) {
+    if (console) dup2(console[0], 0), close(console[1]);
     FILE* f = std::fopen(out.c_str(), "w");
     if (f) dup2(fileno(f), 1), dup2(fileno(f), 2);
     std::vector<char*> a;
@@ -204,4 +206,135 @@ TEST(SocketCan, AgainstFourCANopenNodeDevicesTheMasterNamesTheRefusedObjectAndEx
   EXPECT_TRUE(std::regex_search(metrics, full)) << metrics;
   EXPECT_NE(metrics.find("\"exit_code\": 2"), std::string::npos) << metrics;
   EXPECT_EQ(log.find("safe-state-unconfirmed"), std::string::npos) << "no drive was enabled: nothing to confirm";
+}
+
+namespace {
+// A process with a pipe to its stdin (the operator's console) and its output in a file.
+struct Console {
+  pid_t pid = -1;
+  int in = -1;
+  std::string out;
+  void say(const std::string& line) const {
+    const std::string l = line + "\n";
+    if (write(in, l.data(), l.size()) != static_cast<ssize_t>(l.size())) std::perror("console write");
+  }
+};
+Console spawn_console(const std::vector<std::string>& argv, const std::string& out) {
+  int fds[2];
+  if (pipe(fds) != 0) return {};
+  const pid_t p = spawn(argv, out, fds);
+  close(fds[0]);
+  return Console{p, fds[1], out};
+}
+// Waits until the file holds a match of the pattern (true) or the time is up (false).
+bool wait_for(const std::string& file, const std::string& pattern, double seconds) {
+  const std::regex re(pattern);
+  for (int i = 0; i < static_cast<int>(seconds * 20); ++i) {
+    if (std::regex_search(slurp(file), re)) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  return false;
+}
+int wait_exit(pid_t p, double seconds) {
+  int status = 0;
+  for (int i = 0; i < static_cast<int>(seconds * 20); ++i) {
+    if (waitpid(p, &status, WNOHANG) == p) return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  kill(p, SIGKILL);
+  waitpid(p, &status, 0);
+  return -1;
+}
+int count_of(const std::string& text, const std::string& what) {
+  int n = 0;
+  for (std::size_t at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
+  return n;
+}
+std::string last_line_with(const std::string& text, const std::string& what) {
+  const std::size_t at = text.rfind(what);
+  if (at == std::string::npos) return "";
+  const std::size_t begin = text.rfind('\n', at), end = text.find('\n', at);
+  return text.substr(begin == std::string::npos ? 0 : begin + 1, end == std::string::npos ? std::string::npos : end - begin - 1);
+}
+}  // namespace
+
+TEST(SocketCan, FourCiA402DevicesOnCANopenNodeAreHomedJoggedQuickStoppedOnTheirEmcyAndReleased) {
+  // pbn's CiA 402 device on CANopenNode (test/cia402_device: the EPOS4-like dictionary, the state
+  // machine, homing, CSP at SYNC) as nodes 1-4; pbn-controller --drives-only at the console.
+  // Session 1: configure (identity, units, limits, PDO mapping), home (method 37), enable, jog
+  // segment 1 by 1.5 mm; then node 3 raises EMCY 0x4210 on demand: every drive is quick-stopped,
+  // the session ends with the fault code and the others released. Session 2, the devices still
+  // running: node 3's fault is reset by the enable sequence, the drives are homed again, segment
+  // 2 jogs by -0.5 mm, "stop" ends it with exit 0. Every device must then be "switch on
+  // disabled", pre-operational, with its heartbeat consumer off, and stay so after the master's
+  // heartbeat ends.
+  std::string why;
+  if (!have_vcan(why)) GTEST_SKIP() << why;
+  const std::string apps = env("PBN_APPS", ""), cfg = env("PBN_CIA402_CONFIG", ""), device = env("PBN_CIA402_DEVICE", "");
+  if (apps.empty() || cfg.empty() || device.empty()) GTEST_SKIP() << "PBN_APPS, PBN_CIA402_CONFIG and PBN_CIA402_DEVICE not set";
+  std::vector<pid_t> nodes;
+  auto device_log = [](int id) { return "/tmp/cia402-" + std::to_string(id) + ".log"; };
+  for (int id = 1; id <= 4; ++id) nodes.push_back(spawn({device, "vcan0", "-i", std::to_string(id)}, device_log(id)));
+  for (int id = 1; id <= 4; ++id) ASSERT_TRUE(wait_for(device_log(id), "cia402 node [1-4]: up", 5.0)) << slurp(device_log(id));
+  const std::vector<std::string> session = {apps + "/pbn-controller", "--config", cfg, "--drives-only", "--lcm-url", "", "--max-s", "60"};
+  auto run = [&](const std::string& dir) {
+    mkdir(dir.c_str(), 0755);
+    std::vector<std::string> a = session;
+    a.insert(a.end(), {"--out", dir});
+    return spawn_console(a, dir + "/ctl.log");
+  };
+
+  Console one = run("/tmp/cia402-1");
+  ASSERT_TRUE(wait_for(one.out, "\\bhomed\\b", 20.0)) << slurp(one.out);
+  one.say("jog 1 1.5");
+  // The feedback is a SYNC behind (the TPDO is sent at SYNC before the device takes the target).
+  EXPECT_TRUE(wait_for(one.out, "jogged.*segment 1 at 1\\.(4[89]|50)", 10.0)) << slurp(one.out);
+  kill(nodes[2], SIGUSR1);
+  const int one_exit = wait_exit(one.pid, 20.0);
+  close(one.in);
+  const std::string log1 = slurp(one.out);
+  std::printf("session 1:\n%s\n", log1.c_str());
+  EXPECT_EQ(one_exit, 3) << "a drive fault, the safe state confirmed";
+  // The EMCY, or the TPDO with the fault bit when the device's SYNC came between its fault and
+  // its EMCY (CANopenNode sends the TPDO first in that iteration): whichever the master saw first.
+  EXPECT_TRUE(std::regex_search(log1, std::regex("node 3: (EMCY 0x4210 \\(excess temperature \\(device\\)\\), error register 0x01|"
+                                                 "drive fault \\(statusword 0x[0-9A-F]{4}, fault; last EMCY 0x0000)")))
+      << log1;
+  for (int id : {1, 2, 4}) EXPECT_TRUE(wait_for(device_log(id), "operation enabled -> quick stop active", 1.0)) << slurp(device_log(id));
+  EXPECT_TRUE(wait_for(device_log(3), "-> fault \\(EMCY 0x4210 on demand", 1.0)) << slurp(device_log(3));
+  const std::string metrics1 = slurp("/tmp/cia402-1/drives_metrics.json");
+  EXPECT_EQ(test::JsonSyntax::check(metrics1), "") << metrics1;
+  EXPECT_EQ(count_of(metrics1, "\"phase\": \"released\""), 4) << "node 3 too, in its fault: " << metrics1;
+
+  Console two = run("/tmp/cia402-2");
+  ASSERT_TRUE(wait_for(two.out, "\\bhomed\\b", 20.0)) << slurp(two.out) << slurp(device_log(3));
+  two.say("jog 2 -0.5");
+  EXPECT_TRUE(wait_for(two.out, "jogged.*segment 2 at -0\\.(4[89]|50)", 10.0)) << slurp(two.out);
+  two.say("stop");
+  const int two_exit = wait_exit(two.pid, 20.0);
+  close(two.in);
+  const std::string log2 = slurp(two.out), metrics = slurp("/tmp/cia402-2/drives_metrics.json");
+  std::printf("session 2:\n%s\n", log2.c_str());
+  EXPECT_EQ(two_exit, 0) << log2;
+  EXPECT_EQ(test::JsonSyntax::check(metrics), "") << metrics;
+  EXPECT_EQ(count_of(metrics, "\"phase\": \"released\""), 4) << metrics;
+
+  std::this_thread::sleep_for(std::chrono::milliseconds(600));  // beyond the 250 ms consumer timeout
+  for (pid_t p : nodes) kill(p, SIGTERM);
+  for (pid_t p : nodes) waitpid(p, nullptr, 0);
+  // Each device homed twice; the counter reads from the second home: node 2 at -0.5 mm (77824
+  // increments per mm), the others at 0; node 1 was found 1.5 mm from its first home.
+  const int position[] = {0, -38912, 0, 0};
+  for (int id = 1; id <= 4; ++id) {
+    const std::string log = slurp(device_log(id)), end = last_line_with(log, ": end: ");
+    std::printf("%s\n", end.c_str());
+    EXPECT_NE(end.find("end: switch on disabled, NMT 127, position " + std::to_string(position[id - 1]) + " inc"), std::string::npos)
+        << log;
+    EXPECT_NE(end.find("heartbeat consumer 0x00000000"), std::string::npos) << log;
+    EXPECT_NE(end.find(", 2 homings"), std::string::npos) << log;
+    EXPECT_EQ(log.find("heartbeat consumer timeout"), std::string::npos) << log;
+    EXPECT_EQ(log.find("following error"), std::string::npos) << log;
+  }
+  EXPECT_NE(slurp(device_log(1)).find("homing method 37 attained: the counter 116736 -> 0 inc"), std::string::npos) << slurp(device_log(1));
+  EXPECT_NE(last_line_with(slurp(device_log(3)), ": end: ").find("1 faults (last EMCY 0x0000)"), std::string::npos) << slurp(device_log(3));
 }
