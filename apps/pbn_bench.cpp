@@ -2,6 +2,8 @@
 //   scripts/pbn bench        (5 repetitions, medians reported in the README)
 #include <benchmark/benchmark.h>
 
+#include <cstdio>
+#include <filesystem>
 #include <random>
 
 #include "pbn/control/controller.hpp"
@@ -216,6 +218,30 @@ void BM_SimulateInsertion(benchmark::State& state) {
   state.counters["sim_s_per_s"] = benchmark::Counter(simulated, benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_SimulateInsertion)->Unit(benchmark::kMillisecond);
+
+// What `pbn-sim run` does for the same scenario: the insertion with its trajectory recorded, then
+// metrics.json and trajectory.csv formatted and written (to a file in the temporary directory).
+void BM_SimulateInsertionWithOutput(benchmark::State& state) {
+  const Scenario sc = default_scenario();
+  const std::string path = (std::filesystem::temp_directory_path() / "pbn-bench-trajectory.csv").string();
+  std::size_t bytes = 0;
+  for (auto _ : state) {
+    const SimResult r = simulate(sc, true);
+    const std::string metrics = metrics_json(r.metrics, sc.target.enabled), csv = trajectory_csv(r.trajectory);
+    std::FILE* f = std::fopen(path.c_str(), "w");
+    if (f == nullptr) {
+      state.SkipWithError("cannot write the temporary file");
+      break;
+    }
+    std::fwrite(metrics.data(), 1, metrics.size(), f);
+    std::fwrite(csv.data(), 1, csv.size(), f);
+    std::fclose(f);
+    bytes += metrics.size() + csv.size();
+  }
+  std::remove(path.c_str());
+  state.counters["bytes"] = benchmark::Counter(static_cast<double>(bytes), benchmark::Counter::kAvgIterations);
+}
+BENCHMARK(BM_SimulateInsertionWithOutput)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 
