@@ -236,6 +236,29 @@ TEST(Simulator, OutputsCarryTheDocumentedKeysAndColumns) {
   EXPECT_NEAR(static_cast<double>(r.trajectory.size()), r.metrics.duration_s * 50.0, 3.0);
 }
 
+TEST(Simulator, TheTrajectoryCsvWritesEachNumberAsPrintfsSevenSignificantDigits) {
+  // The CSV is formatted with std::to_chars (issue 14); its text must be what "%.7g" (and "%.6g"
+  // for the target) gives, for the awkward values too.
+  const double values[] = {0.0, -0.0, 1.0 / 3.0, -2.5e-7, 123456789.0, 1e21, 0.1, -66.6, 5e-324, 178.40000000000001};
+  for (double v : values) {
+    SimSample s;
+    s.t_s = v;
+    s.cd = ptf::Curvature(v, -v);
+    s.target_m = Eigen::Vector3d(v, 2.0 * v, std::numeric_limits<double>::quiet_NaN());
+    const std::string csv = trajectory_csv({s});
+    const std::string row = csv.substr(csv.find('\n') + 1);
+    char t[40], c1[40], c2[40], x[40], y[40];
+    std::snprintf(t, sizeof t, "%.7g", v);
+    std::snprintf(c1, sizeof c1, "%.7g", v);
+    std::snprintf(c2, sizeof c2, "%.7g", -v);
+    std::snprintf(x, sizeof x, "%.6g", v * 1e3);
+    std::snprintf(y, sizeof y, "%.6g", 2.0 * v * 1e3);
+    EXPECT_EQ(row.substr(0, row.find(',')), t) << v;
+    EXPECT_NE(row.find(std::string(",") + c1 + "," + c2 + ","), std::string::npos) << row;
+    EXPECT_NE(row.find(std::string(",") + x + "," + y + ",,programming\n"), std::string::npos) << row;  // NaN: empty
+  }
+}
+
 TEST(Simulator, MonteCarloOnTwoThreadsEqualsOneThread) {
   const Scenario sc = load_scenario(kDir + "target-hitting.toml");
   const MonteCarloResult a = run_montecarlo(sc, 4, 1, 1), b = run_montecarlo(sc, 4, 1, 2);

@@ -1,6 +1,7 @@
 #include "pbn/sim/simulator.hpp"
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <Eigen/Geometry>
@@ -312,28 +313,45 @@ std::string metrics_json(const SimMetrics& m, bool target_mode) {
   return w.str();
 }
 
+namespace {
+// Appends v as printf's "%.<precision>g" writes it (std::to_chars' general format is specified
+// so), without a stream or a locale: the CSV's text is unchanged, its formatting several times
+// faster (issue 14).
+void append_g(std::string& s, double v, int precision) {
+  char b[40];
+  const std::to_chars_result r = std::to_chars(b, b + sizeof b, v, std::chars_format::general, precision);
+  s.append(b, r.ptr);
+}
+}  // namespace
+
 std::string trajectory_csv(const std::vector<SimSample>& rows) {
-  std::ostringstream o;
-  o.precision(7);
-  o << "t_s,depth_mm,tip_x_mm,tip_y_mm,tip_z_mm,recon_x_mm,recon_y_mm,recon_z_mm,e_pos_mm,e_pos_true_mm,"
-       "cd1_per_m,cd2_per_m,c1_meas_per_m,c2_meas_per_m,c1_true_per_m,c2_true_per_m,"
-       "o1_mm,o2_mm,o3_mm,o4_mm,l1_mm,l2_mm,l3_mm,l4_mm,target_x_mm,target_y_mm,target_z_mm,phase\n";
+  constexpr int kPrecision = 7;  // significant digits, as the stream's precision(7) gave
+  std::string o =
+      "t_s,depth_mm,tip_x_mm,tip_y_mm,tip_z_mm,recon_x_mm,recon_y_mm,recon_z_mm,e_pos_mm,e_pos_true_mm,"
+      "cd1_per_m,cd2_per_m,c1_meas_per_m,c2_meas_per_m,c1_true_per_m,c2_true_per_m,"
+      "o1_mm,o2_mm,o3_mm,o4_mm,l1_mm,l2_mm,l3_mm,l4_mm,target_x_mm,target_y_mm,target_z_mm,phase\n";
+  o.reserve(o.size() + rows.size() * 320);  // 27 numbers of at most 14 characters, the separators and the phase
+  auto num = [&](double v) {
+    o += ',';
+    append_g(o, v, kPrecision);
+  };
   for (const SimSample& r : rows) {
-    o << r.t_s << ',' << m_to_mm(r.depth_m);
-    for (int i = 0; i < 3; ++i) o << ',' << m_to_mm(r.tip_m(i));
-    for (int i = 0; i < 3; ++i) o << ',' << m_to_mm(r.recon_m(i));
-    o << ',' << m_to_mm(r.e_pos_m) << ',' << m_to_mm(r.e_pos_true_m) << ',' << r.cd.x() << ',' << r.cd.y() << ',' << r.c_meas.x() << ','
-      << r.c_meas.y() << ',' << r.c_true.x() << ',' << r.c_true.y();
-    for (int i = 0; i < 4; ++i) o << ',' << m_to_mm(r.o(i));
-    for (int i = 0; i < 4; ++i) o << ',' << m_to_mm(r.insertion(i));
+    append_g(o, r.t_s, kPrecision);
+    num(m_to_mm(r.depth_m));
+    for (int i = 0; i < 3; ++i) num(m_to_mm(r.tip_m(i)));
+    for (int i = 0; i < 3; ++i) num(m_to_mm(r.recon_m(i)));
+    num(m_to_mm(r.e_pos_m));
+    num(m_to_mm(r.e_pos_true_m));
+    for (const ptf::Curvature* c : {&r.cd, &r.c_meas, &r.c_true}) num(c->x()), num(c->y());
+    for (int i = 0; i < 4; ++i) num(m_to_mm(r.o(i)));
+    for (int i = 0; i < 4; ++i) num(m_to_mm(r.insertion(i)));
     for (int i = 0; i < 3; ++i) {
-      char b[32] = "";
-      if (std::isfinite(r.target_m(i))) std::snprintf(b, sizeof b, "%.6g", m_to_mm(r.target_m(i)));  // empty in path mode
-      o << ',' << b;
+      o += ',';
+      if (std::isfinite(r.target_m(i))) append_g(o, m_to_mm(r.target_m(i)), 6);  // empty in path mode
     }
-    o << ',' << (r.phase == 0 ? "programming" : "advancing") << '\n';
+    o += r.phase == 0 ? ",programming\n" : ",advancing\n";
   }
-  return o.str();
+  return o;
 }
 
 }  // namespace pbn
