@@ -15,6 +15,7 @@ packages=(
   liblcm-dev liblcm-bin liblcm-java  # LCM 1.3.1: telemetry, lcm-gen, lcm-logger, lcm-spy
   default-jdk-headless libjchart2d-java  # the Java jar of pbn's LCM types for lcm-spy
   can-utils libsocketcan-dev  # candump in the vcan tests; bus restart through libsocketcan
+  libopenigtlink-dev       # OpenIGTLink 1.11: pbn-igtl, the server 3D Slicer connects to
   rt-tests                 # cyclictest, beside the executive's own latency figures
   clang libclang-rt-14-dev # libFuzzer and clang's sanitizer runtimes (scripts/fuzz.sh)
   clang-format clang-tidy cppcheck  # scripts/pbn lint

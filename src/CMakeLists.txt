@@ -136,6 +136,19 @@ pbn_add_library(virtual_bench
   SOURCES virtual_bench/virtual_bench.cpp virtual_bench/interrogator_server.cpp
   PUBLIC_DEPS pbn::bench pbn::sim pbn::drivers)
 
+# pbn::igtl: the OpenIGTLink server of pbn-igtl (3D Slicer and other image-guided-therapy tools,
+# docs/slicer.md), with Debian's libopenigtlink-dev (1.11, protocol version 2). It knows no LCM
+# (the app does that side) and links no bench. Not installed: pbn-igtl and its tests use it.
+find_path(IGTL_INCLUDE_DIR igtlMessageBase.h PATH_SUFFIXES openigtlink)
+find_library(IGTL_LIBRARY OpenIGTLink)
+if(NOT IGTL_INCLUDE_DIR OR NOT IGTL_LIBRARY)
+  message(FATAL_ERROR "pbn: OpenIGTLink not found; scripts/setup-deps.sh installs libopenigtlink-dev")
+endif()
+add_library(pbn_igtl STATIC igtl/igtl_server.cpp)
+target_include_directories(pbn_igtl SYSTEM PUBLIC ${IGTL_INCLUDE_DIR})
+target_link_libraries(pbn_igtl PUBLIC pbn::config ${IGTL_LIBRARY} PRIVATE pbn_warnings)
+add_library(pbn::igtl ALIAS pbn_igtl)
+
 # The Java jar of the same types, for lcm-spy (CLASSPATH=build/lcmtypes/pbn_lcmtypes.jar).
 find_package(Java COMPONENTS Development)
 if(Java_FOUND AND EXISTS /usr/share/java/lcm.jar)
