@@ -16,3 +16,6 @@ target_link_libraries(pbn-controller PRIVATE pbn::bench pbn_warnings)
 
 add_executable(pbn-virtual-bench pbn_virtual_bench.cpp)
 target_link_libraries(pbn-virtual-bench PRIVATE pbn::virtual_bench pbn_warnings)
+
+add_executable(pbn-igtl pbn_igtl.cpp)
+target_link_libraries(pbn-igtl PRIVATE pbn::igtl pbn_lcmtypes pbn_warnings)

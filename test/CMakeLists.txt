@@ -72,6 +72,15 @@ add_test(NAME Bench.EndToEnd.drives-only
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/e2e/drives_only_e2e.py ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} 48410
                  ${CMAKE_CURRENT_BINARY_DIR}/e2e/drives-only)
 set_tests_properties(Bench.EndToEnd.drives-only PROPERTIES LABELS e2e TIMEOUT 200 RUN_SERIAL TRUE)
+# pbn-igtl between real processes, live beside a short bench run and on that run's log replayed by
+# lcm-logplayer, with a client built from the OpenIGTLink library (igtl_probe) that checks what it
+# receives against the log and sends a target that must come back through PBN_TARGET.
+add_executable(igtl_probe igtl_probe.cpp)
+target_link_libraries(igtl_probe PRIVATE pbn::igtl pbn_lcmtypes pbn_warnings)
+add_test(NAME Bench.EndToEnd.igtl
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/e2e/igtl_e2e.py ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} 48420
+                 ${CMAKE_CURRENT_BINARY_DIR}/e2e/igtl)
+set_tests_properties(Bench.EndToEnd.igtl PROPERTIES LABELS e2e TIMEOUT 300 RUN_SERIAL TRUE)
 add_test(NAME Bench.E2eHarness.RetriesOnlyRunsThatFailedDuringAHostStall COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/e2e/test_harness.py)
 set_tests_properties(Bench.E2eHarness.RetriesOnlyRunsThatFailedDuringAHostStall PROPERTIES LABELS unit)
 # pbn-controller --check: every shipped configuration is valid (exit 0, no bus touched); a file
