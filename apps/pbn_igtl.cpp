@@ -166,10 +166,7 @@ static int run(int argc, char** argv) {
       std::fprintf(stderr, "pbn-igtl: --scenario %s: cannot open it\n", scenario.c_str());
       return 2;
     }
-    try {
-      app.path_from(std::string(std::istreambuf_iterator<char>(in), {}), scenario, now_us());
-    } catch (...) {
-    }
+    app.path_from(std::string(std::istreambuf_iterator<char>(in), {}), scenario, now_us());  // reports its own errors
   }
   signal(SIGINT, on_signal);
   signal(SIGTERM, on_signal);

@@ -43,10 +43,7 @@ struct Shape {
 };
 
 using pbn::test::polyline_length;
-template <class M>
-typename M::Pointer unpack(igtl::MessageHeader::Pointer h, const std::string& body, bool& crc_ok) {
-  return pbn::test::unpack_igtl<M>(h, body, crc_ok);
-}
+using pbn::test::unpack_igtl;
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -86,7 +83,7 @@ int main(int argc, char** argv) {
           std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
       latency_ms.push_back(static_cast<double>(now_us - utime) / 1000.0);
       s->SetReceiveTimeout(3000);
-      igtl::TransformMessage::Pointer m = unpack<igtl::TransformMessage>(h, body, ok);
+      igtl::TransformMessage::Pointer m = unpack_igtl<igtl::TransformMessage>(h, body, ok);
       igtl::Matrix4x4 a;
       m->GetMatrix(a);
       Eigen::Matrix4f f;
@@ -105,11 +102,11 @@ int main(int argc, char** argv) {
         target_sent = true;
       }
     } else if (type == "POLYDATA") {
-      igtl::PolyDataMessage::Pointer m = unpack<igtl::PolyDataMessage>(h, body, ok);
+      igtl::PolyDataMessage::Pointer m = unpack_igtl<igtl::PolyDataMessage>(h, body, ok);
       if (device == "pbn_path") path_points = m->GetPoints()->GetNumberOfPoints();
       if (device == "pbn_needle") needles.emplace_back(utime, polyline_length(m->GetPoints()));
     } else if (type == "POINT" && device == "pbn_target") {
-      igtl::PointMessage::Pointer m = unpack<igtl::PointMessage>(h, body, ok);
+      igtl::PointMessage::Pointer m = unpack_igtl<igtl::PointMessage>(h, body, ok);
       igtl::PointElement::Pointer e;
       m->GetPointElement(0, e);
       igtlFloat32 q[3];
@@ -117,7 +114,7 @@ int main(int argc, char** argv) {
       if (target_sent && std::abs(q[0] - sent[0]) < 1e-3f && std::abs(q[1] - sent[1]) < 1e-3f && std::abs(q[2] - sent[2]) < 1e-3f)
         target_back = true;
     } else if (type == "STATUS") {
-      igtl::StatusMessage::Pointer m = unpack<igtl::StatusMessage>(h, body, ok);
+      igtl::StatusMessage::Pointer m = unpack_igtl<igtl::StatusMessage>(h, body, ok);
       if (m->GetCode() != igtl::StatusMessage::STATUS_OK) ++status_faults;
     }
     if (!ok) ++bad_crc;

@@ -55,8 +55,7 @@ class InterrogatorClock {
       n_ = 0;
     }
     if (d - offset() > max_delay_s_) max_delay_s_ = d - offset();
-    const double t = stamp_s + offset();
-    return t < arrival_s ? t : arrival_s;
+    return peek_local(stamp_ns, arrival_s);
   }
 
   /// to_local() without updating the estimate: another stamp of the same sample (an average's oldest).
