@@ -1,7 +1,8 @@
 // pbn-igtl: pbn's LCM channels to OpenIGTLink clients (3D Slicer's OpenIGTLinkIF, PLUS, ...), and
 // targets from them to the bench (docs/slicer.md). It reads what pbn-controller publishes, live or
 // replayed (lcm-logplayer, pbn-controller --replay), so it never holds up the bench:
-//   PBN_NEEDLE_SHAPE -> TRANSFORM "pbn_tip" and POLYDATA "pbn_needle"
+//   PBN_NEEDLE_SHAPE -> TRANSFORM "pbn_tip", POLYDATA "pbn_needle" and STRING "pbn_loop" (the
+//                       tip's depth and error, with PBN_CONTROLLER's last curvature pair)
 //   PBN_RUN_RECORD   -> POLYDATA "pbn_path" (the mission's reference path; or --scenario FILE)
 //   PBN_TARGET       -> POINT "pbn_target"
 //   PBN_EVENT        -> STATUS "pbn_state"
@@ -19,6 +20,7 @@
 #include <string>
 
 #include "pbn/config/config_error.hpp"
+#include "pbn/controller_state_t.hpp"
 #include "pbn/config/scenario.hpp"
 #include "pbn/igtl/igtl_server.hpp"
 #include "pbn/json_writer.hpp"
@@ -26,6 +28,7 @@
 #include "pbn/needle_shape_t.hpp"
 #include "pbn/run_record_t.hpp"
 #include "pbn/target_t.hpp"
+#include "pbn/units.hpp"
 
 namespace {
 volatile sig_atomic_t g_stop = 0;
@@ -42,6 +45,8 @@ struct App {
   long shapes = 0, paths = 0, published_targets = 0;
   std::vector<double> points;  // the shape's points, x y z each
   bool quiet = false;
+  bool commanded = false;  // a low-level command has been seen
+  double cd_per_m[2] = {0, 0}, c_per_m[2] = {0, 0};
 
   void path_from(const std::string& toml, const std::string& name, std::int64_t utime) {
     try {
@@ -72,7 +77,33 @@ struct App {
     s.points_m = a->points.data();
     s.num_points = static_cast<int>(a->points.size() / 3);
     a->server.send_shape(s);
+    a->server.send_string("pbn_loop", a->loop_text(*m), m->utime);
     ++a->shapes;
+  }
+  // STRING "pbn_loop" (docs/slicer.md): depth and reconstructed error in mm, curvatures in 1/m.
+  std::string loop_text(const pbn::needle_shape_t& m) const {
+    pbn::JsonWriter w;
+    w.begin_object()
+        .number("t_s", m.t_s, 9)
+        .number("depth_mm", pbn::units::m_to_mm(m.tip_depth_m), 7)
+        .number("e_pos_mm", pbn::units::m_to_mm(m.e_pos_m), 6)
+        .begin_array("tip_curvature_per_m")
+        .number(nullptr, m.tip_curvature_per_m[0])
+        .number(nullptr, m.tip_curvature_per_m[1])
+        .end_array();
+    if (commanded) {
+      w.begin_array("cd_per_m").number(nullptr, cd_per_m[0]).number(nullptr, cd_per_m[1]).end_array();
+      w.begin_array("c_per_m").number(nullptr, c_per_m[0]).number(nullptr, c_per_m[1]).end_array();
+    }
+    return w.end_object().str();
+  }
+  static void on_controller(const lcm::ReceiveBuffer*, const std::string&, const pbn::controller_state_t* m, App* a) {
+    if (m->kind != pbn::controller_state_t::KIND_COMMAND) return;
+    a->commanded = true;
+    for (int i = 0; i < 2; ++i) {
+      a->cd_per_m[i] = m->cd_per_m[i];
+      a->c_per_m[i] = m->c_meas_per_m[i];
+    }
   }
   static void on_record(const lcm::ReceiveBuffer*, const std::string&, const pbn::run_record_t* m, App* a) {
     a->path_from(m->mission, "PBN_RUN_RECORD's mission", m->utime);
@@ -159,6 +190,7 @@ static int run(int argc, char** argv) {
   bus.subscribeFunction("PBN_RUN_RECORD", &App::on_record, &app);
   bus.subscribeFunction("PBN_TARGET", &App::on_target, &app);
   bus.subscribeFunction("PBN_EVENT", &App::on_event, &app);
+  bus.subscribeFunction("PBN_CONTROLLER", &App::on_controller, &app);
   app.server.on_target = [&app](const Eigen::Vector3d& p) { app.publish_target(p); };
   if (!scenario.empty()) {
     std::ifstream in(scenario);
@@ -193,6 +225,7 @@ static int run(int argc, char** argv) {
         .integer("polydata_sent", n.polydata)
         .integer("points_sent", n.points)
         .integer("statuses_sent", n.statuses)
+        .integer("strings_sent", n.strings)
         .integer("bytes_sent", n.bytes_sent)
         .integer("received", n.received)
         .integer("refused_crc", n.refused_crc)

@@ -131,6 +131,7 @@ TEST(Igtl, ALibraryClientGetsThePathOnConnectThenTheTipNeedleTargetAndStateInThe
   rig.server.send_shape(s);
   rig.server.send_target(Eigen::Vector3d(0.001, 0.002, 0.110), s.utime_us);
   rig.server.send_status(2, "drive-fault-and-a-long-code", "fault", "node 3: EMCY 0x4210", s.utime_us);
+  rig.server.send_string("pbn_loop", R"({"depth_mm":40,"e_pos_mm":0.1})", s.utime_us);
   rig.serve();
 
   Received t = receive(c);
@@ -173,7 +174,15 @@ TEST(Igtl, ALibraryClientGetsThePathOnConnectThenTheTipNeedleTargetAndStateInThe
   EXPECT_EQ(sm->GetCode(), igtl::StatusMessage::STATUS_PANICK_MODE);
   EXPECT_EQ(std::string(sm->GetErrorName()), "drive-fault-and-a-l");  // 20 bytes with the NUL
   EXPECT_EQ(std::string(sm->GetStatusString()), "fault: node 3: EMCY 0x4210");
+
+  Received str = receive(c);
+  ASSERT_EQ(str.type(), "STRING");
+  ASSERT_EQ(str.device(), "pbn_loop");
+  igtl::StringMessage::Pointer strm = unpack<igtl::StringMessage>(str);
+  EXPECT_EQ(strm->GetEncoding(), 3) << "US-ASCII";
+  EXPECT_EQ(std::string(strm->GetString()), R"({"depth_mm":40,"e_pos_mm":0.1})");
   EXPECT_EQ(rig.server.counters().transforms, 1);
+  EXPECT_EQ(rig.server.counters().strings, 1);
 }
 
 TEST(Igtl, APointOrATransformNamedPbnTargetFromAClientArrivesInTheStartFrame) {

@@ -19,6 +19,7 @@
 #include <igtlPointMessage.h>
 #include <igtlPolyDataMessage.h>
 #include <igtlStatusMessage.h>
+#include <igtlStringMessage.h>
 #include <igtlTimeStamp.h>
 #include <igtlTransformMessage.h>
 
@@ -332,6 +333,18 @@ void IgtlServer::send_status(int severity, const std::string& code, const std::s
   stamp(*m, utime_us);
   broadcast(packed(*m));
   ++n_.statuses;
+}
+
+void IgtlServer::send_string(const char* device, const std::string& text, std::int64_t utime_us) {
+  if (clients_.empty()) return;
+  igtl::StringMessage::Pointer m = igtl::StringMessage::New();
+  m->SetDeviceName(device);
+  m->SetEncoding(3);  // IANA MIBenum 3: US-ASCII
+  const std::string t = text.substr(0, 65535);
+  m->SetString(t.c_str());
+  stamp(*m, utime_us);
+  broadcast(packed(*m));
+  ++n_.strings;
 }
 
 }  // namespace pbn::igtlink

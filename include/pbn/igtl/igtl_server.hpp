@@ -6,7 +6,8 @@
 //   POLYDATA  "pbn_needle"  the reconstructed needle as a polyline, per shape message;
 //   POLYDATA  "pbn_path"    the reference path, to each client when it connects and when it changes;
 //   POINT     "pbn_target"  each target reading;
-//   STATUS    "pbn_state"   each event: the controller's state and its last event.
+//   STATUS    "pbn_state"   each event: the controller's state and its last event;
+//   STRING    "pbn_curvature" the low-level loop's curvature pairs (JSON text), per shape message.
 // It receives POINT or TRANSFORM "pbn_target" and hands the position, back in the needle's start
 // frame [m], to on_target (the app publishes it on PBN_TARGET). An incoming message with a wrong
 // CRC, a body beyond max_body_bytes, an unknown type or another device is refused and counted; a
@@ -42,7 +43,7 @@ void validate_registration(const Eigen::Matrix4d& m, const std::string& key);
 
 struct IgtlCounters {
   long clients_accepted = 0, clients_refused = 0, clients_dropped_slow = 0, clients_closed = 0;
-  long transforms = 0, polydata = 0, points = 0, statuses = 0;  ///< messages sent (each to every client)
+  long transforms = 0, polydata = 0, points = 0, statuses = 0, strings = 0;  ///< messages sent (each to every client)
   long bytes_sent = 0;
   long received = 0, refused_crc = 0, refused_size = 0, refused_type = 0, refused_device = 0, targets_received = 0;
 };
@@ -75,6 +76,8 @@ class IgtlServer {
   void send_target(const Eigen::Vector3d& p_m, std::int64_t utime_us);
   /// severity: 0 info, 1 warning, 2 fault (the STATUS code OK, OK with subcode 1, or PANIC).
   void send_status(int severity, const std::string& code, const std::string& state, const std::string& text, std::int64_t utime_us);
+  /// A STRING message (US-ASCII text, at most 65535 bytes: longer text is cut).
+  void send_string(const char* device, const std::string& text, std::int64_t utime_us);
 
   /// A target a client sent ("pbn_target"), in the needle's start frame [m].
   std::function<void(const Eigen::Vector3d& p_m)> on_target;
