@@ -81,6 +81,9 @@ add_test(NAME Bench.EndToEnd.igtl
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/e2e/igtl_e2e.py ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} 48420
                  ${CMAKE_CURRENT_BINARY_DIR}/e2e/igtl)
 set_tests_properties(Bench.EndToEnd.igtl PROPERTIES LABELS e2e TIMEOUT 300 RUN_SERIAL TRUE)
+# scripts/igtl_client.py, the OpenIGTLink client written from the specification, on hand-made messages.
+add_test(NAME Igtl.SpecificationClientDecodesTheLayoutsAndRefusesBadCrcsAndSizes
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_igtl_client.py)
 add_test(NAME Bench.E2eHarness.RetriesOnlyRunsThatFailedDuringAHostStall COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/e2e/test_harness.py)
 set_tests_properties(Bench.E2eHarness.RetriesOnlyRunsThatFailedDuringAHostStall PROPERTIES LABELS unit)
 # pbn-controller --check: every shipped configuration is valid (exit 0, no bus touched); a file

@@ -60,6 +60,7 @@ int main(int argc, char** argv) {
   std::map<std::string, int> count;
   std::vector<std::pair<std::int64_t, Eigen::Matrix4f>> transforms;
   std::vector<std::pair<std::int64_t, double>> needles;
+  std::vector<int> needle_points;
   int path_points = 0, bad_crc = 0, status_faults = 0;
   bool target_sent = false, target_back = false;
   const float sent[3] = {12.5f, -7.25f, 80.0f};  // RAS [mm]
@@ -104,7 +105,10 @@ int main(int argc, char** argv) {
     } else if (type == "POLYDATA") {
       igtl::PolyDataMessage::Pointer m = unpack_igtl<igtl::PolyDataMessage>(h, body, ok);
       if (device == "pbn_path") path_points = m->GetPoints()->GetNumberOfPoints();
-      if (device == "pbn_needle") needles.emplace_back(utime, polyline_length(m->GetPoints()));
+      if (device == "pbn_needle") {
+        needles.emplace_back(utime, polyline_length(m->GetPoints()));
+        needle_points.push_back(m->GetPoints()->GetNumberOfPoints());
+      }
     } else if (type == "POINT" && device == "pbn_target") {
       igtl::PointMessage::Pointer m = unpack_igtl<igtl::PointMessage>(h, body, ok);
       igtl::PointElement::Pointer e;
@@ -187,6 +191,18 @@ int main(int argc, char** argv) {
     const auto at = [&](double q) { return latency_ms[std::min(latency_ms.size() - 1, static_cast<std::size_t>(q * latency_ms.size()))]; };
     w.number("latency_median_ms", at(0.5), 4).number("latency_p99_ms", at(0.99), 4).number("latency_max_ms", latency_ms.back(), 4);
   }
+  // What it decoded, for the comparison with the client written from the specification
+  // (igtl_e2e.py): each tip's matrix (float32, 9 digits: exact) and each needle's points.
+  w.begin_array("tips");
+  for (const auto& [utime, m] : transforms) {
+    w.begin_array().integer(nullptr, utime);
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 4; ++j) w.number(nullptr, static_cast<double>(m(i, j)), 9);
+    w.end_array();
+  }
+  w.end_array().begin_array("needle_points");
+  for (const int n : needle_points) w.integer(nullptr, n);
+  w.end_array();
   w.begin_array("counts");
   for (const auto& [k, v] : count) w.begin_object().string("message", k).integer("n", v).end_object();
   w.end_array();

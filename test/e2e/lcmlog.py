@@ -4,18 +4,30 @@ strings as int32 length including the NUL)."""
 import struct
 
 
-def events(path):
-    """Yields (channel, payload bytes) of every event of an LCM log."""
+def records(path):
+    """Yields (log time stamp [us], channel, payload bytes) of every event of an LCM log."""
     with open(path, "rb") as f:
         b = f.read()
     i = 0
     while i + 28 <= len(b):
-        sync, _num, _ts, clen, dlen = struct.unpack(">IqqII", b[i:i + 28])
+        sync, _num, ts, clen, dlen = struct.unpack(">IqqII", b[i:i + 28])
         if sync != 0xEDA1DA01:
             raise ValueError("%s: bad sync word at byte %d" % (path, i))
         ch = b[i + 28:i + 28 + clen].decode()
-        yield ch, b[i + 28 + clen:i + 28 + clen + dlen]
+        yield ts, ch, b[i + 28 + clen:i + 28 + clen + dlen]
         i += 28 + clen + dlen
+
+
+def events(path):
+    """Yields (channel, payload bytes) of every event of an LCM log."""
+    for _, ch, data in records(path):
+        yield ch, data
+
+
+def span_s(path):
+    """The time from the log's first event to its last [s] (what lcm-logplayer takes at 1x)."""
+    t = [ts for ts, _, _ in records(path)]
+    return (t[-1] - t[0]) / 1e6 if t else 0.0
 
 
 class _Reader:
