@@ -24,16 +24,6 @@ import bench_e2e  # noqa: E402
 import lcmlog  # noqa: E402
 
 
-def rss_kb(pid):
-    try:
-        for line in open("/proc/%d/status" % pid):
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1])
-    except OSError:
-        return None
-    return None
-
-
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--build", default=os.path.join(ROOT, "build"))
@@ -56,7 +46,7 @@ def soak(a):
 
     def sample_rss(ctl, t0):
         while ctl.poll() is None:
-            r = rss_kb(ctl.pid)
+            r = bench_e2e.rss_kb(ctl.pid)
             if r:
                 samples.append((time.time() - t0, r))
             time.sleep(2.0)

@@ -84,6 +84,14 @@ set_tests_properties(Bench.EndToEnd.igtl PROPERTIES LABELS e2e TIMEOUT 300 RUN_S
 # scripts/igtl_client.py, the OpenIGTLink client written from the specification, on hand-made messages.
 add_test(NAME Igtl.SpecificationClientDecodesTheLayoutsAndRefusesBadCrcsAndSizes
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_igtl_client.py)
+# pbn-igtl under load: 8 library clients, shapes at 100 Hz for 60 s, no message older than 50 ms,
+# no growth of its memory (test/e2e/igtl_load.py).
+add_executable(igtl_load igtl_load.cpp)
+target_link_libraries(igtl_load PRIVATE pbn::igtl pbn_lcmtypes pbn_warnings Threads::Threads)
+add_test(NAME Bench.EndToEnd.igtl-load
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/e2e/igtl_load.py ${PROJECT_BINARY_DIR} 48430
+                 ${CMAKE_CURRENT_BINARY_DIR}/e2e/igtl-load)
+set_tests_properties(Bench.EndToEnd.igtl-load PROPERTIES LABELS e2e TIMEOUT 200 RUN_SERIAL TRUE)
 add_test(NAME Bench.E2eHarness.RetriesOnlyRunsThatFailedDuringAHostStall COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/e2e/test_harness.py)
 set_tests_properties(Bench.E2eHarness.RetriesOnlyRunsThatFailedDuringAHostStall PROPERTIES LABELS unit)
 # pbn-controller --check: every shipped configuration is valid (exit 0, no bus touched); a file

@@ -100,6 +100,17 @@ CASES = {
 }
 
 
+def rss_kb(pid):
+    """A process's resident set [kB] (VmRSS), or None once it is gone."""
+    try:
+        for line in open("/proc/%d/status" % pid):
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+    except OSError:
+        return None
+    return None
+
+
 def write_config(src, out, base, template=None, edits=(), scenario_edits=()):
     """OUT/bench.toml: config/TEMPLATE (by default the fast or, with PBN_E2E_SLOW, the real-time
     virtual bench) on the ports from BASE, with the (old, new) text EDITS; with SCENARIO_EDITS, its
