@@ -104,6 +104,10 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "igtl_load: cannot open LCM at %s\n", argv[2]);
     return 2;
   }
+  // The library's object factory initialises itself, unguarded, on its first New(): done here,
+  // before the client threads, so that they do not race on it (LeakSanitizer saw the list one
+  // of them lost).
+  (void)igtl::MessageHeader::New();
   std::atomic<bool> publishing{true};
   std::vector<ClientResult> results(static_cast<std::size_t>(clients));
   std::vector<std::thread> threads;

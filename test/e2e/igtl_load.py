@@ -5,7 +5,10 @@ client received every shape's TRANSFORM, POLYDATA and STRING with a good CRC-64,
 older than 50 ms on arrival (its header's time stamp is the shape's publication), pbn-igtl dropped
 and refused nothing, and its resident memory did not grow: the largest resident set of the last
 half of the run is within 256 kB of the largest of the first half after a 5 s warm-up (the
-allocator's pages; a leak of one message per shape would be 60 MB).
+allocator's pages; a leak of one message per shape would be 60 MB). Under a sanitizer (scripts/pbn
+sanitize) the run lasts 20 s and only the protocol is judged: the instrumentation slows every
+message and AddressSanitizer's quarantine holds freed memory, so age and memory would measure the
+sanitizer.
 
   igtl_load.py BUILD_DIR PORT_BASE [OUT_DIR] [SECONDS] [CLIENTS] [RATE_HZ] [POINTS]"""
 import json
@@ -26,6 +29,9 @@ def main():
     clients = int(sys.argv[5]) if len(sys.argv) > 5 else 8
     rate = float(sys.argv[6]) if len(sys.argv) > 6 else 100.0
     points = sys.argv[7] if len(sys.argv) > 7 else "481"
+    sanitized = any(k in os.environ for k in ("ASAN_OPTIONS", "TSAN_OPTIONS", "UBSAN_OPTIONS"))
+    if sanitized:
+        seconds = min(seconds, 20.0)
     os.makedirs(out, exist_ok=True)
     port, url = base, "udpm://239.255.76.67:%d?ttl=0" % (base + 1)
     cfg = os.path.join(out, "igtl.toml")
@@ -57,7 +63,7 @@ def main():
         fails.append("igtl_load exit %d: %d missing, %d bad CRC, %d unconnected; %s" % (
             load.returncode, r.get("missing", -1), r.get("bad", -1), r.get("unconnected", -1),
             open(os.path.join(out, "load.err")).read()[-300:]))
-    if r.get("message_age_max_ms", 1e9) > 50.0:
+    if not sanitized and r.get("message_age_max_ms", 1e9) > 50.0:
         fails.append("a message was %.1f ms old on arrival (at most 50)" % r.get("message_age_max_ms", -1))
     refused = m["refused_crc"] + m["refused_size"] + m["refused_type"] + m["refused_device"]
     if m["clients_dropped_slow"] or refused or m["clients_accepted"] != clients:
@@ -66,7 +72,9 @@ def main():
     warm = [kb for t, kb in samples if 5.0 <= t < 5.0 + (seconds - 5.0) / 2]
     late = [kb for t, kb in samples if t >= 5.0 + (seconds - 5.0) / 2]
     growth = (max(late) - max(warm)) if warm and late else None
-    if growth is None:
+    if sanitized:
+        pass
+    elif growth is None:
         fails.append("pbn-igtl's memory was not sampled")
     elif growth > 256:
         fails.append("pbn-igtl's resident memory grew by %d kB in the second half" % growth)
@@ -76,7 +84,8 @@ def main():
           "%s kB growth in the second; %s" % (
               clients, r.get("published", 0), points, rate, seconds, r.get("age_median_ms", -1), r.get("age_p99_ms", -1),
               r.get("age_p999_ms", -1), r.get("transform_age_max_ms", -1), r.get("message_age_max_ms", -1),
-              m["bytes_sent"] / 1e6, first, max(warm) if warm else 0, growth, "; ".join(fails) or "ok"))
+              m["bytes_sent"] / 1e6, first, max(warm) if warm else 0, growth,
+              "; ".join(fails) or ("ok (under a sanitizer: age and memory not judged)" if sanitized else "ok")))
     with open(os.path.join(out, "memory.json"), "w") as f:
         json.dump({"samples_s_kb": samples, "growth_kb": growth}, f)
     return 1 if fails else 0
