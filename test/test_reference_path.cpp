@@ -106,6 +106,40 @@ TEST(ReferencePath, SphereIntersectionsAreExactAndCountEachCrossingOnce) {
   }
 }
 
+// The widening's search (Nlgl::step) intersects many spheres about one tip through a shell of the
+// path's chunks, narrowed as its bracket shrinks: every answer must be the full search's, bit for
+// bit, or the guidance would change.
+TEST(ReferencePath, ASphereShellNarrowedLikeABisectionGivesTheFullSearchsCrossingsToTheBit) {
+  const ReferencePath path = paper::table2_path();
+  SphereShell shell;
+  EXPECT_FALSE(path.begin_shell(Eigen::Vector3d::Zero(), 1e-3, 2e-3, shell)) << "an unreserved shell is refused";
+  shell.reserve(path.chunk_count());
+  std::mt19937_64 rng(17);
+  std::uniform_real_distribution<double> s(0.0, 0.13), off(-4e-3, 4e-3), u(0.0, 1.0);
+  int crossings = 0, smaller = 0;
+  for (int k = 0; k < 2000; ++k) {
+    const Eigen::Vector3d c = path.at(s(rng)) + Eigen::Vector3d(off(rng), off(rng), off(rng));
+    double a = 5e-3, b = 60e-3;
+    ASSERT_TRUE(path.begin_shell(c, a, b, shell));
+    for (int i = 0; i < 8; ++i) {
+      path.narrow_shell(a, b, shell);
+      const double mid = 0.5 * (a + b);
+      const SphereIntersections full = path.intersect_sphere(c, mid), part = path.intersect_sphere(shell, mid);
+      ASSERT_EQ(part.n, full.n) << "k = " << k << ", r = " << mid;
+      if (full.n > 0) {
+        ++crossings;
+        ASSERT_EQ(part.forward.s_m, full.forward.s_m);
+        ASSERT_EQ(part.backward.s_m, full.backward.s_m);
+        ASSERT_TRUE(part.forward.point == full.forward.point && part.backward.point == full.backward.point);
+      }
+      if (shell.size() < path.chunk_count()) ++smaller;
+      (u(rng) < 0.5 ? a : b) = mid;
+    }
+  }
+  EXPECT_GT(crossings, 8000);
+  EXPECT_GT(smaller, 15000) << "the shell must leave chunks out";
+}
+
 TEST(ReferencePath, TipOnTheStraightSectionSeesTwoIntersectionsSymmetricAboutIt) {
   const ReferencePath path = paper::table2_path();
   const SphereIntersections hits = path.intersect_sphere({0.0, 0.0, 0.006}, 0.003);

@@ -60,6 +60,7 @@ void Nlgl::configure(const NlglConfig& config, const ReferencePath* path) {
   r_max_m_ = config.sphere_radius_max_m > 0.0 ? config.sphere_radius_max_m : 0.06;
   if (kmax > 0.0) r_max_m_ = std::min(r_max_m_, 0.9 / kmax);
   r_max_m_ = std::max(r_max_m_, r_m_);
+  shell_.reserve(path->chunk_count());
 }
 
 void Nlgl::configure_target_mode(const NlglConfig& config) {
@@ -172,12 +173,16 @@ GuidanceResult Nlgl::step(const Eigen::Matrix4d& X) const noexcept {
   GuidanceResult out = step_with_radius(X, r_m_);
   if (kmax_per_m_ > 0.0 && out.valid && out.cd.norm() > kmax_per_m_) {
     // The smallest sphere (between r and r_max) whose demand fits the authority, by bisection.
-    GuidanceResult hi = step_with_radius(X, r_max_m_);
+    // Every sphere is about the tip: the chunks of the path none of them can cross are left out
+    // once, and more as the bracket narrows.
+    const SphereShell* shell = path_->begin_shell(X.block<3, 1>(0, 3), r_m_, r_max_m_, shell_) ? &shell_ : nullptr;
+    GuidanceResult hi = step_with_radius(X, r_max_m_, shell);
     if (hi.valid && hi.cd.norm() <= kmax_per_m_) {
       double a = r_m_, b = r_max_m_;
       for (int i = 0; i < 8 && b - a > 1e-5; ++i) {  // radius to (r_max - r) / 256
         const double mid = 0.5 * (a + b);
-        const GuidanceResult g = step_with_radius(X, mid);
+        if (shell != nullptr) path_->narrow_shell(a, b, shell_);
+        const GuidanceResult g = step_with_radius(X, mid, shell);
         if (g.valid && g.cd.norm() <= kmax_per_m_)
           hi = g, b = mid;
         else
@@ -190,12 +195,12 @@ GuidanceResult Nlgl::step(const Eigen::Matrix4d& X) const noexcept {
   return out;
 }
 
-GuidanceResult Nlgl::step_with_radius(const Eigen::Matrix4d& X, double r) const noexcept {
+GuidanceResult Nlgl::step_with_radius(const Eigen::Matrix4d& X, double r, const SphereShell* shell) const noexcept {
   GuidanceResult out;
   out.sphere_radius_m = r;
   if (path_ == nullptr) return out;
   const Eigen::Vector3d pT = X.block<3, 1>(0, 3);
-  const SphereIntersections hits = path_->intersect_sphere(pT, r);  // line 1
+  const SphereIntersections hits = shell != nullptr ? path_->intersect_sphere(*shell, r) : path_->intersect_sphere(pT, r);  // line 1
   out.n = hits.n;
   PathPoint ps;
   if (hits.n >= 2) {  // line 2-3

@@ -15,6 +15,25 @@ namespace {
 
 constexpr std::size_t kChunkSamples = 32;
 
+// The sphere |x - c| = r cannot cross a ball (centre d from c) that lies wholly outside or
+// wholly inside it.
+bool misses(double d, double radius, double r) { return d - radius > r || d + radius < r; }
+
+// The smallest ball about the mean of points first..last (their indices), slightly inflated so
+// that rounding never excludes a point that lies on it.
+template <class Ball>
+void bound(const std::vector<Eigen::Vector3d>& pts, std::size_t first, std::size_t last, Ball& b) {
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (std::size_t i = first; i <= last; ++i) c += pts[i];
+  c /= static_cast<double>(last - first + 1);
+  double r = 0.0;
+  for (std::size_t i = first; i <= last; ++i) r = std::max(r, (pts[i] - c).norm());
+  b.center = c;
+  b.radius_m = r * (1.0 + 1e-12) + 1e-15;
+  b.first = first;
+  b.last = last;
+}
+
 std::string mm(double v_m) {
   std::ostringstream os;
   os << units::m_to_mm(v_m) << " mm";
@@ -58,14 +77,20 @@ ReferencePath::ReferencePath(std::vector<Eigen::Vector3d> pts, std::vector<doubl
 
 void ReferencePath::build_chunks() {
   chunks_.clear();
+  constexpr std::size_t kSubSamples = kChunkSamples / kSubChunks;
   for (std::size_t first = 0; first + 1 < pts_.size(); first += kChunkSamples) {
     const std::size_t last = std::min(first + kChunkSamples, pts_.size() - 1);
-    Eigen::Vector3d c = Eigen::Vector3d::Zero();
-    for (std::size_t i = first; i <= last; ++i) c += pts_[i];
-    c /= static_cast<double>(last - first + 1);
-    double r = 0.0;
-    for (std::size_t i = first; i <= last; ++i) r = std::max(r, (pts_[i] - c).norm());
-    chunks_.push_back({c, r * (1.0 + 1e-12) + 1e-15, first, last});
+    Chunk ch{};
+    bound(pts_, first, last, ch);
+    for (int k = 0; k < kSubChunks; ++k) {
+      const std::size_t a = std::min(first + k * kSubSamples, last), b = std::min(a + kSubSamples, last);
+      Ball& sub = ch.sub[k];
+      if (a < b)
+        bound(pts_, a, b, sub);
+      else
+        sub = {pts_[a], 0.0, a, a};  // no segment
+    }
+    chunks_.push_back(ch);
   }
 }
 
@@ -230,25 +255,36 @@ PathPoint ReferencePath::closest_point(const Eigen::Vector3d& q) const {
   return best;
 }
 
-SphereIntersections ReferencePath::intersect_sphere(const Eigen::Vector3d& c, double r) const {
+namespace {
+// Collects the crossings of one sphere in path order into a SphereIntersections.
+struct CrossingRecorder {
+  const std::vector<Eigen::Vector3d>& pts;
+  const std::vector<double>& s;
+  double r;
   SphereIntersections out;
-  const std::size_t last_segment = pts_.size() - 2;
-  // Crossings closer than this along the path are one (a tangent touch whose discriminant
-  // rounds positive, or a root at a shared vertex found from both sides).
-  constexpr double kSameCrossing_m = 1e-9;
   double last_s = -1.0;
-  auto record = [&](std::size_t i, double t) {
-    const PathPoint p{pts_[i] + t * (pts_[i + 1] - pts_[i]), s_[i] + t * (s_[i + 1] - s_[i]), r};
+  void operator()(std::size_t i, double t) {
+    // Crossings closer than this along the path are one (a tangent touch whose discriminant
+    // rounds positive, or a root at a shared vertex found from both sides).
+    constexpr double kSameCrossing_m = 1e-9;
+    const PathPoint p{pts[i] + t * (pts[i + 1] - pts[i]), s[i] + t * (s[i + 1] - s[i]), r};
     if (out.n > 0 && std::abs(p.s_m - last_s) < kSameCrossing_m) return;
     last_s = p.s_m;
     if (out.n == 0 || p.s_m > out.forward.s_m) out.forward = p;
     if (out.n == 0 || p.s_m < out.backward.s_m) out.backward = p;
     ++out.n;
-  };
-  for (const Chunk& ch : chunks_) {
-    const double d = (ch.center - c).norm();
-    if (d - ch.radius_m > r || d + ch.radius_m < r) continue;  // chunk wholly outside or inside
-    for (std::size_t i = ch.first; i < ch.last; ++i) {
+  }
+};
+}  // namespace
+
+template <class Record>
+void ReferencePath::cross_chunk(std::size_t k, double d_m, const Eigen::Vector3d& c, double r, Record& record) const {
+  const Chunk& ch = chunks_[k];
+  if (misses(d_m, ch.radius_m, r)) return;  // chunk wholly outside or inside
+  const std::size_t last_segment = pts_.size() - 2;
+  for (const Ball& sub : ch.sub) {
+    if (sub.first == sub.last || misses((sub.center - c).norm(), sub.radius_m, r)) continue;
+    for (std::size_t i = sub.first; i < sub.last; ++i) {
       // |a + t (b - a) - c|^2 = r^2, t in [0, 1) (the last segment includes t = 1).
       const Eigen::Vector3d ab = pts_[i + 1] - pts_[i], ac = pts_[i] - c;
       const double A = ab.squaredNorm(), B = ac.dot(ab), C = ac.squaredNorm() - r * r;
@@ -266,7 +302,45 @@ SphereIntersections ReferencePath::intersect_sphere(const Eigen::Vector3d& c, do
       if (in2 && (disc > 0.0 || !in1)) record(i, t2);
     }
   }
-  return out;
+}
+
+SphereIntersections ReferencePath::intersect_sphere(const Eigen::Vector3d& c, double r) const {
+  CrossingRecorder rec{pts_, s_, r, {}};
+  for (std::size_t k = 0; k < chunks_.size(); ++k) cross_chunk(k, (chunks_[k].center - c).norm(), c, r, rec);
+  return rec.out;
+}
+
+SphereIntersections ReferencePath::intersect_sphere(const SphereShell& shell, double r) const {
+  CrossingRecorder rec{pts_, s_, r, {}};
+  for (std::size_t j = 0; j < shell.n_; ++j) cross_chunk(shell.chunk_[j], shell.d_m_[j], shell.c_, r, rec);
+  return rec.out;
+}
+
+bool ReferencePath::begin_shell(const Eigen::Vector3d& c, double r_lo, double r_hi, SphereShell& shell) const {
+  shell.n_ = 0;
+  if (shell.chunk_.size() < chunks_.size() || shell.d_m_.size() < chunks_.size()) return false;
+  shell.c_ = c;
+  for (std::size_t k = 0; k < chunks_.size(); ++k) {
+    const double d = (chunks_[k].center - c).norm();
+    // Every radius in [r_lo, r_hi] misses the chunk when the whole range lies outside or inside it.
+    if (d - chunks_[k].radius_m > r_hi || d + chunks_[k].radius_m < r_lo) continue;
+    shell.chunk_[shell.n_] = k;
+    shell.d_m_[shell.n_] = d;
+    ++shell.n_;
+  }
+  return true;
+}
+
+void ReferencePath::narrow_shell(double r_lo, double r_hi, SphereShell& shell) const {
+  std::size_t n = 0;
+  for (std::size_t j = 0; j < shell.n_; ++j) {
+    const double d = shell.d_m_[j], rad = chunks_[shell.chunk_[j]].radius_m;
+    if (d - rad > r_hi || d + rad < r_lo) continue;
+    shell.chunk_[n] = shell.chunk_[j];
+    shell.d_m_[n] = d;
+    ++n;
+  }
+  shell.n_ = n;
 }
 
 PathPoint ReferencePath::closest_to_sphere(const Eigen::Vector3d& c, double r) const {

@@ -8,6 +8,7 @@
 #include <limits>
 
 #include "pbn/geometry/ptf.hpp"
+#include "pbn/geometry/reference_path.hpp"
 
 namespace pbn {
 
@@ -105,7 +106,9 @@ class Nlgl {
   double sphere_radius_m() const { return r_m_; }
 
  private:
-  GuidanceResult step_with_radius(const Eigen::Matrix4d& tip_pose, double r_m) const noexcept;
+  /// Algorithm 1 with a sphere of radius r_m; with a shell about the tip (ReferencePath::begin_shell)
+  /// the path's chunks it cannot cross are not visited (the same result to the bit).
+  GuidanceResult step_with_radius(const Eigen::Matrix4d& tip_pose, double r_m, const SphereShell* shell = nullptr) const noexcept;
   static void arc_curvature(const Eigen::Matrix4d& tip_pose, const Eigen::Vector3d& pseudo_target, GuidanceResult& out) noexcept;
   void cross_track_curvature(const Eigen::Matrix4d& tip_pose, GuidanceResult& out) const noexcept;
   Eigen::Vector3d path_curvature_at(double s_m) const noexcept;
@@ -114,9 +117,10 @@ class Nlgl {
 
   NlglConfig config_;
   const ReferencePath* path_ = nullptr;
-  double r_m_ = 0.0;         ///< the sphere's radius: r, or m where the sphere is step-aware and m > r [m]
-  double r_max_m_ = 0.0;     ///< the widest sphere saturation-aware guidance may use [m]
-  double kmax_per_m_ = 0.0;  ///< the curvature limit in use [1/m] (0: none)
+  double r_m_ = 0.0;           ///< the sphere's radius: r, or m where the sphere is step-aware and m > r [m]
+  double r_max_m_ = 0.0;       ///< the widest sphere saturation-aware guidance may use [m]
+  double kmax_per_m_ = 0.0;    ///< the curvature limit in use [1/m] (0: none)
+  mutable SphereShell shell_;  ///< the widening's search: the chunks spheres of r..r_max about the tip can cross (sized in configure)
 };
 
 }  // namespace pbn

@@ -37,6 +37,26 @@ struct SphereIntersections {
   PathPoint backward;  ///< the intersection with the smallest arc length (valid if n >= 1)
 };
 
+/// The chunks of a path that a sphere about one centre can cross for some radius in [r_lo, r_hi],
+/// with their distances from the centre, for a search over the radius (the saturation-aware
+/// widening of Algorithm 1): each sphere then visits only these. reserve() allocates (configure);
+/// ReferencePath::begin_shell and narrow_shell never do.
+class SphereShell {
+ public:
+  void reserve(std::size_t chunks) {
+    chunk_.resize(chunks);
+    d_m_.resize(chunks);
+  }
+  std::size_t size() const { return n_; }
+
+ private:
+  friend class ReferencePath;
+  Eigen::Vector3d c_ = Eigen::Vector3d::Zero();
+  std::vector<std::size_t> chunk_;  // chunk indices, increasing
+  std::vector<double> d_m_;         // |chunk centre - c|
+  std::size_t n_ = 0;
+};
+
 class ReferencePath {
  public:
   static constexpr double kDefaultSampleM = 50e-6;  ///< 50 um, Section VI.B
@@ -72,16 +92,32 @@ class ReferencePath {
   /// All crossings of the sphere |x - c| = r with the polyline; each vertex counts once and a
   /// tangent touch counts once.
   SphereIntersections intersect_sphere(const Eigen::Vector3d& c, double r_m) const;
+  /// The same crossings of a sphere of radius r_m about the shell's centre, visiting only the
+  /// shell's chunks: equal, to the bit, to intersect_sphere(c, r_m) for r_m in the shell's range.
+  SphereIntersections intersect_sphere(const SphereShell& shell, double r_m) const;
+  /// The shell of the spheres about c with radii in [r_lo_m, r_hi_m]; false (and the shell
+  /// unusable) when its capacity (chunk_count()) is too small.
+  bool begin_shell(const Eigen::Vector3d& c, double r_lo_m, double r_hi_m, SphereShell& shell) const;
+  /// Keeps the chunks that radii in [r_lo_m, r_hi_m] can still cross (a subrange of the shell's).
+  void narrow_shell(double r_lo_m, double r_hi_m, SphereShell& shell) const;
+  std::size_t chunk_count() const { return chunks_.size(); }
   /// The path point that minimises | |gamma - c| - r |: "the reference path point closest to the
   /// sphere" of Algorithm 1, line 11.
   PathPoint closest_to_sphere(const Eigen::Vector3d& c, double r_m) const;
 
  private:
-  struct Chunk {
+  static constexpr int kSubChunks = 4;
+  struct Ball {
     Eigen::Vector3d center;
     double radius_m;
     std::size_t first, last;  // sample indices; segments first..last-1
   };
+  struct Chunk : Ball {
+    Ball sub[kSubChunks];  // the chunk's segments in kSubChunks runs (empty: first == last)
+  };
+  /// The crossings of the sphere (c, r) with the segments of chunk k, whose centre is d_m from c.
+  template <class Record>
+  void cross_chunk(std::size_t k, double d_m, const Eigen::Vector3d& c, double r, Record& record) const;
   ReferencePath(std::vector<Eigen::Vector3d> pts, std::vector<double> s, double sample_m, double kappa_max,
                 const Eigen::Matrix4d& start_pose);
   void build_chunks();
