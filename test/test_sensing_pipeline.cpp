@@ -204,11 +204,44 @@ TEST(SensingPipeline, ASetParkedThroughAPauseCountsOnceWhenTheSpacingSaysSo) {
   }
 }
 
+TEST(SensingPipeline, ASetSweepingBackAndForthOverReadGroundCountsOnlyItsFirstPassWhenAskedTo) {
+  // The tip set passes once through a cell at 6 1/m, then (tip programming) sweeps back and forth
+  // over it ten times while it reads 9 1/m (the other side of a step it was believed past). By
+  // default the sweeps outweigh the pass; with memory_first_pass the set adds nothing where it
+  // has already been, and a new arc beyond still updates.
+  for (const bool first_pass : {false, true}) {
+    SensorConfig cfg;
+    cfg.memory_first_pass = first_pass;
+    Bench b(cfg);
+    const double d0 = cfg.set_distance_from_tip_m(0) + 1.0e-3;  // the tip set 1 mm into the tissue
+    InterrogatorSample sample;
+    double t = 0.0;
+    auto read = [&](double d, double kappa) {
+      b.fwd.sample([kappa](double) { return ptf::Curvature(kappa, 0.0); }, Offsets::Constant(d), sample);
+      (void)b.pipe.update(sample, Offsets::Constant(d), t);
+      t += 0.02;
+    };
+    for (double d = d0; d < d0 + 0.25e-3 - 1e-9; d += 20e-6) read(d, 6.0);  // one cell, [1.00, 1.25) mm
+    for (int sweep = 0; sweep < 10; ++sweep)
+      for (int k = 0; k < 12; ++k) read(d0 + 20e-6 * (sweep % 2 == 0 ? 11 - k : k), 9.0);
+    const double cell = b.pipe.memory().at(1.1e-3).x();
+    if (first_pass) {
+      EXPECT_NEAR(cell, 6.0, 0.3) << "the sweeps over read ground added nothing";
+    } else {
+      EXPECT_GT(cell, 8.0) << "120 sweeping samples outweigh the pass's 13";
+    }
+    for (double d = d0 + 0.25e-3; d < d0 + 0.5e-3 - 1e-9; d += 20e-6) read(d, 9.0);  // new ground: the next cell
+    EXPECT_NEAR(b.pipe.memory().at(1.35e-3).x(), 9.0, 0.3);
+  }
+}
+
 TEST(SensingPipeline, AnUpdateAllocatesNothing) {
   SensorConfig tolerant;  // and with the opt-in step tolerance and memory spacing
   tolerant.assignment_step_tolerance_m = 0.1e-3;
   tolerant.memory_update_spacing_m = 5e-6;
-  for (const SensorConfig& cfg : {SensorConfig{}, tolerant}) {
+  SensorConfig first_pass = tolerant;
+  first_pass.memory_first_pass = true;
+  for (const SensorConfig& cfg : {SensorConfig{}, tolerant, first_pass}) {
     Bench b(cfg);
     const auto shape = [](double s) { return ptf::Curvature(5.0, s * 10.0); };
     std::vector<InterrogatorSample> samples(50);

@@ -305,6 +305,7 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
                                                  "memory_length_mm",
                                                  "memory_process_noise",
                                                  "memory_update_spacing_mm",
+                                                 "memory_first_pass",
                                                  "curvature_feedback",
                                                  "residual_alpha",
                                                  "adaptive_memory_mm",
@@ -349,6 +350,7 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
     if (r.number(se, "sensor", "memory_length_mm", v, 0.0, 5000.0, true)) s.sensor.memory_length_m = mm_to_m(v);
     r.number(se, "sensor", "memory_process_noise", s.sensor.memory_process_noise, 0.0, 1e6);
     if (r.number(se, "sensor", "memory_update_spacing_mm", v, 0.0, 5.0)) s.sensor.memory_update_spacing_m = mm_to_m(v);
+    r.boolean(se, "sensor", "memory_first_pass", s.sensor.memory_first_pass);
     std::string str;
     if (r.string(se, "sensor", "curvature_feedback", str, {"potential", "reconstructed", "model_corrected", "adaptive"}))
       s.run.curvature_feedback = str == "potential"       ? CurvatureFeedback::kPotential
@@ -549,7 +551,8 @@ std::string to_toml(const Scenario& s) {
     << "\nassignment_step_tolerance_mm = " << m_to_mm(s.sensor.assignment_step_tolerance_m)
     << "\nlead_out_mm = " << m_to_mm(s.sensor.lead_out_m) << "\nmemory_cell_mm = " << m_to_mm(s.sensor.memory_cell_m)
     << "\nmemory_length_mm = " << m_to_mm(s.sensor.memory_length_m) << "\nmemory_process_noise = " << s.sensor.memory_process_noise
-    << "\nmemory_update_spacing_mm = " << m_to_mm(s.sensor.memory_update_spacing_m) << "\ncurvature_feedback = \""
+    << "\nmemory_update_spacing_mm = " << m_to_mm(s.sensor.memory_update_spacing_m)
+    << "\nmemory_first_pass = " << (s.sensor.memory_first_pass ? "true" : "false") << "\ncurvature_feedback = \""
     << to_string(s.run.curvature_feedback) << "\"\nresidual_alpha = " << s.run.residual_alpha
     << "\nadaptive_memory_mm = " << m_to_mm(s.run.adaptive.memory_m) << "\nadaptive_spacing_mm = " << m_to_mm(s.run.adaptive.spacing_m)
     << "\nadaptive_gain_min = " << s.run.adaptive.b_min << "\nadaptive_gain_max = " << s.run.adaptive.b_max

@@ -37,6 +37,7 @@ void SensingPipeline::set_reference(const ReferenceWavelengths& reference) noexc
 void SensingPipeline::reset() noexcept {
   memory_.reset();
   for (auto& f : updated_at_m_) f.fill(-1.0);
+  for (auto& f : deepest_update_m_) f.fill(-1.0);
   steered_.clear();
   assigner_.reset_tracking();
   estimate_ = ShapeEstimate{};
@@ -148,7 +149,10 @@ const ShapeEstimate& SensingPipeline::update(const InterrogatorSample& sample, c
       ++est.sets_in_tissue;
       double& at = updated_at_m_[fk][static_cast<std::size_t>(set)];
       if (at >= 0.0 && std::abs(s - at) < cfg_.memory_update_spacing_m) continue;  // parked: it counted once
+      double& deepest = deepest_update_m_[fk][static_cast<std::size_t>(set)];
+      if (cfg_.memory_first_pass && s <= deepest) continue;  // ground this set has read
       at = s;
+      deepest = std::max(deepest, s);
       const ptf::Curvature k_needle = mount_[fk] * fit.kappa_fiber;  // fiber frame -> (N1, N2)
       memory_.update(s, k_needle, fit.variance, t);
     }

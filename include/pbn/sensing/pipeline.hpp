@@ -103,7 +103,8 @@ class SensingPipeline {
   std::array<double, kMaxCores> core_cos_{}, core_sin_{};
   AssignedSample assigned_;
   std::array<std::array<CurvatureFit, kMaxGratings>, kMaxFibers> fits_{};
-  std::array<std::array<double, kMaxGratings>, kMaxFibers> updated_at_m_{};  // where each set last updated the memory [m] (< 0: never)
+  std::array<std::array<double, kMaxGratings>, kMaxFibers> updated_at_m_{};      // where each set last updated the memory [m] (< 0: never)
+  std::array<std::array<double, kMaxGratings>, kMaxFibers> deepest_update_m_{};  // the deepest it updated [m] (< 0: never)
   ShapeEstimate estimate_;
   SensingCounters counters_;
   LeadOutHistory steered_;

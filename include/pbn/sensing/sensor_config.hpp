@@ -85,6 +85,12 @@ struct SensorConfig {
   /// step (FBG set 2 at every stop on the paper's needle: 40 mm behind the tip, a multiple of the
   /// 5 mm step) drags the cell to the side it happens to read. 0: every sample updates.
   double memory_update_spacing_m = 0.0;
+  /// A set updates the memory only where it has not been before: at an arc position deeper than
+  /// the deepest it updated (docs/sensing.md). Each pass of a set over a cell is then one monotone
+  /// sweep, so the readings of the two sides of a curvature step inside the cell are in
+  /// proportion to the step's place; the back-and-forth of the segments during tip programming
+  /// (sets sweeping over arcs already read, dwelling on one side) no longer weighs the mean.
+  bool memory_first_pass = false;
 
   /// Throws std::invalid_argument naming the key (sensor.*) and the allowed range.
   void validate() const;
