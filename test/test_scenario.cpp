@@ -150,17 +150,21 @@ TEST(Scenario, TheRevaluedBendIsOptInAndRoundTrips) {
   expect_boolean_key("sensor", "adaptive_revalue_bend", false, [](const Scenario& s) { return s.run.adaptive.revalue_bend; });
 }
 
-TEST(Scenario, TheStepToleranceAndTheMemorySpacingAreOptInAndReadInMillimetres) {
+TEST(Scenario, TheStepToleranceAndTheFirstPassRuleAreOnByDefaultTheSpacingOptInAllReadInMillimetres) {
   const Scenario d = parse_scenario(kMinimal, "s.toml");
-  EXPECT_EQ(d.sensor.assignment_step_tolerance_m, 0.0);
+  EXPECT_NEAR(d.sensor.assignment_step_tolerance_m, 0.1e-3, 1e-15);
+  EXPECT_TRUE(d.sensor.memory_first_pass);
   EXPECT_EQ(d.sensor.memory_update_spacing_m, 0.0);
-  const Scenario on =
-      parse_scenario(std::string(kMinimal) + "[sensor]\nassignment_step_tolerance_mm = 0.1\nmemory_update_spacing_mm = 0.005\n", "s.toml");
-  EXPECT_NEAR(on.sensor.assignment_step_tolerance_m, 0.1e-3, 1e-15);
-  EXPECT_NEAR(on.sensor.memory_update_spacing_m, 5e-6, 1e-15);
-  const Scenario back = parse_scenario(to_toml(on), "round-trip");
-  EXPECT_NEAR(back.sensor.assignment_step_tolerance_m, 0.1e-3, 1e-15);
+  const Scenario other = parse_scenario(
+      std::string(kMinimal) + "[sensor]\nassignment_step_tolerance_mm = 0.2\nmemory_update_spacing_mm = 0.005\nmemory_first_pass = false\n", "s.toml");
+  EXPECT_NEAR(other.sensor.assignment_step_tolerance_m, 0.2e-3, 1e-15);
+  EXPECT_NEAR(other.sensor.memory_update_spacing_m, 5e-6, 1e-15);
+  EXPECT_FALSE(other.sensor.memory_first_pass);
+  const Scenario back = parse_scenario(to_toml(other), "round-trip");
+  EXPECT_NEAR(back.sensor.assignment_step_tolerance_m, 0.2e-3, 1e-15);
   EXPECT_NEAR(back.sensor.memory_update_spacing_m, 5e-6, 1e-15);
+  EXPECT_FALSE(back.sensor.memory_first_pass);
+  EXPECT_TRUE(parse_scenario(to_toml(d), "round-trip").sensor.memory_first_pass);
   const std::string e = error_of(std::string(kMinimal) + "[sensor]\nassignment_step_tolerance_mm = 2\n");
   EXPECT_NE(e.find("sensor.assignment_step_tolerance_mm"), std::string::npos) << e;
   SensorConfig c;

@@ -180,6 +180,7 @@ TEST(SensingPipeline, ASetParkedThroughAPauseCountsOnceWhenTheSpacingSaysSo) {
   for (const double spacing : {0.0, 5e-6}) {
     SensorConfig cfg;
     cfg.memory_update_spacing_m = spacing;
+    cfg.memory_first_pass = false;  // the default first-pass rule would hide the pause as well
     Bench b(cfg);
     FbgForwardModel& fwd = b.fwd;
     SensingPipeline& pipe = b.pipe;

@@ -62,8 +62,9 @@ struct SensorConfig {
   /// controller believed the tip was, and a bench's true depth differs by tens of micrometres
   /// before the needle's gain is known. Its window then covers both sides' wavelengths, at every
   /// sample. Without it a cell across a misplaced step keeps only the side the first reading
-  /// predicted, a heading error that adds up along the shape (docs/sensing.md). 0: off.
-  double assignment_step_tolerance_m = 0.0;
+  /// predicted, a heading error that adds up along the shape (docs/sensing.md). 0: off; the
+  /// default 0.1 mm, with memory_first_pass.
+  double assignment_step_tolerance_m = 0.1e-3;
   /// Standard deviation of a peak wavelength [pm]: sets the measurement variance of each fit.
   double wavelength_noise_pm = 2.0;
   // Follow-the-leader memory (Section IV.2)
@@ -90,7 +91,7 @@ struct SensorConfig {
   /// sweep, so the readings of the two sides of a curvature step inside the cell are in
   /// proportion to the step's place; the back-and-forth of the segments during tip programming
   /// (sets sweeping over arcs already read, dwelling on one side) no longer weighs the mean.
-  bool memory_first_pass = false;
+  bool memory_first_pass = true;
 
   /// Throws std::invalid_argument naming the key (sensor.*) and the allowed range.
   void validate() const;
