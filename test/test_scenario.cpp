@@ -156,7 +156,8 @@ TEST(Scenario, TheStepToleranceAndTheFirstPassRuleAreOnByDefaultTheSpacingOptInA
   EXPECT_TRUE(d.sensor.memory_first_pass);
   EXPECT_EQ(d.sensor.memory_update_spacing_m, 0.0);
   const Scenario other = parse_scenario(
-      std::string(kMinimal) + "[sensor]\nassignment_step_tolerance_mm = 0.2\nmemory_update_spacing_mm = 0.005\nmemory_first_pass = false\n", "s.toml");
+      std::string(kMinimal) + "[sensor]\nassignment_step_tolerance_mm = 0.2\nmemory_update_spacing_mm = 0.005\nmemory_first_pass = false\n",
+      "s.toml");
   EXPECT_NEAR(other.sensor.assignment_step_tolerance_m, 0.2e-3, 1e-15);
   EXPECT_NEAR(other.sensor.memory_update_spacing_m, 5e-6, 1e-15);
   EXPECT_FALSE(other.sensor.memory_first_pass);
