@@ -53,6 +53,14 @@ TEST(SensedCurvatureFeedback, ReadsTheModeItIsGivenAndTellsThePipelineAndTheEsti
   SensedCurvatureFeedback rec;
   rec.configure(CurvatureFeedback::kReconstructed, model, 0.05, GainBiasEstimatorConfig{}, pipe);
   EXPECT_EQ(rec.read(o), pipe.estimate().tip_curvature);
+  // The pipeline draws an advance no set has read with what it was steered with. The
+  // reconstructed reading is of the arc 12 mm back, so that mode tells it eq. (3) instead.
+  ptf::Curvature steered;
+  ASSERT_TRUE(pipe.steering().at(0.0025, steered));
+  EXPECT_EQ(steered, ptf::Curvature(1.0, 2.0));
+  rec.note_advance(0.005, 0.010, ptf::Curvature(1.0, 2.0), o);
+  ASSERT_TRUE(pipe.steering().at(0.0075, steered));
+  EXPECT_EQ(steered, model.curvature(o));
   EXPECT_STREQ(to_string(CurvatureFeedback::kModelCorrected), "model_corrected");
   EXPECT_FALSE(bench_realizable(CurvatureFeedback::kPotential));
 }

@@ -30,8 +30,10 @@ ptf::Curvature SensedCurvatureFeedback::read(const Offsets& o_current) noexcept 
 }
 
 void SensedCurvatureFeedback::note_advance(double from_m, double to_m, const ptf::Curvature& c_steer, const Offsets& o) noexcept {
-  pipe_->note_advance(from_m, to_m, c_steer);           // the lead-out follows what was steered
   const ptf::Curvature c_model = model_->curvature(o);  // eq. (3) with b0 along the arc
+  // The lead-out follows what was steered. The reconstructed reading is the arc 12 mm back, not
+  // this one: the model says better what this advance makes.
+  pipe_->note_advance(from_m, to_m, mode_ == CurvatureFeedback::kReconstructed ? c_model : c_steer);
   estimator_.note_advance(from_m, to_m, c_model);
   adaptive_.note_advance(from_m, to_m, c_model);
 }

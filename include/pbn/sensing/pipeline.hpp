@@ -52,6 +52,8 @@ class SensingPipeline {
   /// Records that the needle advanced from arc length from_m to to_m steering with curvature c
   /// (for sensor.lead_out_from_steering). Real-time safe.
   void note_advance(double from_m, double to_m, const ptf::Curvature& c) noexcept { steered_.add(from_m, to_m, c); }
+  /// The advances as they were steered (note_advance, restate_steering).
+  const LeadOutHistory& steering() const noexcept { return steered_; }
   /// The lead-out's curvatures restated with a newer estimate: gain x each span's model
   /// curvature + bias (model_spans: the same advances, with eta Pi o). Real-time safe.
   void restate_steering(const LeadOutHistory& model_spans, double gain, const ptf::Curvature& bias) noexcept {
