@@ -19,8 +19,8 @@ constexpr std::size_t kChunkSamples = 32;
 // wholly inside it.
 bool misses(double d, double radius, double r) { return d - radius > r || d + radius < r; }
 
-// The smallest ball about the mean of points first..last (their indices), slightly inflated so
-// that rounding never excludes a point that lies on it.
+// The ball about the mean of points first..last (their indices) that holds them all, slightly
+// inflated so that rounding never excludes a point that lies on it.
 template <class Ball>
 void bound(const std::vector<Eigen::Vector3d>& pts, std::size_t first, std::size_t last, Ball& b) {
   Eigen::Vector3d c = Eigen::Vector3d::Zero();

@@ -7,7 +7,8 @@
 //   POLYDATA  "pbn_path"    the reference path, to each client when it connects and when it changes;
 //   POINT     "pbn_target"  each target reading;
 //   STATUS    "pbn_state"   each event: the controller's state and its last event;
-//   STRING    "pbn_curvature" the low-level loop's curvature pairs (JSON text), per shape message.
+//   STRING    (send_string) the app's "pbn_loop": depth, error and the curvature pairs (JSON text),
+//             per shape message (apps/pbn_igtl.cpp).
 // It receives POINT or TRANSFORM "pbn_target" and hands the position, back in the needle's start
 // frame [m], to on_target (the app publishes it on PBN_TARGET). An incoming message with a wrong
 // CRC, a body beyond max_body_bytes, an unknown type or another device is refused and counted; a
