@@ -33,9 +33,8 @@
 #include "pbn/needle_shape_t.hpp"
 
 namespace {
-std::int64_t wall_us() {
-  return std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
-}
+using pbn::test::quantile;
+using pbn::test::wall_us;
 
 struct ClientResult {
   long transforms = 0, needles = 0, loops = 0, others = 0, bad = 0;
@@ -52,15 +51,11 @@ void receive(int port, std::atomic<bool>& publishing, ClientResult& r) {
   r.transform_age_ms.reserve(1u << 16);
   s->SetReceiveTimeout(2000);  // the end: two quiet seconds after the publisher stopped
   for (;;) {
-    igtl::MessageHeader::Pointer h = igtl::MessageHeader::New();
-    h->InitPack();
-    if (s->Receive(h->GetPackPointer(), h->GetPackSize()) != h->GetPackSize()) {
-      if (publishing) continue;  // a timeout while shapes still come: keep waiting
-      break;
-    }
-    h->Unpack();
-    std::string body(static_cast<std::size_t>(h->GetBodySizeToRead()), '\0');
-    if (!body.empty() && s->Receive(&body[0], static_cast<int>(body.size())) != static_cast<int>(body.size())) break;
+    igtl::MessageHeader::Pointer h;
+    std::string body;
+    const pbn::test::Receipt got = pbn::test::receive_igtl(s, h, body);
+    if (got == pbn::test::Receipt::kNoHeader && publishing) continue;  // a timeout while shapes still come: keep waiting
+    if (got != pbn::test::Receipt::kMessage) break;
     const double now_ms = static_cast<double>(wall_us()) / 1000.0;
     igtl::TimeStamp::Pointer ts = igtl::TimeStamp::New();
     h->GetTimeStamp(ts);
@@ -171,9 +166,6 @@ int main(int argc, char** argv) {
     missing += (published - r.transforms) + (published - r.needles) + (published - r.loops);
   }
   std::sort(ages.begin(), ages.end());
-  const auto at = [&](double q) {
-    return ages.empty() ? -1.0 : ages[std::min(ages.size() - 1, static_cast<std::size_t>(q * ages.size()))];
-  };
   pbn::JsonWriter w;
   w.begin_object()
       .integer("clients", clients)
@@ -186,9 +178,9 @@ int main(int argc, char** argv) {
       .integer("missing", missing)
       .integer("bad", bad)
       .integer("transforms_received", static_cast<long long>(ages.size()))
-      .number("age_median_ms", at(0.5), 4)
-      .number("age_p99_ms", at(0.99), 4)
-      .number("age_p999_ms", at(0.999), 4)
+      .number("age_median_ms", quantile(ages, 0.5), 4)
+      .number("age_p99_ms", quantile(ages, 0.99), 4)
+      .number("age_p999_ms", quantile(ages, 0.999), 4)
       .number("transform_age_max_ms", ages.empty() ? -1.0 : ages.back(), 4)
       .number("message_age_max_ms", max_age, 4);
   w.begin_array("per_client");

@@ -67,12 +67,9 @@ int main(int argc, char** argv) {
   std::vector<double> latency_ms;
   const auto t0 = Clock::now();
   while (Clock::now() - t0 < std::chrono::seconds(120)) {
-    igtl::MessageHeader::Pointer h = igtl::MessageHeader::New();
-    h->InitPack();
-    if (s->Receive(h->GetPackPointer(), h->GetPackSize()) != h->GetPackSize()) break;
-    h->Unpack();
-    std::string body(static_cast<std::size_t>(h->GetBodySizeToRead()), '\0');
-    if (!body.empty() && s->Receive(&body[0], static_cast<int>(body.size())) != static_cast<int>(body.size())) break;
+    igtl::MessageHeader::Pointer h;
+    std::string body;
+    if (pbn::test::receive_igtl(s, h, body) != pbn::test::Receipt::kMessage) break;
     const std::string type = h->GetDeviceType(), device = h->GetDeviceName();
     ++count[type + " " + device];
     igtl::TimeStamp::Pointer ts = igtl::TimeStamp::New();
@@ -80,9 +77,7 @@ int main(int argc, char** argv) {
     const auto utime = static_cast<std::int64_t>(std::llround(static_cast<double>(ts->GetTimeStampInNanoseconds()) / 1000.0));
     bool ok = true;
     if (type == "TRANSFORM" && device == "pbn_tip") {
-      const auto now_us =
-          std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
-      latency_ms.push_back(static_cast<double>(now_us - utime) / 1000.0);
+      latency_ms.push_back(static_cast<double>(pbn::test::wall_us() - utime) / 1000.0);
       s->SetReceiveTimeout(3000);
       igtl::TransformMessage::Pointer m = unpack_igtl<igtl::TransformMessage>(h, body, ok);
       igtl::Matrix4x4 a;
@@ -188,8 +183,10 @@ int main(int argc, char** argv) {
       .boolean("target_round_trip", target_back);
   if (live && !latency_ms.empty()) {
     std::sort(latency_ms.begin(), latency_ms.end());
-    const auto at = [&](double q) { return latency_ms[std::min(latency_ms.size() - 1, static_cast<std::size_t>(q * latency_ms.size()))]; };
-    w.number("latency_median_ms", at(0.5), 4).number("latency_p99_ms", at(0.99), 4).number("latency_max_ms", latency_ms.back(), 4);
+    using pbn::test::quantile;
+    w.number("latency_median_ms", quantile(latency_ms, 0.5), 4)
+        .number("latency_p99_ms", quantile(latency_ms, 0.99), 4)
+        .number("latency_max_ms", latency_ms.back(), 4);
   }
   // What it decoded, for the comparison with the client written from the specification
   // (igtl_e2e.py): each tip's matrix (float32, 9 digits: exact) and each needle's points.

@@ -66,13 +66,9 @@ struct Received {
 };
 Received receive(igtl::ClientSocket::Pointer& s) {
   Received r;
-  r.header = igtl::MessageHeader::New();
-  r.header->InitPack();
-  if (s->Receive(r.header->GetPackPointer(), r.header->GetPackSize()) != r.header->GetPackSize()) throw std::runtime_error("no header");
-  r.header->Unpack();
-  r.body.resize(static_cast<std::size_t>(r.header->GetBodySizeToRead()));
-  if (!r.body.empty() && s->Receive(&r.body[0], static_cast<int>(r.body.size())) != static_cast<int>(r.body.size()))
-    throw std::runtime_error("short body");
+  const test::Receipt got = test::receive_igtl(s, r.header, r.body);
+  if (got == test::Receipt::kNoHeader) throw std::runtime_error("no header");
+  if (got == test::Receipt::kShortBody) throw std::runtime_error("short body");
   return r;
 }
 template <class M>
