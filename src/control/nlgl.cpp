@@ -170,12 +170,12 @@ GuidanceResult Nlgl::step(const Eigen::Matrix4d& X) const noexcept {
     limit(out);
     return out;
   }
-  GuidanceResult out = step_with_radius(X, r_m_);
+  // Saturation-aware, every sphere of the step is about the tip with a radius in [r, r_max]: the
+  // chunks of the path none of them can cross are left out once, and more as the bracket narrows.
+  const SphereShell* shell = kmax_per_m_ > 0.0 && path_->begin_shell(X.block<3, 1>(0, 3), r_m_, r_max_m_, shell_) ? &shell_ : nullptr;
+  GuidanceResult out = step_with_radius(X, r_m_, shell);
   if (kmax_per_m_ > 0.0 && out.valid && out.cd.norm() > kmax_per_m_) {
     // The smallest sphere (between r and r_max) whose demand fits the authority, by bisection.
-    // Every sphere is about the tip: the chunks of the path none of them can cross are left out
-    // once, and more as the bracket narrows.
-    const SphereShell* shell = path_->begin_shell(X.block<3, 1>(0, 3), r_m_, r_max_m_, shell_) ? &shell_ : nullptr;
     GuidanceResult hi = step_with_radius(X, r_max_m_, shell);
     if (hi.valid && hi.cd.norm() <= kmax_per_m_) {
       double a = r_m_, b = r_max_m_;
