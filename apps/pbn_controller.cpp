@@ -110,6 +110,8 @@ std::string metrics_json(const pbn::BenchMetrics& m, const pbn::BenchController&
   pbn::JsonWriter w;
   w.begin_object().string("state", pbn::to_string(c.state())).integer("exit_code", c.exit_code());
   w.string("curvature_feedback", pbn::to_string(cfg.mission.run.curvature_feedback));
+  if (cfg.mission.run.curvature_feedback == pbn::CurvatureFeedback::kReconstructed)
+    w.string("reconstructed_prediction", pbn::to_string(cfg.mission.run.reconstructed_prediction));
   // Target mode has no path: the errors along it are null, target_mm is the tip's distance to the target.
   const double path_only = c.target_mode() ? std::numeric_limits<double>::quiet_NaN() : 1.0;
   w.string("mode", c.target_mode() ? "target" : "path");

@@ -51,18 +51,50 @@ TEST(SensedCurvatureFeedback, ReadsTheModeItIsGivenAndTellsThePipelineAndTheEsti
   fb.note_advance(0.0, 0.005, ptf::Curvature(1.0, 2.0), o);
   EXPECT_EQ(scope.count(), 0u);
   SensedCurvatureFeedback rec;
-  rec.configure(CurvatureFeedback::kReconstructed, model, 0.05, GainBiasEstimatorConfig{}, pipe);
+  rec.configure(CurvatureFeedback::kReconstructed, model, 0.05, GainBiasEstimatorConfig{}, pipe, ReconstructedPrediction::kNone);
   EXPECT_EQ(rec.read(o), pipe.estimate().tip_curvature);
-  // The pipeline draws an advance no set has read with what it was steered with. The
-  // reconstructed reading is of the arc 12 mm back, so that mode tells it eq. (3) instead.
+  // The pipeline draws an advance no set has read with what it was steered with. The reading as
+  // is is of the arc 12 mm back, so that mode tells it eq. (3) instead.
   ptf::Curvature steered;
   ASSERT_TRUE(pipe.steering().at(0.0025, steered));
   EXPECT_EQ(steered, ptf::Curvature(1.0, 2.0));
   rec.note_advance(0.005, 0.010, ptf::Curvature(1.0, 2.0), o);
   ASSERT_TRUE(pipe.steering().at(0.0075, steered));
   EXPECT_EQ(steered, model.curvature(o));
+  EXPECT_STREQ(to_string(ReconstructedPrediction::kNone), "none");
   EXPECT_STREQ(to_string(CurvatureFeedback::kModelCorrected), "model_corrected");
   EXPECT_FALSE(bench_realizable(CurvatureFeedback::kPotential));
+}
+
+// The tip set reads, 12 mm behind the tip, the arc an earlier command made; no command of the
+// current pause can change that reading. The Smith predictor adds to it what eq. (3) says the
+// command changed since that arc, so that the loop sees its own command at once.
+TEST(SensedCurvatureFeedback, TheSmithPredictorCarriesTheDelayedReadingToTheCurrentCommand) {
+  PbnModel model;
+  model.configure(paper::table4_ladrc().needle);
+  const SensorConfig sensor;
+  SensingPipeline pipe;
+  pipe.configure(sensor, ReferenceWavelengths::nominal(sensor), Eigen::Matrix4d::Identity());
+  SensedCurvatureFeedback fb;
+  fb.configure(CurvatureFeedback::kReconstructed, model, 0.05, GainBiasEstimatorConfig{}, pipe);
+  EXPECT_EQ(fb.prediction(), ReconstructedPrediction::kSmith) << "the default";
+  Offsets o_then = Offsets::Zero(), o_now = Offsets::Zero();
+  o_then(0) = 4e-3;
+  o_now(1) = 6e-3;
+  EXPECT_EQ(fb.read(o_now), model.curvature(o_now)) << "nothing read yet: eq. (3) alone";
+  fb.note_advance(0.010, 0.015, model.curvature(o_then), o_then);
+  // The tip set reads that arc with a gain of 1.2 and a bias; the newest reading counts whole.
+  ShapeEstimate e;
+  for (const double gain : {1.5, 1.2}) {
+    e.deepest_measured_m = 0.012;
+    e.tip_curvature = gain * model.curvature(o_then) + ptf::Curvature(0.3, -0.2);
+    test::AllocationScope scope;
+    fb.on_estimate(e);
+    const ptf::Curvature c = fb.read(o_now);
+    EXPECT_EQ(scope.count(), 0u);
+    EXPECT_LT(test::max_abs_diff(c, e.tip_curvature + model.curvature(o_now) - model.curvature(o_then)), 1e-9) << gain;
+  }
+  EXPECT_STREQ(to_string(ReconstructedPrediction::kSmith), "smith");
 }
 
 }  // namespace

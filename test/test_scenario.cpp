@@ -69,6 +69,12 @@ TEST(Scenario, AnOutOfRangeValueGivesTheRange) {
   EXPECT_NE(e.find("path.sections[0].length_mm = -5 is out of range: allowed (0, 10000]"), std::string::npos) << e;
   EXPECT_NE(error_of(std::string(kMinimal) + "[controller]\nkind = \"pid\"\n").find("is not one of \"ladrc\", \"nadrc\""),
             std::string::npos);
+  const std::string p = error_of(std::string(kMinimal) + "[sensor]\nreconstructed_prediction = \"kalman\"\n");
+  EXPECT_NE(p.find("sensor.reconstructed_prediction"), std::string::npos) << p;
+  EXPECT_NE(p.find("\"smith\", \"none\""), std::string::npos) << p;
+  const std::string as_is = std::string(kMinimal) + "[sensor]\nreconstructed_prediction = \"none\"\n";
+  EXPECT_EQ(parse_scenario(as_is, "s.toml").run.reconstructed_prediction, ReconstructedPrediction::kNone);
+  EXPECT_EQ(parse_scenario(to_toml(parse_scenario(as_is, "s.toml")), "rt").run.reconstructed_prediction, ReconstructedPrediction::kNone);
 }
 
 TEST(Scenario, TheComponentsOwnChecksAreLocatedAtTheirKey) {

@@ -172,12 +172,25 @@ TEST(Simulator, ACalibrationFileFromARunReplacesTheTare) {
   }
 }
 
-TEST(Simulator, TheBenchsFeedbackReconstructedCurvatureAlsoRuns) {
+// The paper's experimental reading, the tip set's curvature 12 mm behind the tip: as is, the
+// loop integrates on a reading no command of the pause can change and swings between the
+// curvature bounds; through the Smith predictor it holds the path at the model's gain.
+TEST(Simulator, TheTipSetsReadingHoldsThePathThroughASmithPredictorAndLimitCyclesAsIs) {
   Scenario sc = default_scenario();
   sc.run.curvature_feedback = CurvatureFeedback::kReconstructed;
-  const SimResult r = simulate(sc, false);
-  EXPECT_TRUE(r.metrics.physics_ok());
-  EXPECT_GT(r.metrics.cycles, 10);
+  const SimResult smith = simulate(sc, false);
+  sc.run.reconstructed_prediction = ReconstructedPrediction::kNone;
+  const SimResult as_is = simulate(sc, false);
+  EXPECT_TRUE(smith.metrics.physics_ok());
+  EXPECT_LT(smith.metrics.true_mean_m, 0.2e-3);
+  EXPECT_LT(smith.metrics.true_max_m, 0.5e-3);
+  EXPECT_GT(smith.metrics.settle_depth_m, 0.0) << "it settles";
+  EXPECT_GT(as_is.metrics.true_mean_m, 3e-3) << "as is: the limit cycle";
+  EXPECT_GT(as_is.metrics.cycles, 10);
+  EXPECT_NE(
+      metrics_json(smith.metrics, false).find("\"curvature_feedback\": \"reconstructed\",\n  \"reconstructed_prediction\": \"smith\""),
+      std::string::npos)
+      << metrics_json(smith.metrics, false);
 }
 
 // The feedback a bench can compute with the needle's gain 30 % above the model: the fitted gain

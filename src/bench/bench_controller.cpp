@@ -28,7 +28,7 @@ void BenchController::configure(const BenchConfig& cfg, can::Bus& bus, interroga
   have_reference_ = reference != nullptr || !sc.reference_file.empty();
   pipe_.configure(sc.sensor, ref, sc.start_pose());
   tare_.configure(sc.sensor, cfg_.watchdog.tare_samples);
-  feedback_.configure(sc.run.curvature_feedback, model_, sc.run.residual_alpha, sc.run.adaptive, pipe_);
+  feedback_.configure(sc.run.curvature_feedback, model_, sc.run.residual_alpha, sc.run.adaptive, pipe_, sc.run.reconstructed_prediction);
   seq_.configure(sc.controller, path, sc.cycle_rules(path), feedback_);
   guard_.configure(model_, cfg_.command_guard());
   profile_.configure(seq_.controller().programmer(), sc.controller.programming.nu_all_mps, cfg_.safety.position_tolerance_m,

@@ -73,7 +73,7 @@ ReplayReport replay_log(const BenchConfig& cfg, const std::string& file) {
   auto pipe = std::make_unique<SensingPipeline>();
   pipe->configure(sc.sensor, ReferenceWavelengths::nominal(sc.sensor), sc.start_pose());
   SensedCurvatureFeedback feedback;
-  feedback.configure(sc.run.curvature_feedback, model, sc.run.residual_alpha, sc.run.adaptive, *pipe);
+  feedback.configure(sc.run.curvature_feedback, model, sc.run.residual_alpha, sc.run.adaptive, *pipe, sc.run.reconstructed_prediction);
   const CycleRules rules = sc.cycle_rules(path_ptr);
   auto seq = std::make_unique<InsertionCycle>();
   seq->configure(sc.controller, path_ptr, rules, feedback);

@@ -308,6 +308,7 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
                                                  "memory_first_pass",
                                                  "curvature_feedback",
                                                  "residual_alpha",
+                                                 "reconstructed_prediction",
                                                  "adaptive_memory_mm",
                                                  "adaptive_spacing_mm",
                                                  "adaptive_gain_min",
@@ -366,6 +367,8 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
     r.number(se, "sensor", "adaptive_measurement_sigma_per_m", ad.measurement_sigma_per_m, 0.0, 100.0, true);
     r.boolean(se, "sensor", "adaptive_revalue_bend", ad.revalue_bend);
     r.number(se, "sensor", "residual_alpha", s.run.residual_alpha, 0.0, 1.0, true);
+    if (r.string(se, "sensor", "reconstructed_prediction", str, {"smith", "none"}))
+      s.run.reconstructed_prediction = str == "none" ? ReconstructedPrediction::kNone : ReconstructedPrediction::kSmith;
     if (r.string(se, "sensor", "pose_feedback", str, {"reconstructed", "true"}))
       s.sim.pose_feedback = str == "true" ? PoseFeedback::kTrue : PoseFeedback::kReconstructed;
   }
@@ -553,7 +556,8 @@ std::string to_toml(const Scenario& s) {
     << "\nmemory_length_mm = " << m_to_mm(s.sensor.memory_length_m) << "\nmemory_process_noise = " << s.sensor.memory_process_noise
     << "\nmemory_update_spacing_mm = " << m_to_mm(s.sensor.memory_update_spacing_m)
     << "\nmemory_first_pass = " << (s.sensor.memory_first_pass ? "true" : "false") << "\ncurvature_feedback = \""
-    << to_string(s.run.curvature_feedback) << "\"\nresidual_alpha = " << s.run.residual_alpha
+    << to_string(s.run.curvature_feedback) << "\"\nresidual_alpha = " << s.run.residual_alpha << "\nreconstructed_prediction = \""
+    << to_string(s.run.reconstructed_prediction) << "\""
     << "\nadaptive_memory_mm = " << m_to_mm(s.run.adaptive.memory_m) << "\nadaptive_spacing_mm = " << m_to_mm(s.run.adaptive.spacing_m)
     << "\nadaptive_gain_min = " << s.run.adaptive.b_min << "\nadaptive_gain_max = " << s.run.adaptive.b_max
     << "\nadaptive_min_excitation_per_m = " << s.run.adaptive.min_excitation_per_m

@@ -12,28 +12,35 @@ const char* to_string(CurvatureFeedback f) noexcept {
   return "?";
 }
 
+const char* to_string(ReconstructedPrediction p) noexcept { return p == ReconstructedPrediction::kSmith ? "smith" : "none"; }
+
 void SensedCurvatureFeedback::configure(CurvatureFeedback mode, const PbnModel& model, double residual_alpha,
-                                        const GainBiasEstimatorConfig& adaptive, SensingPipeline& pipeline) {
-  estimator_.configure(model, residual_alpha);
+                                        const GainBiasEstimatorConfig& adaptive, SensingPipeline& pipeline,
+                                        ReconstructedPrediction prediction) {
+  // The Smith predictor is the model-corrected estimate with the newest residual: z - eta Pi o(s)
+  // unfiltered, so that z + eta Pi (o - o(s)) is read.
+  estimator_.configure(model, mode == CurvatureFeedback::kReconstructed ? 1.0 : residual_alpha);
   GainBiasEstimatorConfig a = adaptive;
   a.step_margin_m = pipeline.config().assignment_step_tolerance_m;  // one registration tolerance for both
   adaptive_.configure(model, a);
   mode_ = mode;
+  prediction_ = prediction;
   model_ = &model;
   pipe_ = &pipeline;
 }
 
 ptf::Curvature SensedCurvatureFeedback::read(const Offsets& o_current) noexcept {
-  if (mode_ == CurvatureFeedback::kReconstructed) return pipe_->estimate().tip_curvature;
   if (mode_ == CurvatureFeedback::kAdaptive) return adaptive_.estimate(o_current);
-  return estimator_.estimate(o_current);  // kModelCorrected (kPotential: a subclass reads the oracle)
+  if (smith_or_corrected()) return estimator_.estimate(o_current);
+  return pipe_->estimate().tip_curvature;  // kReconstructed as is (kPotential: a subclass reads the oracle)
 }
 
 void SensedCurvatureFeedback::note_advance(double from_m, double to_m, const ptf::Curvature& c_steer, const Offsets& o) noexcept {
   const ptf::Curvature c_model = model_->curvature(o);  // eq. (3) with b0 along the arc
-  // The lead-out follows what was steered. The reconstructed reading is the arc 12 mm back, not
-  // this one: the model says better what this advance makes.
-  pipe_->note_advance(from_m, to_m, mode_ == CurvatureFeedback::kReconstructed ? c_model : c_steer);
+  // The lead-out follows what was steered. The reading as is is the arc 12 mm back, not this one:
+  // the model says better what this advance makes.
+  const bool as_is = mode_ == CurvatureFeedback::kReconstructed && prediction_ == ReconstructedPrediction::kNone;
+  pipe_->note_advance(from_m, to_m, as_is ? c_model : c_steer);
   estimator_.note_advance(from_m, to_m, c_model);
   adaptive_.note_advance(from_m, to_m, c_model);
 }

@@ -102,7 +102,7 @@ SimResult simulate(const Scenario& sc, bool keep) {
   const FbgForwardModel::ShapeFunction shape = plant.shape();
   const ptf::Frame& F = plant.tip();  // the true tip
   SimulatedFeedback feedback([&] { return read_potential(potential(s, depth)); });
-  feedback.configure(sc.run.curvature_feedback, model, sc.run.residual_alpha, sc.run.adaptive, pipe);
+  feedback.configure(sc.run.curvature_feedback, model, sc.run.residual_alpha, sc.run.adaptive, pipe, sc.run.reconstructed_prediction);
   InsertionCycle seq;
   seq.configure(sc.controller, target_mode ? nullptr : &*path, rules, feedback);
   const Controller& ctl = seq.controller();
@@ -244,6 +244,7 @@ SimResult simulate(const Scenario& sc, bool keep) {
   sense_until(t + 1e-9 + sample_dt, [&](double) { return s; });
 
   M.curvature_feedback = sc.run.curvature_feedback;
+  M.reconstructed_prediction = sc.run.reconstructed_prediction;
   M.guidance_law = seq.controller().nlgl().config().law;
   M.sphere_radius_m = seq.controller().nlgl().sphere_radius_m();
   M.duration_s = t;
@@ -278,11 +279,10 @@ SimResult simulate(const Scenario& sc, bool keep) {
 void write_metrics(JsonWriter& w, const SimMetrics& m, bool target_mode, const char* key) {
   auto mm = [&](const char* k, double v) { w.number(k, m_to_mm(v)); };
   auto mm_or_null = [&](const char* k, double v) { v < 0 ? w.null(k) : w.number(k, m_to_mm(v)); };
-  w.begin_object(key)
-      .string("mode", target_mode ? "target" : "path")
-      .string("curvature_feedback", to_string(m.curvature_feedback))
-      .string("guidance_law", to_string(m.guidance_law))
-      .number("sphere_radius_mm", m_to_mm(m.sphere_radius_m));
+  w.begin_object(key).string("mode", target_mode ? "target" : "path").string("curvature_feedback", to_string(m.curvature_feedback));
+  if (m.curvature_feedback == CurvatureFeedback::kReconstructed)
+    w.string("reconstructed_prediction", to_string(m.reconstructed_prediction));
+  w.string("guidance_law", to_string(m.guidance_law)).number("sphere_radius_mm", m_to_mm(m.sphere_radius_m));
   mm("mean_mm", m.mean_m), mm("std_mm", m.std_m), mm("max_mm", m.max_m), mm("target_mm", m.target_m);
   mm("goal_distance_mm", m.goal_distance_m);
   mm("true_mean_mm", m.true_mean_m), mm("true_std_mm", m.true_std_m), mm("true_max_mm", m.true_max_m);

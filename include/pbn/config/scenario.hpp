@@ -59,7 +59,9 @@ struct RunConfig {
   /// What the low-level loop reads: the bench-realizable gain-and-bias fit by default; the
   /// paper's Section V reproduction sets "potential" (the oracle) explicitly.
   CurvatureFeedback curvature_feedback = CurvatureFeedback::kAdaptive;
-  double residual_alpha = 0.05;      ///< kModelCorrected: the residual filter's weight per sample
+  double residual_alpha = 0.05;  ///< kModelCorrected: the residual filter's weight per sample
+  /// kReconstructed: the reading carried to the current command by a Smith predictor, or as is
+  ReconstructedPrediction reconstructed_prediction = ReconstructedPrediction::kSmith;
   GainBiasEstimatorConfig adaptive;  ///< kAdaptive: the gain and bias fit (sensor.adaptive_*)
 };
 

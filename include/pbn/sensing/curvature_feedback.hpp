@@ -14,10 +14,12 @@ namespace pbn {
 
 /// What the low-level controller reads as the curvature pair c (docs/bench.md compares them).
 enum class CurvatureFeedback : std::uint8_t {
-  kPotential,      ///< the tip configuration's curvature (eq. 3), read through a virtual FBG set at
-                   ///< the tip with the forward model's noise: the paper's simulation (Section V).
-                   ///< An oracle: no bench can read it (the simulator supplies it).
-  kReconstructed,  ///< the sensing pipeline's tip curvature (the body at the tip FBG set), as is
+  kPotential,  ///< the tip configuration's curvature (eq. 3), read through a virtual FBG set at
+               ///< the tip with the forward model's noise: the paper's simulation (Section V).
+               ///< An oracle: no bench can read it (the simulator supplies it).
+  /// the paper's experimental reading: the sensing pipeline's tip curvature (the body at the tip
+  /// FBG set, 12 mm behind the tip), brought to the current command as ReconstructedPrediction says
+  kReconstructed,
   /// eq. (3) with b0 for the current offsets plus a residual learned where the tip set later
   /// reads the arc each advance made (PotentialCurvatureEstimator)
   kModelCorrected,
@@ -27,6 +29,20 @@ enum class CurvatureFeedback : std::uint8_t {
 };
 /// "potential", "reconstructed", "model_corrected", "adaptive".
 const char* to_string(CurvatureFeedback f) noexcept;
+
+/// How kReconstructed closes the loop on a reading of the arc 12 mm behind the tip, which no
+/// command of the current programming pause can change (docs/bench.md has both modes' figures).
+enum class ReconstructedPrediction : std::uint8_t {
+  /// A Smith predictor: the reading z of the arc at s plus eq. (3)'s change (with b0) from the
+  /// offsets that made that arc to the current ones, eta Pi (o - o(s)) + z. Stable at the model's
+  /// gain; a gain error is not estimated (that is kAdaptive).
+  kSmith,
+  /// The reading as is: the loop integrates on a reading that cannot respond and limit-cycles
+  /// between the curvature bounds (kept to show why).
+  kNone,
+};
+/// "smith", "none".
+const char* to_string(ReconstructedPrediction p) noexcept;
 /// Whether a bench can compute it (every mode but the simulator's oracle).
 constexpr bool bench_realizable(CurvatureFeedback f) noexcept { return f != CurvatureFeedback::kPotential; }
 
@@ -34,7 +50,7 @@ class SensedCurvatureFeedback : public CurvatureFeedbackSource {
  public:
   /// mode kPotential is accepted for a subclass that supplies the oracle's read().
   void configure(CurvatureFeedback mode, const PbnModel& model, double residual_alpha, const GainBiasEstimatorConfig& adaptive,
-                 SensingPipeline& pipeline);
+                 SensingPipeline& pipeline, ReconstructedPrediction prediction = ReconstructedPrediction::kSmith);
   /// A new insertion (after a tare): the estimators forget what they learned.
   void reset() noexcept {
     estimator_.reset();
@@ -43,7 +59,7 @@ class SensedCurvatureFeedback : public CurvatureFeedbackSource {
   /// Each new estimate of the pipeline: the active mode's estimator learns from what the tip set read.
   void on_estimate(const ShapeEstimate& e) noexcept {
     if (e.deepest_measured_m < 0.0) return;
-    if (mode_ == CurvatureFeedback::kModelCorrected) estimator_.measure(e.deepest_measured_m, e.tip_curvature);
+    if (smith_or_corrected()) estimator_.measure(e.deepest_measured_m, e.tip_curvature);
     // The lead-out follows the newest fit, so that the reconstructed tip is not wrong by the same gain error.
     if (mode_ == CurvatureFeedback::kAdaptive && adaptive_.measure(e.deepest_measured_m, e.tip_curvature))
       pipe_->restate_steering(adaptive_.spans(), adaptive_.gain(), adaptive_.bias());
@@ -59,11 +75,19 @@ class SensedCurvatureFeedback : public CurvatureFeedbackSource {
   /// kAdaptive: the fitted gain; otherwise the model's (1).
   double gain() const noexcept override { return mode_ == CurvatureFeedback::kAdaptive ? adaptive_.gain() : 1.0; }
   CurvatureFeedback mode() const { return mode_; }
+  ReconstructedPrediction prediction() const { return prediction_; }
   const PotentialCurvatureEstimator& estimator() const { return estimator_; }
   const GainBiasEstimator& adaptive() const { return adaptive_; }
 
  private:
+  /// The modes that read estimator_: model_corrected (a filtered residual) and the Smith
+  /// predictor (the same with the newest residual, alpha = 1).
+  bool smith_or_corrected() const noexcept {
+    return mode_ == CurvatureFeedback::kModelCorrected ||
+           (mode_ == CurvatureFeedback::kReconstructed && prediction_ == ReconstructedPrediction::kSmith);
+  }
   CurvatureFeedback mode_ = CurvatureFeedback::kModelCorrected;
+  ReconstructedPrediction prediction_ = ReconstructedPrediction::kSmith;
   const PbnModel* model_ = nullptr;
   SensingPipeline* pipe_ = nullptr;
   PotentialCurvatureEstimator estimator_;

@@ -6,10 +6,10 @@
 // where measurement and model meet: each advance records the model curvature it was steered
 // with along its arc; when the tip set later reads the tissue curvature at that arc, the
 // difference (bias, tissue) updates the residual through a first-order filter. A gain error
-// b != b0 is corrected only with the lead-out's delay (docs/bench.md has the figures; a
-// recursive gain + bias fit was tried and destabilised the loop).
-// docs/bench.md explains the choice; the simulator offers it as curvature_feedback =
-// "model_corrected". Real-time safe after configure().
+// b != b0 is corrected only with the lead-out's delay (docs/bench.md has the figures;
+// GainBiasEstimator fits the gain as well). It is curvature_feedback = "model_corrected", and with
+// alpha = 1 (the newest residual whole) the Smith predictor of "reconstructed": the tip set's
+// reading z plus eta Pi (o - o(s)). Real-time safe after configure().
 
 #include "pbn/needle/pbn_model.hpp"
 #include "pbn/sensing/shape_memory.hpp"

@@ -43,8 +43,10 @@ struct SimSample {
 
 struct SimMetrics {
   CurvatureFeedback curvature_feedback = CurvatureFeedback::kPotential;  ///< what the low-level loop read
-  GuidanceLaw guidance_law = GuidanceLaw::kTwist;                        ///< the law used ("auto" resolved)
-  double sphere_radius_m = 0.0;                                          ///< the look-ahead r used [m]
+  /// kReconstructed: how the reading was carried to the command (metrics.json has it for that mode only)
+  ReconstructedPrediction reconstructed_prediction = ReconstructedPrediction::kSmith;
+  GuidanceLaw guidance_law = GuidanceLaw::kTwist;  ///< the law used ("auto" resolved)
+  double sphere_radius_m = 0.0;                    ///< the look-ahead r used [m]
   // Table III, reconstructed tip, depth >= settle, depth-weighted (docs/metrics.md; NaN in target
   // mode). target: e_pos (the nearest-point error) at the final tip; in target mode the distance
   // to the target. time_*: the same window, time-weighted.
