@@ -76,8 +76,7 @@ TEST(SensedCurvatureFeedback, TheSmithPredictorCarriesTheDelayedReadingToTheCurr
   SensingPipeline pipe;
   pipe.configure(sensor, ReferenceWavelengths::nominal(sensor), Eigen::Matrix4d::Identity());
   SensedCurvatureFeedback fb;
-  fb.configure(CurvatureFeedback::kReconstructed, model, 0.05, GainBiasEstimatorConfig{}, pipe);
-  EXPECT_EQ(fb.prediction(), ReconstructedPrediction::kSmith) << "the default";
+  fb.configure(CurvatureFeedback::kReconstructed, model, 0.05, GainBiasEstimatorConfig{}, pipe, ReconstructedPrediction::kSmith);
   Offsets o_then = Offsets::Zero(), o_now = Offsets::Zero();
   o_then(0) = 4e-3;
   o_now(1) = 6e-3;
@@ -95,6 +94,46 @@ TEST(SensedCurvatureFeedback, TheSmithPredictorCarriesTheDelayedReadingToTheCurr
     EXPECT_LT(test::max_abs_diff(c, e.tip_curvature + model.curvature(o_now) - model.curvature(o_then)), 1e-9) << gain;
   }
   EXPECT_STREQ(to_string(ReconstructedPrediction::kSmith), "smith");
+}
+
+// The default predictor learns the needle's gain from the same delayed readings and predicts the
+// command's change with it: a needle 30 % stiffer than the model is predicted right.
+TEST(SensedCurvatureFeedback, TheFittedSmithPredictorUsesTheGainTheTipSetRevealed) {
+  PbnModel model;
+  model.configure(paper::table4_ladrc().needle);
+  const SensorConfig sensor;
+  SensingPipeline pipe;
+  pipe.configure(sensor, ReferenceWavelengths::nominal(sensor), Eigen::Matrix4d::Identity());
+  SensedCurvatureFeedback fb;
+  fb.configure(CurvatureFeedback::kReconstructed, model, 0.05, GainBiasEstimatorConfig{}, pipe);
+  EXPECT_EQ(fb.prediction(), ReconstructedPrediction::kSmithFitted) << "the default";
+  const double b = 1.3;
+  const ptf::Curvature d(0.4, -0.3);
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(0.0, 10e-3);
+  std::vector<Offsets> o;
+  for (int k = 0; k < 12; ++k) {
+    o.push_back(Offsets::Zero());
+    o.back()(k % 2) = u(rng);      // one segment of each diagonal pair
+    o.back()(2 + k % 2) = u(rng);  // and the other
+    fb.note_advance(0.005 * k, 0.005 * (k + 1), model.curvature(o.back()), o.back());
+  }
+  Offsets o_now = Offsets::Zero();
+  o_now(1) = 6e-3;
+  ShapeEstimate e;
+  test::AllocationScope scope;
+  for (double s = 0.0; s < 0.06; s += 0.25e-3) {
+    e.deepest_measured_m = s;
+    e.tip_curvature = b * model.curvature(o[static_cast<std::size_t>(s / 0.005)]) + d;
+    fb.on_estimate(e);
+  }
+  const ptf::Curvature c = fb.read(o_now);
+  EXPECT_EQ(scope.count(), 0u);
+  EXPECT_NEAR(fb.gain(), b, 2e-3);
+  const ptf::Curvature m_last = model.curvature(o[static_cast<std::size_t>(e.deepest_measured_m / 0.005)]);
+  EXPECT_LT(test::max_abs_diff(c, e.tip_curvature + fb.gain() * (model.curvature(o_now) - m_last)), 1e-9);
+  EXPECT_LT(test::max_abs_diff(c, b * model.curvature(o_now) + d), 0.05) << "what the needle does with o_now";
+  EXPECT_STREQ(to_string(ReconstructedPrediction::kSmithFitted), "smith_fitted");
 }
 
 }  // namespace

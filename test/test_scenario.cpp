@@ -71,7 +71,7 @@ TEST(Scenario, AnOutOfRangeValueGivesTheRange) {
             std::string::npos);
   const std::string p = error_of(std::string(kMinimal) + "[sensor]\nreconstructed_prediction = \"kalman\"\n");
   EXPECT_NE(p.find("sensor.reconstructed_prediction"), std::string::npos) << p;
-  EXPECT_NE(p.find("\"smith\", \"none\""), std::string::npos) << p;
+  EXPECT_NE(p.find("\"smith_fitted\", \"smith\", \"none\""), std::string::npos) << p;
   const std::string as_is = std::string(kMinimal) + "[sensor]\nreconstructed_prediction = \"none\"\n";
   EXPECT_EQ(parse_scenario(as_is, "s.toml").run.reconstructed_prediction, ReconstructedPrediction::kNone);
   EXPECT_EQ(parse_scenario(to_toml(parse_scenario(as_is, "s.toml")), "rt").run.reconstructed_prediction, ReconstructedPrediction::kNone);

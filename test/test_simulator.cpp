@@ -174,10 +174,12 @@ TEST(Simulator, ACalibrationFileFromARunReplacesTheTare) {
 
 // The paper's experimental reading, the tip set's curvature 12 mm behind the tip: as is, the
 // loop integrates on a reading no command of the pause can change and swings between the
-// curvature bounds; through the Smith predictor it holds the path at the model's gain.
+// curvature bounds; through the Smith predictor it holds the path, with the model's gain only
+// while the needle has it, with the fitted gain (the default) for a needle 30 % stiffer too.
 TEST(Simulator, TheTipSetsReadingHoldsThePathThroughASmithPredictorAndLimitCyclesAsIs) {
   Scenario sc = default_scenario();
   sc.run.curvature_feedback = CurvatureFeedback::kReconstructed;
+  sc.run.reconstructed_prediction = ReconstructedPrediction::kSmith;
   const SimResult smith = simulate(sc, false);
   sc.run.reconstructed_prediction = ReconstructedPrediction::kNone;
   const SimResult as_is = simulate(sc, false);
@@ -187,6 +189,15 @@ TEST(Simulator, TheTipSetsReadingHoldsThePathThroughASmithPredictorAndLimitCycle
   EXPECT_GT(smith.metrics.settle_depth_m, 0.0) << "it settles";
   EXPECT_GT(as_is.metrics.true_mean_m, 3e-3) << "as is: the limit cycle";
   EXPECT_GT(as_is.metrics.cycles, 10);
+  sc.plant.b = 1.3;
+  sc.run.reconstructed_prediction = ReconstructedPrediction::kSmith;
+  const SimResult smith_b0 = simulate(sc, false);
+  sc.run.reconstructed_prediction = ReconstructedPrediction::kSmithFitted;
+  const SimResult fitted = simulate(sc, false);
+  EXPECT_GT(smith_b0.metrics.true_mean_m, 2e-3) << "b0 for a needle of gain 1.3: the prediction is off";
+  EXPECT_TRUE(fitted.metrics.physics_ok());
+  EXPECT_LT(fitted.metrics.true_mean_m, 0.2e-3);
+  EXPECT_LT(fitted.metrics.true_max_m, 0.8e-3);
   EXPECT_NE(
       metrics_json(smith.metrics, false).find("\"curvature_feedback\": \"reconstructed\",\n  \"reconstructed_prediction\": \"smith\""),
       std::string::npos)
@@ -319,16 +330,17 @@ TEST(Simulator, TheTunerSearchesTheGuidanceLawsOverTheTrueGainsAndPenalisesSlowI
 }
 
 TEST(Robustness, EveryFeedbackMeetsEveryPlantCaseAndTheOutputsNameThem) {
-  // A short insertion (40 mm), one seed: 3 modes x 10 plant cases. The oracle is unaffected by
-  // the gain; the bench's adaptive feedback stays on the path over the whole sweep, and
-  // model_corrected does not at b = 0.7 (the reason adaptive is the default).
+  // A short insertion (40 mm), one seed: 4 modes x 10 plant cases. The oracle is unaffected by
+  // the gain; the bench's adaptive feedback and the tip set's reading through the fitted Smith
+  // predictor stay on the path over the whole sweep, and model_corrected does not at b = 0.7 (the
+  // reason adaptive is the default).
   Scenario sc = default_scenario();
   sc.run.insertion_m = 0.04;
   int calls = 0, last_total = 0;
   const std::vector<RobustnessRow> rows = run_robustness(sc, 1, [&](int, int total) { ++calls, last_total = total; });
-  ASSERT_EQ(rows.size(), 30u);
-  EXPECT_EQ(calls, 30);
-  EXPECT_EQ(last_total, 30);
+  ASSERT_EQ(rows.size(), 40u);
+  EXPECT_EQ(calls, 40);
+  EXPECT_EQ(last_total, 40);
   auto row = [&](CurvatureFeedback m, const std::string& c) {
     for (const RobustnessRow& r : rows)
       if (r.mode == m && r.plant_case.name == c) return r;
@@ -338,6 +350,7 @@ TEST(Robustness, EveryFeedbackMeetsEveryPlantCaseAndTheOutputsNameThem) {
   for (const char* c : {"b = 0.7", "b = 1.0", "b = 1.3"}) {
     EXPECT_LT(row(CurvatureFeedback::kAdaptive, c).true_mean_mm, 0.5) << c;
     EXPECT_EQ(row(CurvatureFeedback::kAdaptive, c).physics_failures, 0) << c;
+    EXPECT_LT(row(CurvatureFeedback::kReconstructed, c).true_mean_mm, 0.5) << c;
   }
   EXPECT_GT(row(CurvatureFeedback::kModelCorrected, "b = 0.7").true_mean_mm,
             2.0 * row(CurvatureFeedback::kAdaptive, "b = 0.7").true_mean_mm);
@@ -347,7 +360,7 @@ TEST(Robustness, EveryFeedbackMeetsEveryPlantCaseAndTheOutputsNameThem) {
   EXPECT_EQ(std::count(table.begin(), table.end(), '\n'), 12);  // header, rule, 10 cases
   std::size_t lines = 0;
   for (std::size_t p = svg.find("<polyline"); p != std::string::npos; p = svg.find("<polyline", p + 1)) ++lines;
-  EXPECT_EQ(lines, 6u);  // two panels, a line per mode
+  EXPECT_EQ(lines, 8u);  // two panels, a line per mode
 }
 
 }  // namespace

@@ -367,8 +367,10 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
     r.number(se, "sensor", "adaptive_measurement_sigma_per_m", ad.measurement_sigma_per_m, 0.0, 100.0, true);
     r.boolean(se, "sensor", "adaptive_revalue_bend", ad.revalue_bend);
     r.number(se, "sensor", "residual_alpha", s.run.residual_alpha, 0.0, 1.0, true);
-    if (r.string(se, "sensor", "reconstructed_prediction", str, {"smith", "none"}))
-      s.run.reconstructed_prediction = str == "none" ? ReconstructedPrediction::kNone : ReconstructedPrediction::kSmith;
+    if (r.string(se, "sensor", "reconstructed_prediction", str, {"smith_fitted", "smith", "none"}))
+      s.run.reconstructed_prediction = str == "none"    ? ReconstructedPrediction::kNone
+                                       : str == "smith" ? ReconstructedPrediction::kSmith
+                                                        : ReconstructedPrediction::kSmithFitted;
     if (r.string(se, "sensor", "pose_feedback", str, {"reconstructed", "true"}))
       s.sim.pose_feedback = str == "true" ? PoseFeedback::kTrue : PoseFeedback::kReconstructed;
   }

@@ -12,13 +12,20 @@ const char* to_string(CurvatureFeedback f) noexcept {
   return "?";
 }
 
-const char* to_string(ReconstructedPrediction p) noexcept { return p == ReconstructedPrediction::kSmith ? "smith" : "none"; }
+const char* to_string(ReconstructedPrediction p) noexcept {
+  switch (p) {
+    case ReconstructedPrediction::kSmithFitted: return "smith_fitted";
+    case ReconstructedPrediction::kSmith: return "smith";
+    case ReconstructedPrediction::kNone: return "none";
+  }
+  return "?";
+}
 
 void SensedCurvatureFeedback::configure(CurvatureFeedback mode, const PbnModel& model, double residual_alpha,
                                         const GainBiasEstimatorConfig& adaptive, SensingPipeline& pipeline,
                                         ReconstructedPrediction prediction) {
-  // The Smith predictor is the model-corrected estimate with the newest residual: z - eta Pi o(s)
-  // unfiltered, so that z + eta Pi (o - o(s)) is read.
+  // The Smith predictor is the model-corrected estimate with the newest residual: z - b eta Pi o(s)
+  // unfiltered, so that z + b eta Pi (o - o(s)) is read (b: the fit's, or 1).
   estimator_.configure(model, mode == CurvatureFeedback::kReconstructed ? 1.0 : residual_alpha);
   GainBiasEstimatorConfig a = adaptive;
   a.step_margin_m = pipeline.config().assignment_step_tolerance_m;  // one registration tolerance for both

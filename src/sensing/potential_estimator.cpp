@@ -14,13 +14,14 @@ void PotentialCurvatureEstimator::configure(const PbnModel& model, double alpha)
 void PotentialCurvatureEstimator::reset() noexcept {
   spans_.clear();
   residual_.setZero();
+  gain_ = 1.0;
   updates_ = 0;
 }
 
 void PotentialCurvatureEstimator::measure(double s, const ptf::Curvature& z) noexcept {
   ptf::Curvature c_model;
   if (!spans_.at(s, c_model)) return;  // the set reads tissue no recorded advance made
-  residual_ += alpha_ * ((z - c_model) - residual_);
+  residual_ += alpha_ * ((z - gain_ * c_model) - residual_);
   ++updates_;
 }
 

@@ -61,7 +61,7 @@ struct RunConfig {
   CurvatureFeedback curvature_feedback = CurvatureFeedback::kAdaptive;
   double residual_alpha = 0.05;  ///< kModelCorrected: the residual filter's weight per sample
   /// kReconstructed: the reading carried to the current command by a Smith predictor, or as is
-  ReconstructedPrediction reconstructed_prediction = ReconstructedPrediction::kSmith;
+  ReconstructedPrediction reconstructed_prediction = ReconstructedPrediction::kSmithFitted;
   GainBiasEstimatorConfig adaptive;  ///< kAdaptive: the gain and bias fit (sensor.adaptive_*)
 };
 

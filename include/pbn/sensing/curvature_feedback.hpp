@@ -33,15 +33,18 @@ const char* to_string(CurvatureFeedback f) noexcept;
 /// How kReconstructed closes the loop on a reading of the arc 12 mm behind the tip, which no
 /// command of the current programming pause can change (docs/bench.md has both modes' figures).
 enum class ReconstructedPrediction : std::uint8_t {
-  /// A Smith predictor: the reading z of the arc at s plus eq. (3)'s change (with b0) from the
-  /// offsets that made that arc to the current ones, eta Pi (o - o(s)) + z. Stable at the model's
-  /// gain; a gain error is not estimated (that is kAdaptive).
+  /// A Smith predictor with the gain fitted from the same readings (GainBiasEstimator): the
+  /// reading z of the arc at s plus eq. (3)'s change from the offsets that made that arc to the
+  /// current ones, z + b^ eta Pi (o - o(s)); the lead-out is redrawn with the fit as kAdaptive's.
+  kSmithFitted,
+  /// The same with the model's gain b0: z + eta Pi (o - o(s)). Stable at the model's gain, off
+  /// by the gain error whenever the command changes.
   kSmith,
   /// The reading as is: the loop integrates on a reading that cannot respond and limit-cycles
   /// between the curvature bounds (kept to show why).
   kNone,
 };
-/// "smith", "none".
+/// "smith_fitted", "smith", "none".
 const char* to_string(ReconstructedPrediction p) noexcept;
 /// Whether a bench can compute it (every mode but the simulator's oracle).
 constexpr bool bench_realizable(CurvatureFeedback f) noexcept { return f != CurvatureFeedback::kPotential; }
@@ -50,7 +53,7 @@ class SensedCurvatureFeedback : public CurvatureFeedbackSource {
  public:
   /// mode kPotential is accepted for a subclass that supplies the oracle's read().
   void configure(CurvatureFeedback mode, const PbnModel& model, double residual_alpha, const GainBiasEstimatorConfig& adaptive,
-                 SensingPipeline& pipeline, ReconstructedPrediction prediction = ReconstructedPrediction::kSmith);
+                 SensingPipeline& pipeline, ReconstructedPrediction prediction = ReconstructedPrediction::kSmithFitted);
   /// A new insertion (after a tare): the estimators forget what they learned.
   void reset() noexcept {
     estimator_.reset();
@@ -59,21 +62,23 @@ class SensedCurvatureFeedback : public CurvatureFeedbackSource {
   /// Each new estimate of the pipeline: the active mode's estimator learns from what the tip set read.
   void on_estimate(const ShapeEstimate& e) noexcept {
     if (e.deepest_measured_m < 0.0) return;
-    if (smith_or_corrected()) estimator_.measure(e.deepest_measured_m, e.tip_curvature);
     // The lead-out follows the newest fit, so that the reconstructed tip is not wrong by the same gain error.
-    if (mode_ == CurvatureFeedback::kAdaptive && adaptive_.measure(e.deepest_measured_m, e.tip_curvature))
+    if (fits_gain() && adaptive_.measure(e.deepest_measured_m, e.tip_curvature)) {
       pipe_->restate_steering(adaptive_.spans(), adaptive_.gain(), adaptive_.bias());
+      if (mode_ == CurvatureFeedback::kReconstructed) estimator_.set_gain(adaptive_.gain());
+    }
+    if (smith_or_corrected()) estimator_.measure(e.deepest_measured_m, e.tip_curvature);
   }
   ptf::Curvature read(const Offsets& o_current) noexcept override;
   void note_advance(double from_m, double to_m, const ptf::Curvature& c_steer, const Offsets& o) noexcept override;
-  /// kAdaptive with sensor.adaptive_revalue_bend: the advances revalued with the fit
-  /// (GainBiasEstimator::bend_integral); otherwise the cycle's own.
+  /// A mode that fits the gain, with sensor.adaptive_revalue_bend: the advances revalued with the
+  /// fit (GainBiasEstimator::bend_integral); otherwise the cycle's own.
   Eigen::Vector2d bend_integral(double lead_m, const Eigen::Vector2d& accumulated) const noexcept override {
-    return mode_ == CurvatureFeedback::kAdaptive && adaptive_.config().revalue_bend ? adaptive_.bend_integral(lead_m) : accumulated;
+    return fits_gain() && adaptive_.config().revalue_bend ? adaptive_.bend_integral(lead_m) : accumulated;
   }
 
-  /// kAdaptive: the fitted gain; otherwise the model's (1).
-  double gain() const noexcept override { return mode_ == CurvatureFeedback::kAdaptive ? adaptive_.gain() : 1.0; }
+  /// A mode that fits the gain: the fitted gain; otherwise the model's (1).
+  double gain() const noexcept override { return fits_gain() ? adaptive_.gain() : 1.0; }
   CurvatureFeedback mode() const { return mode_; }
   ReconstructedPrediction prediction() const { return prediction_; }
   const PotentialCurvatureEstimator& estimator() const { return estimator_; }
@@ -84,10 +89,15 @@ class SensedCurvatureFeedback : public CurvatureFeedbackSource {
   /// predictor (the same with the newest residual, alpha = 1).
   bool smith_or_corrected() const noexcept {
     return mode_ == CurvatureFeedback::kModelCorrected ||
-           (mode_ == CurvatureFeedback::kReconstructed && prediction_ == ReconstructedPrediction::kSmith);
+           (mode_ == CurvatureFeedback::kReconstructed && prediction_ != ReconstructedPrediction::kNone);
+  }
+  /// The modes that fit the gain and bias (adaptive_) and redraw the lead-out with them.
+  bool fits_gain() const noexcept {
+    return mode_ == CurvatureFeedback::kAdaptive ||
+           (mode_ == CurvatureFeedback::kReconstructed && prediction_ == ReconstructedPrediction::kSmithFitted);
   }
   CurvatureFeedback mode_ = CurvatureFeedback::kModelCorrected;
-  ReconstructedPrediction prediction_ = ReconstructedPrediction::kSmith;
+  ReconstructedPrediction prediction_ = ReconstructedPrediction::kSmithFitted;
   const PbnModel* model_ = nullptr;
   SensingPipeline* pipe_ = nullptr;
   PotentialCurvatureEstimator estimator_;

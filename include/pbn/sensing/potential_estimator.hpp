@@ -25,14 +25,18 @@ class PotentialCurvatureEstimator {
   void note_advance(double from_m, double to_m, const ptf::Curvature& c_model) noexcept { spans_.add(from_m, to_m, c_model); }
   /// The tissue curvature z measured at arc length s (the tip set's fused curvature).
   void measure(double s_m, const ptf::Curvature& z) noexcept;
-  /// The potential curvature of offsets o: eta Pi o + residual.
-  ptf::Curvature estimate(const Offsets& o) const noexcept { return model_->curvature(o) + residual_; }
+  /// The needle's gain relative to the model (1 unless a fit supplies it): the residual is then
+  /// learned as z - gain eta Pi o(s) and the estimate is gain eta Pi o + residual.
+  void set_gain(double gain) noexcept { gain_ = gain; }
+  /// The potential curvature of offsets o: gain eta Pi o + residual.
+  ptf::Curvature estimate(const Offsets& o) const noexcept { return gain_ * model_->curvature(o) + residual_; }
   const ptf::Curvature& residual() const { return residual_; }
   int updates() const { return updates_; }
 
  private:
   const PbnModel* model_ = nullptr;
   double alpha_ = 0.05;
+  double gain_ = 1.0;
   LeadOutHistory spans_;
   ptf::Curvature residual_ = ptf::Curvature::Zero();
   int updates_ = 0;

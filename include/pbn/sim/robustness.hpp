@@ -21,7 +21,7 @@ struct RobustnessCase {
 /// b in 0.7..1.3 by 0.1, then a tissue layer beyond 60 mm with the gain x1.3, a 1 1/m RMS bias,
 /// and a tendon effect of 0.5 (1/m)/mm, each with the base scenario's other settings.
 std::vector<RobustnessCase> robustness_cases(const Scenario& base);
-/// The feedback modes compared: the oracle and the two a bench can compute.
+/// The feedback modes compared: the oracle and the three a bench can compute.
 std::vector<CurvatureFeedback> robustness_modes();
 
 struct RobustnessRow {

@@ -44,7 +44,7 @@ struct SimSample {
 struct SimMetrics {
   CurvatureFeedback curvature_feedback = CurvatureFeedback::kPotential;  ///< what the low-level loop read
   /// kReconstructed: how the reading was carried to the command (metrics.json has it for that mode only)
-  ReconstructedPrediction reconstructed_prediction = ReconstructedPrediction::kSmith;
+  ReconstructedPrediction reconstructed_prediction = ReconstructedPrediction::kSmithFitted;
   GuidanceLaw guidance_law = GuidanceLaw::kTwist;  ///< the law used ("auto" resolved)
   double sphere_radius_m = 0.0;                    ///< the look-ahead r used [m]
   // Table III, reconstructed tip, depth >= settle, depth-weighted (docs/metrics.md; NaN in target
