@@ -80,6 +80,20 @@ void BM_ClosestPoint(benchmark::State& state) {
 }
 BENCHMARK(BM_ClosestPoint);
 
+// The simulator's and the bench's case: a tip that advances 0.1 mm per call, 0.5 mm off the
+// path, searched from the chunk of its last answer.
+void BM_ClosestPointWarm(benchmark::State& state) {
+  const ReferencePath path = paper::table2_path();
+  std::vector<Eigen::Vector3d> tips;
+  for (double s = 0.0; s < path.length_m(); s += 0.1e-3) tips.push_back(path.at(s) + Eigen::Vector3d(0.5e-3, -0.2e-3, 0.0));
+  std::size_t i = 0, hint = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(path.closest_point(tips[i], hint));
+    if (++i == tips.size()) i = 0;
+  }
+}
+BENCHMARK(BM_ClosestPointWarm);
+
 std::vector<ptf::Curvature> random_demands() {
   std::mt19937_64 rng(3);
   std::uniform_real_distribution<double> u(-150.0, 150.0);

@@ -84,6 +84,29 @@ TEST(ReferencePath, ClosestPointAgreesWithBruteForce) {
   }
 }
 
+// The simulator and the bench search from the chunk of the last answer: whatever that hint (a
+// tip that jumped across the path, a hint out of range), the answer is the cold search's to the
+// bit, and the hint ends at the answer's chunk.
+TEST(ReferencePath, AWarmStartedClosestPointIsTheColdSearchsToTheBit) {
+  const ReferencePath path = paper::table2_path();
+  std::mt19937_64 rng(12);
+  std::uniform_real_distribution<double> u(-2e-3, 2e-3), jump(0.0, 1.0);
+  std::size_t hint = 0;
+  for (double s = 0.0; s < path.length_m(); s += 0.37e-3) {
+    const Eigen::Vector3d q =
+        jump(rng) < 0.05 ? path.at(jump(rng) * path.length_m()) : path.at(s) + Eigen::Vector3d(u(rng), u(rng), u(rng));
+    if (jump(rng) < 0.02) hint = path.chunk_count() + 7;  // out of range: starts at chunk 0
+    const PathPoint cold = path.closest_point(q), warm = path.closest_point(q, hint);
+    ASSERT_EQ(warm.distance_m, cold.distance_m) << s;
+    ASSERT_EQ(warm.s_m, cold.s_m) << s;
+    ASSERT_EQ(warm.point, cold.point) << s;
+    ASSERT_LT(hint, path.chunk_count());
+    std::size_t again = hint;
+    ASSERT_EQ(path.closest_point(q, again).s_m, cold.s_m);
+    ASSERT_EQ(again, hint) << "the answer's chunk";
+  }
+}
+
 TEST(ReferencePath, SphereIntersectionsAreExactAndCountEachCrossingOnce) {
   const ReferencePath path = paper::table2_path();
   std::mt19937_64 rng(5);

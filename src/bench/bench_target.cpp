@@ -25,7 +25,7 @@ void BenchController::supervise_target(double t) noexcept {
 }
 
 double BenchController::tip_error_m(const Eigen::Vector3d& tip_m) const noexcept {
-  if (!target_mode_) return path_->closest_point(tip_m).distance_m;
+  if (!target_mode_) return path_->closest_point(tip_m, closest_chunk_).distance_m;
   return target_.have() ? (tip_m - target_.position_m()).norm() : 0.0;
 }
 

@@ -130,7 +130,7 @@ Eigen::Vector3d Nlgl::path_tangent_at(double s) const noexcept {
 void Nlgl::cross_track_curvature(const Eigen::Matrix4d& X, GuidanceResult& out) const noexcept {
   const Eigen::Vector3d p = X.block<3, 1>(0, 3), T = X.block<3, 1>(0, 0);
   const Eigen::Vector3d N1 = X.block<3, 1>(0, 1), N2 = X.block<3, 1>(0, 2);
-  const PathPoint q = path_->closest_point(p);
+  const PathPoint q = path_->closest_point(p, closest_chunk_);
   const double s0 = q.s_m;
   const Eigen::Vector3d tp = path_tangent_at(s0);
   const Eigen::Vector3d kappa_path = path_curvature_at(s0);

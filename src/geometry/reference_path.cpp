@@ -222,22 +222,6 @@ Eigen::Vector3d ReferencePath::at(double s_m) const {
 }
 
 PathPoint ReferencePath::closest_point(const Eigen::Vector3d& q) const {
-  PathPoint best;
-  double best_d2 = std::numeric_limits<double>::infinity();
-  auto scan = [&](const Chunk& ch) {
-    for (std::size_t i = ch.first; i < ch.last; ++i) {
-      const Eigen::Vector3d a = pts_[i], ab = pts_[i + 1] - a;
-      const double len2 = ab.squaredNorm();
-      const double t = len2 > 0.0 ? std::clamp((q - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
-      const Eigen::Vector3d p = a + t * ab;
-      const double d2 = (p - q).squaredNorm();
-      if (d2 < best_d2) {
-        best_d2 = d2;
-        best.point = p;
-        best.s_m = s_[i] + t * (s_[i + 1] - s_[i]);
-      }
-    }
-  };
   // The chunk whose ball is nearest first: its answer prunes almost every other chunk.
   std::size_t first = 0;
   double first_lb = std::numeric_limits<double>::infinity();
@@ -245,13 +229,44 @@ PathPoint ReferencePath::closest_point(const Eigen::Vector3d& q) const {
     const double lb = (chunks_[k].center - q).norm() - chunks_[k].radius_m;
     if (lb < first_lb) first_lb = lb, first = k;
   }
-  scan(chunks_[first]);
-  for (std::size_t k = 0; k < chunks_.size(); ++k) {
-    if (k == first) continue;
-    const double lb = std::max(0.0, (chunks_[k].center - q).norm() - chunks_[k].radius_m);
-    if (lb * lb < best_d2) scan(chunks_[k]);
-  }
-  best.distance_m = std::sqrt(best_d2);
+  return closest_point(q, first);
+}
+
+PathPoint ReferencePath::closest_point(const Eigen::Vector3d& q, std::size_t& hint) const {
+  PathPoint best;
+  double best_d2 = std::numeric_limits<double>::infinity(), best_d = best_d2;
+  std::size_t best_chunk = hint < chunks_.size() ? hint : 0;
+  // A ball (centre, radius) can hold a point nearer than the best only if |centre - q| < radius +
+  // best distance: compared squared, no square root per ball.
+  auto may_hold = [&](const Ball& b) {
+    const double reach = b.radius_m + best_d;
+    return (b.center - q).squaredNorm() < reach * reach;
+  };
+  auto scan = [&](std::size_t k) {
+    for (const Ball& sub : chunks_[k].sub) {
+      if (sub.first == sub.last || !may_hold(sub)) continue;
+      for (std::size_t i = sub.first; i < sub.last; ++i) {
+        const Eigen::Vector3d a = pts_[i], ab = pts_[i + 1] - a;
+        const double len2 = ab.squaredNorm();
+        const double t = len2 > 0.0 ? std::clamp((q - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
+        const Eigen::Vector3d p = a + t * ab;
+        const double d2 = (p - q).squaredNorm();
+        if (d2 < best_d2) {
+          best_d2 = d2;
+          best.point = p;
+          best.s_m = s_[i] + t * (s_[i + 1] - s_[i]);
+          best_chunk = k;
+        }
+      }
+    }
+    best_d = std::sqrt(best_d2);
+  };
+  scan(best_chunk);
+  const std::size_t first = best_chunk;
+  for (std::size_t k = 0; k < chunks_.size(); ++k)
+    if (k != first && may_hold(chunks_[k])) scan(k);
+  hint = best_chunk;
+  best.distance_m = best_d;
   return best;
 }
 

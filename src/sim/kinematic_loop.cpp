@@ -60,12 +60,13 @@ KinematicLoopResult run_kinematic_loop(const ReferencePath& path, const Kinemati
   const Eigen::Vector3d goal = path.end();
   seq.reset(model.curvature(o));
 
+  std::size_t closest_chunk = 0;  // where the last nearest point was (ReferencePath::closest_point)
   auto record = [&](const ptf::Curvature& cd, const ptf::Curvature& c) {
     KinematicSample k;
     k.t_s = t;
     k.depth_m = depth;
     k.tip_m = X.block<3, 1>(0, 3);
-    k.e_pos_m = path.closest_point(k.tip_m).distance_m;
+    k.e_pos_m = path.closest_point(k.tip_m, closest_chunk).distance_m;
     k.cd = cd;
     k.c = c;
     k.o = o;

@@ -110,6 +110,7 @@ SimResult simulate(const Scenario& sc, bool keep) {
   ptf::Curvature cd = ptf::Curvature::Zero(), c_meas = ptf::Curvature::Zero();
   int phase = 0;
   std::vector<double> depths, errs, errs_true;
+  std::size_t recon_chunk = 0, true_chunk = 0;  // the path chunks of the last nearest points (ReferencePath::closest_point)
 
   auto note = [&](const std::string& what) {
     if (res.violations.size() < 20) {
@@ -150,8 +151,8 @@ SimResult simulate(const Scenario& sc, bool keep) {
       row.tip_m = F.p;
       row.recon_m = e.tip_pose.block<3, 1>(0, 3);
       if (!target_mode) {
-        row.e_pos_m = path->closest_point(row.recon_m).distance_m;
-        row.e_pos_true_m = path->closest_point(row.tip_m).distance_m;
+        row.e_pos_m = path->closest_point(row.recon_m, recon_chunk).distance_m;
+        row.e_pos_true_m = path->closest_point(row.tip_m, true_chunk).distance_m;
         depths.push_back(row.depth_m);
         errs.push_back(row.e_pos_m);
         errs_true.push_back(row.e_pos_true_m);

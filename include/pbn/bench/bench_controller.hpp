@@ -145,7 +145,8 @@ class BenchController {
   Offsets actual_distal() const noexcept { return seq_.distal_from_insertion(actual_insertion()); }
 
   BenchConfig cfg_;
-  std::optional<ReferencePath> path_;  ///< empty in target mode
+  std::optional<ReferencePath> path_;      ///< empty in target mode
+  mutable std::size_t closest_chunk_ = 0;  ///< where tip_error_m's last search ended
   bool target_mode_ = false;
   TargetInput target_;
   TargetPredictor predictor_;

@@ -117,9 +117,10 @@ class Nlgl {
 
   NlglConfig config_;
   const ReferencePath* path_ = nullptr;
-  double r_m_ = 0.0;           ///< the sphere's radius: r, or m where the sphere is step-aware and m > r [m]
-  double r_max_m_ = 0.0;       ///< the widest sphere saturation-aware guidance may use [m]
-  double kmax_per_m_ = 0.0;    ///< the curvature limit in use [1/m] (0: none)
+  double r_m_ = 0.0;                       ///< the sphere's radius: r, or m where the sphere is step-aware and m > r [m]
+  double r_max_m_ = 0.0;                   ///< the widest sphere saturation-aware guidance may use [m]
+  double kmax_per_m_ = 0.0;                ///< the curvature limit in use [1/m] (0: none)
+  mutable std::size_t closest_chunk_ = 0;  ///< the path chunk of the last closest point (the next search starts there)
   mutable SphereShell shell_;  ///< the widening's search: the chunks spheres of r..r_max about the tip can cross (sized in configure)
 };
 

@@ -89,6 +89,10 @@ class ReferencePath {
 
   /// The path point nearest to q.
   PathPoint closest_point(const Eigen::Vector3d& q) const;
+  /// The same point, the search started from chunk `hint` (in/out: the chunk the answer lies in,
+  /// for the next call). A tip that moved little since the last call is found in its old chunk,
+  /// which then prunes every other by a bound without a square root. Real-time safe.
+  PathPoint closest_point(const Eigen::Vector3d& q, std::size_t& hint) const;
   /// All crossings of the sphere |x - c| = r with the polyline; each vertex counts once and a
   /// tangent touch counts once.
   SphereIntersections intersect_sphere(const Eigen::Vector3d& c, double r_m) const;

@@ -72,7 +72,7 @@ class VirtualBench {
   void move(double t, can::Bus& bus);
   /// The true tip's distance to the path, or to the target [m].
   double true_error_m(const Eigen::Vector3d& tip_m) const {
-    return path_ ? path_->closest_point(tip_m).distance_m : (tip_m - target_m_).norm();
+    return path_ ? path_->closest_point(tip_m, closest_chunk_).distance_m : (tip_m - target_m_).norm();
   }
   class Gate;
   BenchConfig cfg_;
@@ -84,7 +84,8 @@ class VirtualBench {
   std::vector<canopen::SimulatedDrive> drives_;
   PbnModel model_;
   OffsetDiscrepancy truth_discrepancy_;
-  std::optional<ReferencePath> path_;  ///< empty in target mode
+  std::optional<ReferencePath> path_;      ///< empty in target mode
+  mutable std::size_t closest_chunk_ = 0;  ///< where the last true_error_m's search ended
   Eigen::Vector3d target_m_ = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
   double next_target_ = 0.0, target_silent_until_ = -1.0, entry_z_m_ = 0.0;
   NeedlePlant plant_;
