@@ -152,7 +152,7 @@ SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& 
     // A prediction that jumps from the tracked wavelength by more than half the window (a set
     // entering new tissue: a step tracking cannot follow) and is uncertain (the model's) gets a
     // wider window, and its grating is matched in the second pass, to the peaks the others left.
-    std::array<double, kN> wide_of{};  // by fiber * kMaxGratings + grating
+    std::array<double, kN> wide{};  // each grating's wide window (0: none), by position in ord
     if (predicted != nullptr)
       for (int k = 0; k < n_gratings_; ++k) {
         const int f = ord[k] >> 8, g = ord[k] & 0xFF;
@@ -160,18 +160,17 @@ SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& 
         if (!std::isfinite(p)) continue;
         const double u = uncertainty != nullptr ? (*uncertainty)[f][c][g] : 0.0;
         const bool jumped = std::abs(p - pr[k]) > 0.5 * win;
-        if (std::isfinite(u) && ((u > 0.0 && jumped) || u < 0.0)) wide_of[f * kMaxGratings + g] = win + std::abs(u);
+        if (std::isfinite(u) && ((u > 0.0 && jumped) || u < 0.0)) wide[k] = win + std::abs(u);
         pr[k] = p;
       }
     for (int a = 1; a < n_gratings_; ++a)
-      for (int b = a; b > 0 && pr[b - 1] > pr[b]; --b) std::swap(ord[b - 1], ord[b]), std::swap(pr[b - 1], pr[b]);
-    std::array<double, kN> wide{};
-    std::array<int, kN> sure;  // indices into ord of the gratings of the first pass, in order
+      for (int b = a; b > 0 && pr[b - 1] > pr[b]; --b)
+        std::swap(ord[b - 1], ord[b]), std::swap(pr[b - 1], pr[b]), std::swap(wide[b - 1], wide[b]);
+    std::array<int, kN> sure;   // indices into ord of the gratings of the first pass, in order
+    std::array<double, kN> ps;  // their predictions, contiguous for the merge
     int m = 0;
-    for (int k = 0; k < n_gratings_; ++k) {
-      wide[k] = wide_of[(ord[k] >> 8) * kMaxGratings + (ord[k] & 0xFF)];
-      if (wide[k] == 0.0) sure[m++] = k;
-    }
+    for (int k = 0; k < n_gratings_; ++k)
+      if (wide[k] == 0.0) ps[m] = pr[k], sure[m++] = k;
 
     // First pass: a merge of the sorted peaks with the sorted predictions, each peak to its
     // nearest grating within the window, order kept where two peaks want one grating.
@@ -202,7 +201,7 @@ SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& 
       }
       ok[static_cast<std::size_t>(i)] = 1;
       if (m == 0) continue;
-      auto P = [&](int t) { return pr[sure[t]]; };
+      auto P = [&](int t) { return ps[t]; };
       while (j + 1 < m && std::abs(P(j + 1) - nm) <= std::abs(P(j) - nm)) ++j;
       const double d = std::abs(P(j) - nm);
       if (d >= win) continue;

@@ -76,6 +76,8 @@ const ShapeEstimate& SensingPipeline::update(const InterrogatorSample& sample, c
   const bool have_depth = depth.allFinite() && depth.cwiseAbs().maxCoeff() < cfg_.memory_length_m + 1.0;
   if (have_depth) {
     const ReferenceWavelengths& rf = assigner_.reference();
+    const double G = cfg_.gauge_factor, r = cfg_.core_radius_m, half_window = 0.5 * cfg_.assignment_window_nm;
+    const double model_uncertainty = cfg_.assignment_model_uncertainty, w = cfg_.assignment_step_tolerance_m;
     for (int f = 0; f < cfg_.fibers; ++f) {
       const Eigen::Matrix2d& R = mount_[static_cast<std::size_t>(f)];
       for (int g = 0; g < cfg_.gratings; ++g) {
@@ -86,32 +88,30 @@ const ShapeEstimate& SensingPipeline::update(const InterrogatorSample& sample, c
         // A curvature step within the registration tolerance of the grating: the step may really
         // lie on either side of it, so either side's wavelength is a prediction.
         Eigen::Vector2d kf_before = kf, kf_after = kf;
-        const double w = cfg_.assignment_step_tolerance_m;
         if (w > 0.0)
           kf_before = R.transpose() * predicted_curvature(s - w, nullptr), kf_after = R.transpose() * predicted_curvature(s + w, nullptr);
+        const bool step_near = kf_before != kf || kf_after != kf;  // else either side predicts what kf does
         // The set's common-mode strain (temperature, axial load) from its last fit: eps0 of eq. (17).
         const CurvatureFit& last = fits_[static_cast<std::size_t>(f)][static_cast<std::size_t>(cfg_.set_of_grating(g))];
         const double eps0 = last.valid ? last.eps0 : 0.0;
         for (int c = 0; c < cfg_.cores; ++c) {
           const double cc = core_cos_[static_cast<std::size_t>(c)], cs = core_sin_[static_cast<std::size_t>(c)];
-          auto nm_of = [&](const Eigen::Vector2d& k) {
-            return rf.nm[f][c][g] * (1.0 + cfg_.gauge_factor * (eps0 - cfg_.core_radius_m * (k.x() * cc + k.y() * cs)));
-          };
+          const double nm0 = rf.nm[f][c][g];
+          auto nm_of = [&](const Eigen::Vector2d& k) { return nm0 * (1.0 + G * (eps0 - r * (k.x() * cc + k.y() * cs))); };
           double p = nm_of(kf), u = 0.0;
-          if (w > 0.0) {
+          if (step_near) {
             const double p_before = nm_of(kf_before), p_after = nm_of(kf_after);
             const double a = std::min({p, p_before, p_after}), b = std::max({p, p_before, p_after});
-            if (b - a > 0.5 * cfg_.assignment_window_nm) p = 0.5 * (a + b), u = -0.5 * (b - a);  // < 0: wide at every sample
+            if (b - a > half_window) p = 0.5 * (a + b), u = -0.5 * (b - a);  // < 0: wide at every sample
           }
           predicted_nm_[f][c][g] = p;
-          if (u < 0.0 || cfg_.assignment_model_uncertainty <= 0.0) {
+          if (u < 0.0 || model_uncertainty <= 0.0) {
             uncertainty_nm_[f][c][g] = u;
             continue;
           }
           // The model's share of the shift is uncertain by the needle's gain.
-          const double shift_unmeasured_nm =
-              rf.nm[f][c][g] * cfg_.gauge_factor * cfg_.core_radius_m * (kf_unmeasured.x() * cc + kf_unmeasured.y() * cs);
-          uncertainty_nm_[f][c][g] = cfg_.assignment_model_uncertainty * std::abs(shift_unmeasured_nm);
+          const double shift_unmeasured_nm = nm0 * G * r * (kf_unmeasured.x() * cc + kf_unmeasured.y() * cs);
+          uncertainty_nm_[f][c][g] = model_uncertainty * std::abs(shift_unmeasured_nm);
         }
       }
     }

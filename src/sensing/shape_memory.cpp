@@ -21,6 +21,7 @@ void ShapeMemory::configure(double cell_m, double length_m, double process_noise
   block_R_.assign(nb, Eigen::Matrix3d::Identity());
   block_p_.assign(nb, Eigen::Vector3d::Zero());
   block_dirty_.assign(nb, 1);
+  block_seen_.assign(nb, 0);
   reset();
 }
 
@@ -29,6 +30,7 @@ void ShapeMemory::reset() noexcept {
   std::fill(P_.begin(), P_.end(), 0.0);
   std::fill(seen_.begin(), seen_.end(), 0);
   std::fill(block_dirty_.begin(), block_dirty_.end(), 1);
+  std::fill(block_seen_.begin(), block_seen_.end(), 0);
   deepest_m_ = -1.0;
 }
 
@@ -41,6 +43,7 @@ void ShapeMemory::update(double s, const ptf::Curvature& z, double R, double t) 
     x_[k] = z;
     P_[k] = R;
     seen_[k] = 1;
+    ++block_seen_[k / kBlock];
   } else {
     const double P = P_[k] + q_ * std::max(0.0, t - t_[k]);  // predict: random walk
     const double K = P / (P + R);                            // update
@@ -100,8 +103,7 @@ Eigen::Matrix4d ShapeMemory::integrate(const Eigen::Matrix4d& entry, double tip_
   int i = 0;
   while (i < n_full) {
     const int b = i / kBlock;
-    bool whole = i % kBlock == 0 && i + kBlock <= n_full;
-    for (int j = i; whole && j < i + kBlock; ++j) whole = seen_[static_cast<std::size_t>(j)] != 0;
+    const bool whole = i % kBlock == 0 && i + kBlock <= n_full && block_seen_[static_cast<std::size_t>(b)] == kBlock;
     if (whole) {
       if (block_dirty_[static_cast<std::size_t>(b)]) refresh_block(b);
       p += R * block_p_[static_cast<std::size_t>(b)];

@@ -103,6 +103,7 @@ class ShapeMemory {
   std::vector<double> P_;
   std::vector<double> t_;
   std::vector<std::uint8_t> seen_;
+  std::vector<std::uint8_t> block_seen_;  ///< cells seen in each block (kBlock: the block integrates through its cache)
   double deepest_m_ = -1.0;
 };
 
