@@ -3,6 +3,7 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <random>
 
 #include "pbn/geometry/reference_path.hpp"
 #include "pbn/geometry/se3.hpp"
@@ -49,6 +50,23 @@ TEST(Nlgl, CurvatureIsTheAngleToThePseudoTargetOverTheStep) {
   const GuidanceResult q = g.step_to_target(Eigen::Matrix4d::Identity(), {std::cos(a) * 0.01, 0.0, std::sin(a) * 0.01});
   EXPECT_NEAR(q.cd.x(), 0.0, 1e-12);
   EXPECT_NEAR(q.cd.y(), a / 5e-3, 1e-9);  // toward N2: positive kappa2
+}
+
+// Line 19 reads only the rotational part of line 18's SE(3) log, so the guidance computes the
+// SO(3) log of R^T R^d alone: the same c^d as the whole log, for poses and targets anywhere.
+TEST(Nlgl, TheDesiredCurvatureIsLine18sWholeSe3LogRead) {
+  Nlgl g;
+  g.configure_target_mode(kCfg);
+  std::mt19937_64 rng(4);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int k = 0; k < 500; ++k) {
+    const Eigen::Matrix4d X = ptf::make_pose({u(rng), u(rng), u(rng)}, {u(rng), u(rng), 1.5 + u(rng)}, {1.0, u(rng), u(rng)});
+    const Eigen::Vector3d target = X.block<3, 1>(0, 3) + 0.02 * Eigen::Vector3d(u(rng), u(rng), u(rng));
+    const GuidanceResult r = g.step_to_target(X, target);
+    ASSERT_TRUE(r.valid);
+    const ptf::Curvature whole = ptf::curvature_of_twist(se3::log(se3::inverse(X) * r.desired_pose) / kCfg.step_m);
+    if (!r.limited) ASSERT_LT(test::max_abs_diff(r.cd, whole), 1e-9 * (1.0 + whole.norm())) << k;
+  }
 }
 
 TEST(Nlgl, FollowingTheDesiredCurvatureTurnsTheTangentToTheDesiredOne) {

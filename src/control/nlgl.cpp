@@ -99,8 +99,12 @@ void Nlgl::desired_curvature(const Eigen::Matrix4d& X, const Eigen::Vector3d& ps
   Xd.block<3, 1>(0, 2) = N2d;
   Xd.block<3, 1>(0, 3) = ps;
   out.desired_pose = Xd;
-  const se3::Vector6d A = se3::log(se3::inverse(X) * Xd) / step_m;  // line 18
-  out.cd = ptf::curvature_of_twist(A);                              // line 19: entries (1,0) and (2,0) of the twist matrix
+  // Line 18, A = log(X^-1 X^d) / m, and line 19 reads entries (1,0) and (2,0) of its twist
+  // matrix: the rotational part alone, which is the SO(3) log of R^T R^d (the translation's
+  // V^-1 p, half of se3::log's work, is not needed).
+  se3::Vector6d A = se3::Vector6d::Zero();
+  A.tail<3>() = se3::log_so3(X.topLeftCorner<3, 3>().transpose() * Xd.topLeftCorner<3, 3>()) / step_m;
+  out.cd = ptf::curvature_of_twist(A);
   out.valid = out.cd.allFinite();
   if (!out.valid) out.cd.setZero();
 }
