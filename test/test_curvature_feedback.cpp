@@ -36,12 +36,21 @@ TEST(PotentialCurvatureEstimator, LearnsABiasWhereTheTipSetLaterReadsTheArcEachA
   EXPECT_THROW_MSG(est.configure(model, 0.0), "sensor.residual_alpha");
 }
 
-TEST(SensedCurvatureFeedback, ReadsTheModeItIsGivenAndTellsThePipelineAndTheEstimatorOfEachAdvance) {
+// The model of Table IV and a pipeline of the default sensor, which every feedback reads.
+struct Parts {
   PbnModel model;
-  model.configure(paper::table4_ladrc().needle);
-  const SensorConfig sensor;
   SensingPipeline pipe;
-  pipe.configure(sensor, ReferenceWavelengths::nominal(sensor), Eigen::Matrix4d::Identity());
+  Parts() {
+    model.configure(paper::table4_ladrc().needle);
+    const SensorConfig sensor;
+    pipe.configure(sensor, ReferenceWavelengths::nominal(sensor), Eigen::Matrix4d::Identity());
+  }
+};
+
+TEST(SensedCurvatureFeedback, ReadsTheModeItIsGivenAndTellsThePipelineAndTheEstimatorOfEachAdvance) {
+  Parts parts;
+  const PbnModel& model = parts.model;
+  SensingPipeline& pipe = parts.pipe;
   SensedCurvatureFeedback fb;
   fb.configure(CurvatureFeedback::kModelCorrected, model, 0.05, GainBiasEstimatorConfig{}, pipe);
   Offsets o = Offsets::Zero();
@@ -70,11 +79,9 @@ TEST(SensedCurvatureFeedback, ReadsTheModeItIsGivenAndTellsThePipelineAndTheEsti
 // current pause can change that reading. The Smith predictor adds to it what eq. (3) says the
 // command changed since that arc, so that the loop sees its own command at once.
 TEST(SensedCurvatureFeedback, TheSmithPredictorCarriesTheDelayedReadingToTheCurrentCommand) {
-  PbnModel model;
-  model.configure(paper::table4_ladrc().needle);
-  const SensorConfig sensor;
-  SensingPipeline pipe;
-  pipe.configure(sensor, ReferenceWavelengths::nominal(sensor), Eigen::Matrix4d::Identity());
+  Parts parts;
+  const PbnModel& model = parts.model;
+  SensingPipeline& pipe = parts.pipe;
   SensedCurvatureFeedback fb;
   fb.configure(CurvatureFeedback::kReconstructed, model, 0.05, GainBiasEstimatorConfig{}, pipe, ReconstructedPrediction::kSmith);
   Offsets o_then = Offsets::Zero(), o_now = Offsets::Zero();
@@ -99,11 +106,9 @@ TEST(SensedCurvatureFeedback, TheSmithPredictorCarriesTheDelayedReadingToTheCurr
 // The default predictor learns the needle's gain from the same delayed readings and predicts the
 // command's change with it: a needle 30 % stiffer than the model is predicted right.
 TEST(SensedCurvatureFeedback, TheFittedSmithPredictorUsesTheGainTheTipSetRevealed) {
-  PbnModel model;
-  model.configure(paper::table4_ladrc().needle);
-  const SensorConfig sensor;
-  SensingPipeline pipe;
-  pipe.configure(sensor, ReferenceWavelengths::nominal(sensor), Eigen::Matrix4d::Identity());
+  Parts parts;
+  const PbnModel& model = parts.model;
+  SensingPipeline& pipe = parts.pipe;
   SensedCurvatureFeedback fb;
   fb.configure(CurvatureFeedback::kReconstructed, model, 0.05, GainBiasEstimatorConfig{}, pipe);
   EXPECT_EQ(fb.prediction(), ReconstructedPrediction::kSmithFitted) << "the default";

@@ -65,7 +65,8 @@ TEST(Nlgl, TheDesiredCurvatureIsLine18sWholeSe3LogRead) {
     const GuidanceResult r = g.step_to_target(X, target);
     ASSERT_TRUE(r.valid);
     const ptf::Curvature whole = ptf::curvature_of_twist(se3::log(se3::inverse(X) * r.desired_pose) / kCfg.step_m);
-    if (!r.limited) ASSERT_LT(test::max_abs_diff(r.cd, whole), 1e-9 * (1.0 + whole.norm())) << k;
+    ASSERT_FALSE(r.limited) << "no curvature limit in target mode";
+    ASSERT_LT(test::max_abs_diff(r.cd, whole), 1e-9 * (1.0 + whole.norm())) << k;
   }
 }
 

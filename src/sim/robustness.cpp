@@ -37,7 +37,8 @@ std::vector<RobustnessCase> robustness_cases(const Scenario& base) {
 }
 
 std::vector<CurvatureFeedback> robustness_modes() {
-  return {CurvatureFeedback::kPotential, CurvatureFeedback::kModelCorrected, CurvatureFeedback::kAdaptive, CurvatureFeedback::kReconstructed};
+  return {CurvatureFeedback::kPotential, CurvatureFeedback::kModelCorrected, CurvatureFeedback::kAdaptive,
+          CurvatureFeedback::kReconstructed};
 }
 
 std::vector<RobustnessRow> run_robustness(const Scenario& base, int seeds, const std::function<void(int, int)>& progress) {
