@@ -304,6 +304,9 @@ TEST(BenchConfig, ErrorsNameTheFileTheLineTheKeyAndTheAllowedRange) {
   EXPECT_NE(bench_config_error(head + "[drives]\nmin_position_mm = 0\n").find("drives.min_position_mm = 0 must be at most -o_max"),
             std::string::npos);
   EXPECT_NE(bench_config_error("time_scale = 2\n").find("'scenario'"), std::string::npos);
+  // An integer no double holds exactly (found by fuzz_config): named with its range, not a crash.
+  EXPECT_EQ(bench_config_error(head + "[can]\ncycle_hz = 99999999999999100\n"),
+            "bad.toml:3:12: can.cycle_hz = 1e+17 is out of range: allowed [10, 1000]");
   EXPECT_NE(
       bench_config_error(head + drives + "[interrogator]\nfreshness_ms = 900\nsilence_fault_s = 0.5\n").find("silence_fault_s must exceed"),
       std::string::npos);

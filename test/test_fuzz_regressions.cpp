@@ -11,6 +11,7 @@
 #include <utility>
 #include <vector>
 
+#include "pbn/bench/bench_config.hpp"
 #include "pbn/bench/replay.hpp"
 #include "pbn/can/udp_bus.hpp"
 #include "pbn/interrogator/datagram.hpp"
@@ -47,6 +48,22 @@ TEST(FuzzRegressions, LcmLogsThatCrashedOrHungTheReplayAreReadSafely) {
     if (f.find("count") != std::string::npos) {
       EXPECT_GT(r.undecodable, 0) << f;
     }
+  }
+}
+
+// Configuration files the config fuzzer found crashing the parser: each is refused with a message
+// that names the key (an integer no double holds exactly used to escape as bad_optional_access).
+TEST(FuzzRegressions, ConfigurationFilesThatCrashedTheParserAreRefusedNamingTheKey) {
+  const auto files = inputs("config-");
+  ASSERT_FALSE(files.empty());
+  for (const std::string& f : files) {
+    std::string message;
+    try {
+      (void)parse_bench_config(slurp(f), "fuzz.toml", std::string(PBN_SOURCE_DIR) + "/config");
+    } catch (const ConfigError& e) {
+      message = e.what();
+    }
+    EXPECT_NE(message.find("fuzz.toml:"), std::string::npos) << f << ": " << message;
   }
 }
 

@@ -459,10 +459,10 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
             if (xyz == nullptr || xyz->size() != 3) r.fail(pa->get(k), p + ".points_mm[" + std::to_string(k) + "] must be [x, y, z]");
             Eigen::Vector3d pt;
             for (int c = 0; c < 3; ++c) {
-              const auto val = xyz->get(static_cast<std::size_t>(c))->value<double>();
-              if (!val || !std::isfinite(*val))
-                r.fail(xyz->get(static_cast<std::size_t>(c)), p + ".points_mm[" + std::to_string(k) + "] must hold numbers");
-              pt(c) = mm_to_m(*val);
+              const toml::node* e = xyz->get(static_cast<std::size_t>(c));
+              if (!e->is_number() || !std::isfinite(config::Reader::number_of(*e)))
+                r.fail(e, p + ".points_mm[" + std::to_string(k) + "] must hold numbers");
+              pt(c) = mm_to_m(config::Reader::number_of(*e));
             }
             z.points_m.push_back(pt);
           }

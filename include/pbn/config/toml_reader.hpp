@@ -75,6 +75,13 @@ class Reader {
     }
   }
 
+  // The value of a number node. An integer too large for a double to hold exactly (toml++'s
+  // value<double>() is then empty) is rounded, so that the range check names it.
+  static double number_of(const toml::node& n) {
+    if (const auto* i = n.as_integer()) return static_cast<double>(i->get());
+    return n.as_floating_point()->get();
+  }
+
   // A number in [lo, hi] (open bounds when the flags say so).
   bool number(const toml::table* tbl, const std::string& prefix, const char* key, double& out, double lo, double hi, bool lo_open = false,
               bool hi_open = false) const {
@@ -83,7 +90,7 @@ class Reader {
     if (n == nullptr) return false;
     const std::string full = prefix + "." + key;
     if (!n->is_number()) fail(n, full + " must be a number (got " + type_name(*n) + ")");
-    const double v = n->value<double>().value();
+    const double v = number_of(*n);
     const bool ok = std::isfinite(v) && (lo_open ? v > lo : v >= lo) && (hi_open ? v < hi : v <= hi);
     if (!ok)
       fail(n,
@@ -152,7 +159,7 @@ class Reader {
     for (int i = 0; i < n; ++i) {
       const toml::node& e = *a->get(static_cast<std::size_t>(i));
       if (!e.is_number()) fail(&e, full + "[" + std::to_string(i) + "] must be a number (got " + type_name(e) + ")");
-      const double v = e.value<double>().value();
+      const double v = number_of(e);
       if (!std::isfinite(v) || v < lo || v > hi)
         fail(&e, full + "[" + std::to_string(i) + "] = " + fmt(v) + " is out of range: allowed [" + fmt(lo) + ", " + fmt(hi) + "]");
       out[i] = v;
