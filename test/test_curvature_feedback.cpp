@@ -244,6 +244,34 @@ TEST(SensedCurvatureFeedback, TheDiscrepancyTakesTheRevaluedBendOnlyWhenAskedTo)
   }
 }
 
+TEST(GainBiasEstimator, AMemoryCellAcrossACurvatureStepIsNotReadAsEitherSide) {
+  // The bench's gain-low run (b = 0.8) that faulted at 17.2 mm: the tip set reads the memory's
+  // fused cell at its deepest point, and the cell [5.00, 5.25) mm holds readings from both sides
+  // of the step the needle truly made at 5.05 mm (the advance began there; the controller
+  // believed 5.00). One such mixed reading, taken as the new side's, sent the fit to its bound.
+  const double b = 0.8, true_step_m = 5.05e-3;
+  const ptf::Curvature m1(-51.3, -49.6), m2(15.5, 13.0);
+  auto fit_after_the_step = [&](double cell_m) {
+    GainBiasEstimatorConfig c;
+    c.step_margin_m = 0.1e-3;  // the sensing's assignment_step_tolerance_mm
+    c.cell_m = cell_m;
+    Fit f(c);
+    f.est.note_advance(0.0, 5e-3, m1);
+    f.est.note_advance(5e-3, 10e-3, m2);
+    ShapeMemory memory;
+    memory.configure(0.25e-3, 0.05, 0.0);
+    double worst = 0.0;               // the gain's largest error from the step on
+    for (int k = 0; k <= 400; ++k) {  // a reading every 0.02 mm up to 8 mm (50 Hz at 1 mm/s)
+      const double s = 0.02e-3 * k;
+      memory.update(s, b * (s < true_step_m ? m1 : m2), 1e-4, 0.02 * k);
+      if (f.est.measure(s, memory.tip_curvature()) && s >= 5e-3) worst = std::max(worst, std::abs(f.est.gain() - b));
+    }
+    return worst;
+  };
+  ASSERT_GT(fit_after_the_step(0.0), 0.3) << "the scenario must take a mixed cell when the cell is ignored";
+  EXPECT_LT(fit_after_the_step(0.25e-3), 2e-3);
+}
+
 TEST(GainBiasEstimator, SettingsOutOfRangeAreRefusedNamingTheKey) {
   PbnModel model;
   model.configure(paper::table4_ladrc().needle);

@@ -29,6 +29,7 @@ void SensedCurvatureFeedback::configure(CurvatureFeedback mode, const PbnModel& 
   estimator_.configure(model, mode == CurvatureFeedback::kReconstructed ? 1.0 : residual_alpha);
   GainBiasEstimatorConfig a = adaptive;
   a.step_margin_m = pipeline.config().assignment_step_tolerance_m;  // one registration tolerance for both
+  a.cell_m = pipeline.config().memory_cell_m;                       // what one reading averages
   adaptive_.configure(model, a);
   mode_ = mode;
   prediction_ = prediction;

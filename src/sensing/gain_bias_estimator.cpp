@@ -26,6 +26,7 @@ void GainBiasEstimator::configure(const PbnModel& model, const GainBiasEstimator
   need(c.measurement_sigma_per_m > 0.0 && c.measurement_sigma_per_m <= 100.0, "adaptive_measurement_sigma_per_m", "(0, 100]",
        c.measurement_sigma_per_m);
   need(c.step_margin_m >= 0.0 && c.step_margin_m <= 1e-3, "assignment_step_tolerance_mm", "[0, 1]", units::m_to_mm(c.step_margin_m));
+  need(c.cell_m >= 0.0 && c.cell_m <= 0.01, "memory_cell_mm", "[0, 10]", units::m_to_mm(c.cell_m));
   model_ = &model;
   cfg_ = c;
   lambda_ = 1.0 - c.spacing_m / c.memory_m;
@@ -73,10 +74,14 @@ bool GainBiasEstimator::measure(double s, const ptf::Curvature& z) noexcept {
   if (!std::isfinite(s) || !z.allFinite()) return false;
   if (last_s_m_ >= 0.0 && s < last_s_m_ + cfg_.spacing_m) return false;  // one sample per spacing of new arc
   ptf::Curvature m;
-  if (!spans_.at(s, m)) return false;  // the set reads tissue no recorded advance made
-  if (cfg_.step_margin_m > 0.0) {      // near a step: the next reading beyond it will do
+  if (!spans_.at(s, m)) return false;                   // the set reads tissue no recorded advance made
+  if (cfg_.step_margin_m > 0.0 || cfg_.cell_m > 0.0) {  // near a step: the next reading beyond it will do
+    // The reading is its memory cell's mean from the cell's start to s; the memory holds nothing
+    // before the entry (s = 0), so the first cell's reading is s's alone.
+    const double first = cfg_.cell_m > 0.0 ? std::floor(s / cfg_.cell_m) * cfg_.cell_m : s;
+    const double lo = (first > 0.0 ? first : s) - cfg_.step_margin_m;
     ptf::Curvature before, after;
-    const bool hb = spans_.at(s - cfg_.step_margin_m, before), ha = spans_.at(s + cfg_.step_margin_m, after);
+    const bool hb = spans_.at(lo, before), ha = spans_.at(s + cfg_.step_margin_m, after);
     if (!hb || !ha || before != m || after != m) return false;
   }
   last_s_m_ = s;

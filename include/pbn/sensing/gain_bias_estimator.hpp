@@ -37,6 +37,11 @@ struct GainBiasEstimatorConfig {
   /// entry) is skipped: which side the set read is uncertain by as much. SensedCurvatureFeedback
   /// sets it to the sensing's assignment_step_tolerance_m. 0: every reading.
   double step_margin_m = 0.0;
+  /// The follow-the-leader memory's cell [m]: the reading at s is its cell's mean of everything
+  /// measured from the cell's start to s, so that whole stretch must lie clear of a step (a cell
+  /// across a step reads a mix of both sides' curvatures). SensedCurvatureFeedback sets it to
+  /// the sensing's memory_cell_m. 0: the reading is taken as the curvature at s alone.
+  double cell_m = 0.0;
 };
 
 class GainBiasEstimator {
