@@ -88,7 +88,7 @@ def main():
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--build", default=os.path.join(ROOT, "build"))
     ap.add_argument("--out", default=None)
-    ap.add_argument("--port", type=int, default=49000)
+    ap.add_argument("--port", type=int, default=29000)
     a = ap.parse_args()
     out = a.out or os.path.join(a.build, "fault-campaign")
     rng = random.Random(a.seed)

@@ -28,7 +28,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--build", default=os.path.join(ROOT, "build"))
     ap.add_argument("--out", default=None)
-    ap.add_argument("--port", type=int, default=49500)
+    ap.add_argument("--port", type=int, default=29500)
     ap.add_argument("--rate-hz", type=float, default=None, help="the executive's rate (default: config/soak.toml's)")
     ap.add_argument("--fault-depth-mm", type=float, default=840.0, help="where the drive fault that ends the run is injected")
     a = ap.parse_args()

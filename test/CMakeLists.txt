@@ -51,7 +51,7 @@ pbn_add_test(simulator pbn::sim)
 set(PBN_E2E_CASES table2 gain-high gain-low datagram-loss malformed-burst interrogator-gap drive-fault heartbeat-loss interrogator-silence bus-off
                    controller-freeze hyperion illumisense hyperion-drop illumisense-malformed hyperion-silence drive-fault-reset
                    retract-rerun moving-target)
-set(port 48000)
+set(port 28000)
 foreach(case ${PBN_E2E_CASES})
   add_test(NAME Bench.EndToEnd.${case}
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/e2e/bench_e2e.py ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${case} ${port}
@@ -64,12 +64,12 @@ endforeach()
 # The harness's rule for host stalls (a failed run is re-run only when a loop stalled).
 # --sense-only against the virtual bench's ILLumiSense stream: no CAN, the shape streamed.
 add_test(NAME Bench.EndToEnd.sense-only
-         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/e2e/sense_only_e2e.py ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} 48400
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/e2e/sense_only_e2e.py ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} 28400
                  ${CMAKE_CURRENT_BINARY_DIR}/e2e/sense-only)
 set_tests_properties(Bench.EndToEnd.sense-only PROPERTIES LABELS e2e TIMEOUT 200 RUN_SERIAL TRUE)
 # --drives-only with the operator at the console: homing, jogs (one refused), stop, released.
 add_test(NAME Bench.EndToEnd.drives-only
-         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/e2e/drives_only_e2e.py ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} 48410
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/e2e/drives_only_e2e.py ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} 28410
                  ${CMAKE_CURRENT_BINARY_DIR}/e2e/drives-only)
 set_tests_properties(Bench.EndToEnd.drives-only PROPERTIES LABELS e2e TIMEOUT 200 RUN_SERIAL TRUE)
 # pbn-igtl between real processes, live beside a short bench run and on that run's log replayed by
@@ -78,7 +78,7 @@ set_tests_properties(Bench.EndToEnd.drives-only PROPERTIES LABELS e2e TIMEOUT 20
 add_executable(igtl_probe igtl_probe.cpp)
 target_link_libraries(igtl_probe PRIVATE pbn::igtl pbn_lcmtypes pbn_warnings)
 add_test(NAME Bench.EndToEnd.igtl
-         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/e2e/igtl_e2e.py ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} 48420
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/e2e/igtl_e2e.py ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} 28420
                  ${CMAKE_CURRENT_BINARY_DIR}/e2e/igtl)
 set_tests_properties(Bench.EndToEnd.igtl PROPERTIES LABELS e2e TIMEOUT 300 RUN_SERIAL TRUE)
 # scripts/igtl_client.py, the OpenIGTLink client written from the specification, on hand-made messages.
@@ -89,7 +89,7 @@ add_test(NAME Igtl.SpecificationClientDecodesTheLayoutsAndRefusesBadCrcsAndSizes
 add_executable(igtl_load igtl_load.cpp)
 target_link_libraries(igtl_load PRIVATE pbn::igtl pbn_lcmtypes pbn_warnings Threads::Threads)
 add_test(NAME Bench.EndToEnd.igtl-load
-         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/e2e/igtl_load.py ${PROJECT_BINARY_DIR} 48430
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/e2e/igtl_load.py ${PROJECT_BINARY_DIR} 28430
                  ${CMAKE_CURRENT_BINARY_DIR}/e2e/igtl-load)
 set_tests_properties(Bench.EndToEnd.igtl-load PROPERTIES LABELS e2e TIMEOUT 200 RUN_SERIAL TRUE)
 add_test(NAME Bench.E2eHarness.RetriesOnlyRunsThatFailedDuringAHostStall COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/e2e/test_harness.py)
@@ -201,5 +201,5 @@ pbn_add_test(fuzz_regressions pbn::bench)
 # the 12-run campaign): random faults over random impairments, each ending in the safe state.
 add_test(NAME Bench.FaultCampaign
          COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/scripts/fault_campaign.py --runs 4 --seed 11 --build ${PROJECT_BINARY_DIR}
-                 --out ${CMAKE_CURRENT_BINARY_DIR}/fault-campaign --port 48500)
+                 --out ${CMAKE_CURRENT_BINARY_DIR}/fault-campaign --port 28500)
 set_tests_properties(Bench.FaultCampaign PROPERTIES LABELS e2e TIMEOUT 600 RUN_SERIAL TRUE)

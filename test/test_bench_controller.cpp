@@ -85,7 +85,7 @@ struct InProcessBench {
 }  // namespace
 
 TEST(BenchController, ConnectsHomesTaresAndInsertsWithoutAllocatingInTheCycle) {
-  InProcessBench b(47600);
+  InProcessBench b(27600);
   ASSERT_TRUE(b.run_until(BenchState::kReady, 5.0)) << to_string(b.bench.state()) << ": " << b.bench.fault_message();
   b.count = true;  // from here on every cycle is on the real-time path
   b.bench.set_stop_depth(6e-3);
@@ -104,7 +104,7 @@ TEST(BenchController, AfterDoneTheDrivesAreReleasedAndStayFaultFreeWhenTheMaster
   // A lab must not reset four drives after every insertion: at the end the controller disables
   // each drive, switches its heartbeat consumer off and leaves it pre-operational, so that the
   // master's heartbeat can stop (the process ends) without the drives faulting 0.25 s later.
-  InProcessBench b(47660);
+  InProcessBench b(27660);
   b.bench.set_stop_depth(2e-3);
   while (b.step()) {
   }
@@ -124,7 +124,7 @@ TEST(BenchController, ADriveThatRefusesItsConfigurationEndsTheRunWithExit2AndNam
   // profile) while the configuration asks for it: the master's read of 0x6502 shows no mode 8.
   // Nothing was enabled, so the safe state needs no feedback and the run ends at once with the
   // configuration-failure code, not 4 ("unconfirmed") after the safe-state timeout.
-  InProcessBench b(47670, {}, {}, -1.0, [](BenchConfig& c) { c.virtual_bench.supports_csp = false; });
+  InProcessBench b(27670, {}, {}, -1.0, [](BenchConfig& c) { c.virtual_bench.supports_csp = false; });
   while (b.step()) {
   }
   EXPECT_EQ(b.bench.state(), BenchState::kFault);
@@ -140,7 +140,7 @@ TEST(BenchController, ADriveThatRefusesItsConfigurationEndsTheRunWithExit2AndNam
 TEST(BenchController, LcmMayPauseAndAbortButNotStartUnlessTheConfigurationSaysSo) {
   // Any process on the multicast group can publish PBN_COMMAND: by default it may only stop
   // the needle. Its 'start' is refused (an event; nothing moves); the console's is obeyed.
-  InProcessBench b(47680);
+  InProcessBench b(27680);
   b.bench.set_auto_start(false);
   ASSERT_TRUE(b.run_until(BenchState::kReady, 5.0)) << to_string(b.bench.state()) << ": " << b.bench.fault_message();
   b.bench.command(BenchCommand::kStart, CommandSource::kLcm);
@@ -177,7 +177,7 @@ void holds_still_then_goes_on(InProcessBench& b, double watch_s) {
 }  // namespace
 
 TEST(BenchController, HoldsOnStaleInterrogatorDataAndResumesWhereItStopped) {
-  InProcessBench b(47610, {parse_virtual_fault("interrogator-silence:0.4@depth=3")});
+  InProcessBench b(27610, {parse_virtual_fault("interrogator-silence:0.4@depth=3")});
   holds_still_then_goes_on(b, 0.2);
 }
 
@@ -188,7 +188,7 @@ TEST(BenchController, TheVirtualDrivesKeepMovingWhileTheirOwnHostSkipsPeriods) {
   // it skipped. Had it stood the motors still for them (as it did), they could not move faster
   // than 16 mm/s / 4, fell behind by more than the 0.5 mm following window, and node 2 faulted
   // with EMCY 0x8611: what CI's vcan VM showed.
-  InProcessBench b(47650);
+  InProcessBench b(27650);
   ASSERT_TRUE(b.run_until(BenchState::kProgramming, 5.0)) << to_string(b.bench.state()) << ": " << b.bench.fault_message();
   b.run_until(BenchState::kDone, 0.3);
   ASSERT_EQ(b.bench.state(), BenchState::kProgramming) << b.bench.fault_message();
@@ -211,7 +211,7 @@ TEST(BenchController, TheVirtualDrivesKeepMovingWhileTheirOwnHostSkipsPeriods) {
 TEST(BenchController, ATipOffThePathStopsTheInsertionWithTheErrorAndTheDepth) {
   // The needle starts 2.1 mm from the path (1.5 mm / 1.5 mm): with a 1 mm limit the first
   // reconstructed tip of the insertion is too far, and the run may not end "done".
-  InProcessBench b(47640, {}, {}, 1e-3);
+  InProcessBench b(27640, {}, {}, 1e-3);
   while (b.step()) {
   }
   EXPECT_EQ(b.bench.state(), BenchState::kFault);
@@ -223,7 +223,7 @@ TEST(BenchController, ATipOffThePathStopsTheInsertionWithTheErrorAndTheDepth) {
 }
 
 TEST(BenchController, ADriveFaultQuickStopsEveryDriveAndNamesTheNode) {
-  InProcessBench b(47620, {parse_virtual_fault("drive-fault:3:2310@depth=2")});
+  InProcessBench b(27620, {parse_virtual_fault("drive-fault:3:2310@depth=2")});
   while (b.step()) {
   }
   EXPECT_EQ(b.bench.state(), BenchState::kFault);
@@ -291,14 +291,14 @@ void reset_resume_and_complete(InProcessBench& b, const char* interrupted) {
 }  // namespace
 
 TEST(BenchController, AfterADriveFaultMidAdvanceTheOperatorResetsResumesAndTheInsertionCompletes) {
-  InProcessBench b(47690, {parse_virtual_fault("drive-fault:2@depth=3")}, {}, -1.0, wait_after_fault);
+  InProcessBench b(27690, {parse_virtual_fault("drive-fault:2@depth=3")}, {}, -1.0, wait_after_fault);
   b.bench.set_stop_depth(6e-3);
   ASSERT_TRUE(b.run_until(BenchState::kFault, 60.0)) << to_string(b.bench.state());
   reset_resume_and_complete(b, "advancing");
 }
 
 TEST(BenchController, AfterADriveFaultMidProgrammingTheOperatorResetsResumesAndTheInsertionCompletes) {
-  InProcessBench b(47720, {}, {}, -1.0, wait_after_fault);
+  InProcessBench b(27720, {}, {}, -1.0, wait_after_fault);
   b.bench.set_stop_depth(6e-3);
   while (!(b.bench.state() == BenchState::kProgramming && b.vb->plant().depth_m() > 2e-3 && b.bench.insertion_cycle().ticks() >= 3))
     ASSERT_TRUE(b.step() && b.t < 60.0) << to_string(b.bench.state());
@@ -310,7 +310,7 @@ TEST(BenchController, AfterADriveFaultMidProgrammingTheOperatorResetsResumesAndT
 TEST(BenchController, AFaultPbnCannotBringTheDrivesBackFromEndsTheRunEvenWhenTheOperatorIsAwaited) {
   // A drive gone silent (its heartbeat lost) cannot be reset from the master: with
   // after_fault = "wait" the run still ends, unconfirmed (exit 4), and nothing waits.
-  InProcessBench b(47700, {parse_virtual_fault("heartbeat-loss:3@depth=2")}, {}, -1.0, wait_after_fault);
+  InProcessBench b(27700, {parse_virtual_fault("heartbeat-loss:3@depth=2")}, {}, -1.0, wait_after_fault);
   for (int k = 0; k < 120000 && b.step(); ++k) {
   }
   EXPECT_EQ(b.bench.state(), BenchState::kFault);
@@ -319,7 +319,7 @@ TEST(BenchController, AFaultPbnCannotBringTheDrivesBackFromEndsTheRunEvenWhenThe
 }
 
 TEST(BenchController, AnAbortWhileAFaultWaitsEndsTheRunAsTheFault) {
-  InProcessBench b(47710, {parse_virtual_fault("drive-fault:3@depth=2")}, {}, -1.0, wait_after_fault);
+  InProcessBench b(27710, {parse_virtual_fault("drive-fault:3@depth=2")}, {}, -1.0, wait_after_fault);
   ASSERT_TRUE(b.run_until(BenchState::kFault, 60.0));
   b.run_until(BenchState::kDone, 1.0);
   ASSERT_TRUE(has_event(b, "awaiting-operator"));
@@ -345,7 +345,7 @@ TEST(BenchController, APredictedContactWithANoGoZoneStopsTheNeedleBeforeTheAdvan
   z.center_m = probe.mission.start_pose().block<3, 1>(0, 3) + 4e-3 * probe.mission.start_pose().block<3, 1>(0, 0);
   probe.mission.safety.zones = {z};
   ASSERT_NO_THROW(validate(probe.mission));
-  InProcessBench b(47630, {}, {z});
+  InProcessBench b(27630, {}, {z});
   while (b.step()) {
   }
   EXPECT_EQ(b.bench.state(), BenchState::kFault);
@@ -414,7 +414,7 @@ TEST(DrivesOnly, HomesJogsOneSegmentRefusesAJogBeyondTheLimitsOrOMaxAndEndsRelea
   // Commissioning without sensing: after homing, "jog 2 1.5" moves segment 2 alone by 1.5 mm
   // at drives.jog_speed_mm_s; a jog past the software limit, or one that would part the segments
   // by more than o_max, is refused and nothing moves; "stop" quick-stops and releases the drives.
-  InProcessDrives b(47730);
+  InProcessDrives b(27730);
   ASSERT_TRUE(b.run_until(BenchState::kReady, 3.0)) << to_string(b.drives.state()) << ": " << b.drives.fault_message();
   b.drives.command(OperatorCommand{BenchCommand::kJog, 2, 1.5e-3});
   ASSERT_TRUE(b.run_until(BenchState::kAdvancing, 0.1));
@@ -467,7 +467,7 @@ TEST(DrivesOnly, HomesJogsOneSegmentRefusesAJogBeyondTheLimitsOrOMaxAndEndsRelea
 }
 
 TEST(DrivesOnly, ADriveFaultDuringAJogStopsEveryDrive) {
-  InProcessDrives b(47740, {parse_virtual_fault("drive-fault:2@depth=0.5")});
+  InProcessDrives b(27740, {parse_virtual_fault("drive-fault:2@depth=0.5")});
   ASSERT_TRUE(b.run_until(BenchState::kReady, 3.0)) << b.drives.fault_message();
   b.drives.command(OperatorCommand{BenchCommand::kJog, 1, 2e-3});
   while (b.step()) {
@@ -489,7 +489,7 @@ TEST(BenchController, ARunARetractAndASecondRunWithoutRestartingTheDrives) {
   // together (the offsets unchanged while the needle is in tissue), then to home; the controller
   // tares again and is ready; the second run (auto-start) also reaches 4 mm, without homing or
   // re-zeroing; 'stop' ends the session with the drives released. Nothing allocates.
-  InProcessBench b(47750, {}, {}, -1.0, wait_after_done);
+  InProcessBench b(27750, {}, {}, -1.0, wait_after_done);
   b.bench.set_stop_depth(4e-3);
   ASSERT_TRUE(b.run_until(BenchState::kDone, 120.0)) << to_string(b.bench.state()) << ": " << b.bench.fault_message();
   b.run_until(BenchState::kFault, 0.5);
@@ -532,7 +532,7 @@ TEST(BenchController, AfterASafetyRulesFaultTheNeedleCanBeRetractedButNotResumed
   // The tip off its path (a 1 mm limit, the needle starting 2.1 mm from it): with
   // after_fault = "wait" the controller waits; 'reset' then holds, 'resume' is refused, and
   // 'retract' brings the needle home.
-  InProcessBench b(47760, {}, {}, 1e-3, wait_after_done);
+  InProcessBench b(27760, {}, {}, 1e-3, wait_after_done);
   ASSERT_TRUE(b.run_until(BenchState::kFault, 60.0));
   b.run_until(BenchState::kDone, 0.5);
   ASSERT_TRUE(has_event(b, "awaiting-operator"));
@@ -550,7 +550,7 @@ TEST(BenchController, AfterASafetyRulesFaultTheNeedleCanBeRetractedButNotResumed
 TEST(BenchController, RetareInReadyTakesTheStraightNeedlesReferencesAgain) {
   // The operator has straightened the needle (or changed the fibre's temperature): 'retare' in
   // ready collects interrogator.tare_samples samples again and returns to ready; nothing moves.
-  InProcessBench b(47770);
+  InProcessBench b(27770);
   b.bench.set_auto_start(false);
   ASSERT_TRUE(b.run_until(BenchState::kReady, 5.0)) << b.bench.fault_message();
   b.count = true;
@@ -582,7 +582,7 @@ void target_mode(BenchConfig& c) {
 TEST(BenchController, InTargetModeItHitsTheMovingTargetReadOnItsChannelWithoutAllocating) {
   // Section VI.C on the virtual bench: the target starts 110 mm ahead and moves by a fifth of the
   // tip's advance at 20 deg; the controller reads it as PBN_TARGET's handler posts it (20 Hz).
-  InProcessBench b(47780, {}, {}, -1.0, target_mode);
+  InProcessBench b(27780, {}, {}, -1.0, target_mode);
   ASSERT_TRUE(b.bench.target_mode());
   ASSERT_TRUE(b.run_until(BenchState::kReady, 5.0)) << to_string(b.bench.state()) << ": " << b.bench.fault_message();
   b.count = true;
@@ -603,12 +603,12 @@ TEST(BenchController, InTargetModeItHitsTheMovingTargetReadOnItsChannelWithoutAl
 TEST(BenchController, InTargetModeAStaleTargetHoldsTheNeedleAndASilentOneFaults) {
   {
     // Readings gone for 1 s: older than target.freshness_ms (0.5 s), so the needle holds.
-    InProcessBench b(47790, {parse_virtual_fault("target-silence:1.0@depth=3")}, {}, -1.0, target_mode);
+    InProcessBench b(27790, {parse_virtual_fault("target-silence:1.0@depth=3")}, {}, -1.0, target_mode);
     holds_still_then_goes_on(b, 0.3);
     EXPECT_TRUE(has_event(b, "target-stale"));
     EXPECT_FALSE(has_event(b, "interrogator-stale")) << "the hold names the input that went stale";
   }
-  InProcessBench b(47800, {parse_virtual_fault("target-silence@depth=3")}, {}, -1.0, target_mode);
+  InProcessBench b(27800, {parse_virtual_fault("target-silence@depth=3")}, {}, -1.0, target_mode);
   while (b.step()) {
   }
   EXPECT_EQ(b.bench.state(), BenchState::kFault);

@@ -693,7 +693,7 @@ TEST(TargetInput, PostAndPollAllocateNothing) {
 }
 
 TEST(TargetChannel, ReadingsSentOnPbnTargetOverMulticastReachTheLoopThroughThePublishersThread) {
-  const std::string url = "udpm://239.255.76.67:47810?ttl=0";
+  const std::string url = "udpm://239.255.76.67:27810?ttl=0";
   TelemetryRing ring(64);
   TelemetryPublisher pub(ring, url, "", false);
   TargetInput in;

@@ -153,7 +153,7 @@ struct Rig {
 }  // namespace
 
 TEST(DriveMaster, BootsFourDrivesToOperationEnabledAndFollowsCspTargets) {
-  Rig rig(47500);
+  Rig rig(27500);
   ASSERT_TRUE(rig.run_until([&] { return rig.net.all_operational(); }, 3.0)) << rig.net.link(0).status().describe();
   EXPECT_LT(rig.t, 0.5) << "NMT reset communication gets a prompt boot-up";
   for (const auto& d : rig.drives) {
@@ -172,7 +172,7 @@ TEST(DriveMaster, BootsFourDrivesToOperationEnabledAndFollowsCspTargets) {
 }
 
 TEST(DriveMaster, AnEpos2InProfilePositionModeFollowsThroughTheSetpointHandshake) {
-  Rig rig(47510, false, Mode::kProfilePosition);
+  Rig rig(27510, false, Mode::kProfilePosition);
   ASSERT_TRUE(rig.run_until([&] { return rig.net.all_operational(); }, 3.0)) << rig.net.link(0).status().describe();
   EXPECT_EQ(rig.drives[2].mode(), 1);
   for (int k = 1; k <= 5; ++k) {
@@ -183,7 +183,7 @@ TEST(DriveMaster, AnEpos2InProfilePositionModeFollowsThroughTheSetpointHandshake
 }
 
 TEST(DriveMaster, CspOnAnEpos2IsRefusedNamingTheNodeAndTheObject) {
-  Rig rig(47520, false, Mode::kCyclicSynchronousPosition);
+  Rig rig(27520, false, Mode::kCyclicSynchronousPosition);
   ASSERT_TRUE(rig.run_until([&] { return rig.net.any_fault(); }, 3.0));
   const DriveStatus& s = rig.net.link(rig.net.first_fault()).status();
   EXPECT_EQ(s.fault, DriveFault::kModeUnsupported);
@@ -193,7 +193,7 @@ TEST(DriveMaster, CspOnAnEpos2IsRefusedNamingTheNodeAndTheObject) {
 }
 
 TEST(DriveMaster, ASilentDriveFailsTheBootWithTheStepAndTheAttempts) {
-  Rig rig(47530);
+  Rig rig(27530);
   rig.drives[3].set_silent(true);
   ASSERT_TRUE(rig.run_until([&] { return rig.net.link(3).status().phase == LinkPhase::kFailed; }, 10.0));
   const std::string m = rig.net.link(3).status().describe();
@@ -202,7 +202,7 @@ TEST(DriveMaster, ASilentDriveFailsTheBootWithTheStepAndTheAttempts) {
 }
 
 TEST(DriveMaster, HeartbeatLossEmcyAndQuickStopEndInAStoppedDrive) {
-  Rig rig(47540);
+  Rig rig(27540);
   ASSERT_TRUE(rig.run_until([&] { return rig.net.all_operational(); }, 3.0));
   for (int k = 1; k <= 20; ++k) {  // moving at 5 mm/s
     for (int i = 0; i < kDrives; ++i) rig.net.link(i).set_target(0.00005 * k);
@@ -217,7 +217,7 @@ TEST(DriveMaster, HeartbeatLossEmcyAndQuickStopEndInAStoppedDrive) {
   EXPECT_EQ(rig.drives[0].state(), DriveState::kQuickStopActive);
   EXPECT_EQ(rig.drives[0].velocity_inc_per_s(), 0.0);
   // Heartbeat: a drive that stops talking is noticed within 3 periods (or its TPDOs first).
-  Rig b(47550);
+  Rig b(27550);
   ASSERT_TRUE(b.run_until([&] { return b.net.all_operational(); }, 3.0));
   b.drives[2].set_silent(true);
   const double t0 = b.t;
@@ -226,7 +226,7 @@ TEST(DriveMaster, HeartbeatLossEmcyAndQuickStopEndInAStoppedDrive) {
 }
 
 TEST(DriveMaster, FaultResetIsAVerifiedRisingEdge) {
-  Rig rig(47560);
+  Rig rig(27560);
   ASSERT_TRUE(rig.run_until([&] { return rig.net.all_operational(); }, 3.0));
   rig.drives[0].inject_fault(0x4210, false, rig.t, *rig.drive_bus);  // transient
   ASSERT_TRUE(rig.run_until([&] { return rig.net.any_fault(); }, 0.1));
@@ -244,7 +244,7 @@ TEST(DriveMaster, ADriveInItsOwnFaultIsReleasedKeepingItAndAnEmcyBeforeTheNextBo
   // Found against CANopenNode (test/cia402_device): a faulted drive left with its heartbeat
   // consumer on faulted again when the master stopped, and that EMCY, arriving while the next
   // session booted, failed it.
-  Rig rig(47596);
+  Rig rig(27596);
   ASSERT_TRUE(rig.run_until([&] { return rig.net.all_operational(); }, 3.0));
   rig.drives[1].inject_fault(0x4210, false, rig.t, *rig.drive_bus);
   ASSERT_TRUE(rig.run_until([&] { return rig.net.any_fault(); }, 0.1));
@@ -276,7 +276,7 @@ TEST(DriveMaster, ADriveInItsOwnFaultIsReleasedKeepingItAndAnEmcyBeforeTheNextBo
 }
 
 TEST(DriveMaster, BusOffFaultsEveryDrive) {
-  Rig rig(47570);
+  Rig rig(27570);
   ASSERT_TRUE(rig.run_until([&] { return rig.net.all_operational(); }, 3.0));
   can::Frame e;
   e.flags = can::Frame::kError;
@@ -289,7 +289,7 @@ TEST(DriveMaster, BusOffFaultsEveryDrive) {
 }
 
 TEST(DriveMaster, AStepBeyondTheFollowingWindowFaultsTheDrive) {
-  Rig rig(47580);
+  Rig rig(27580);
   ASSERT_TRUE(rig.run_until([&] { return rig.net.all_operational(); }, 3.0));
   rig.net.link(0).set_target(0.002);  // 2 mm at once: more than the 0.5 mm window
   ASSERT_TRUE(rig.run_until([&] { return rig.net.any_fault(); }, 0.1));
@@ -300,7 +300,7 @@ TEST(DriveMaster, ADriveOfPolarityMinusOneCountsDownAsItsSegmentAdvances) {
   // A drive mounted the other way: its software limits are written swapped in increments (the
   // simulated EPOS4 refuses 0x607D:02 <= 0x607D:01, as a real one does) and a target of +2 mm
   // is -2 mm of increments, read back as +2 mm.
-  Rig rig(47540);
+  Rig rig(27540);
   rig.dc[2].units.polarity = -1;
   rig.net.configure(rig.mc, rig.dc, *rig.master_bus);
   rig.net.begin(rig.t);
@@ -338,11 +338,11 @@ TEST(DriveMaster, AnEncoderOnTheLeadScrewCountsWithoutTheGearAndTooCoarseAUnitIs
 }
 
 TEST(DriveMaster, TheIdentityIsReadAndReportedAndAConfiguredMismatchIsRefused) {
-  Rig rig(47550);
+  Rig rig(27550);
   ASSERT_TRUE(rig.run_until([&] { return rig.net.all_operational(); }, 3.0)) << rig.net.link(0).status().describe();
   EXPECT_EQ(rig.net.link(0).status().vendor_id, 0x000000FBu) << "read and kept, though not checked";
   // The configuration names a device the bus does not have: refused before anything is written.
-  Rig wrong(47560);
+  Rig wrong(27560);
   wrong.dc[1].vendor_id = 0x00001234u;
   wrong.net.configure(wrong.mc, wrong.dc, *wrong.master_bus);
   wrong.net.begin(wrong.t);
@@ -375,7 +375,7 @@ TEST(DriveMaster, BadConfigurationsNameTheKey) {
 // in it are relative to home; a second run without a power cycle homes again where it stands.
 TEST(DriveMaster, HomingOnTheCurrentPositionPutsTheLimitsRelativeToHomeRunAfterRun) {
   const double inc_per_m = DriveConfig{}.units.increments_per_m();
-  Rig rig(47590, true, Mode::kCyclicSynchronousPosition,
+  Rig rig(27590, true, Mode::kCyclicSynchronousPosition,
           [&](DriveConfig&, SimulatedDriveConfig& s) { s.initial_position_inc = 0.030 * inc_per_m; });
   ASSERT_TRUE(rig.run_until([&] { return rig.net.all_operational(); }, 3.0)) << rig.net.link(0).status().describe();
   for (int i = 0; i < kDrives; ++i) {
@@ -407,7 +407,7 @@ TEST(DriveMaster, HomingOnTheCurrentPositionPutsTheLimitsRelativeToHomeRunAfterR
 
 TEST(DriveMaster, HomingOnALimitSwitchMovesToItAndAMissingSwitchTimesOutNamingTheMethod) {
   const double inc_per_m = DriveConfig{}.units.increments_per_m();
-  Rig rig(47592, true, Mode::kCyclicSynchronousPosition, [&](DriveConfig& d, SimulatedDriveConfig& s) {
+  Rig rig(27592, true, Mode::kCyclicSynchronousPosition, [&](DriveConfig& d, SimulatedDriveConfig& s) {
     d.homing_method = homing::kNegativeLimitSwitch;
     d.homing_speed_mps = 4e-3;
     s.negative_switch_inc = -0.002 * inc_per_m;  // 2 mm behind where it powered up
@@ -415,7 +415,7 @@ TEST(DriveMaster, HomingOnALimitSwitchMovesToItAndAMissingSwitchTimesOutNamingTh
   ASSERT_TRUE(rig.run_until([&] { return rig.net.all_operational(); }, 5.0)) << rig.net.link(0).status().describe();
   EXPECT_NEAR(rig.drives[0].position_inc() / inc_per_m, -0.002, 1e-5) << "it went to the switch";
   EXPECT_NEAR(rig.net.link(0).status().position_m, 0.0, 1e-6) << "and counts from it";
-  Rig none(47594, true, Mode::kCyclicSynchronousPosition, [&](DriveConfig& d, SimulatedDriveConfig&) {
+  Rig none(27594, true, Mode::kCyclicSynchronousPosition, [&](DriveConfig& d, SimulatedDriveConfig&) {
     d.homing_method = homing::kPositiveLimitSwitch;  // no positive switch on these drives
     d.homing_timeout_s = 0.5;
   });
