@@ -215,7 +215,18 @@ void VirtualBench::move(double t, can::Bus& bus) {
   // 1.1 mm/s). Where three offsets are nearly equal (one segment leading) that lag alone puts a
   // diagonal pair 20-30 um ahead while it moves, so the tolerances are the lag's, not the plan's.
   const double vtol = kPermissibilityLagSpeedTolerance_m_s + kPermissibilityLagSpeedFraction * v.cwiseAbs().maxCoeff();
-  if (!check_permissibility(model_, s_new, v, kPermissibilityLagTolerance_m, vtol).ok()) perm_violation_ = true;
+  if (const PermissibilityCheck pc = check_permissibility(model_, s_new, v, kPermissibilityLagTolerance_m, vtol); !pc.ok()) {
+    if (!perm_violation_) {  // the first one, with what broke it (a test's failure names it)
+      char b[320];
+      std::snprintf(b, sizeof b,
+                    "[%9.3f s] permissibility broken, %s (segment %d), at depth %.3f mm: s = (%.4f, %.4f, %.4f, %.4f) mm, "
+                    "v = (%.4f, %.4f, %.4f, %.4f) mm/s",
+                    t, to_string(pc.verdict), pc.segment + 1, m_to_mm(plant_.depth_m()), m_to_mm(s_new(0)), m_to_mm(s_new(1)),
+                    m_to_mm(s_new(2)), m_to_mm(s_new(3)), m_to_mm(v(0)), m_to_mm(v(1)), m_to_mm(v(2)), m_to_mm(v(3)));
+      events_.push_back(b);
+    }
+    perm_violation_ = true;
+  }
   s_true_ = s_new;
 }
 
