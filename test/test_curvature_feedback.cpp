@@ -282,6 +282,9 @@ TEST(GainBiasEstimator, SettingsOutOfRangeAreRefusedNamingTheKey) {
   c = {};
   c.b_min = 1.2;
   EXPECT_THROW_MSG(est.configure(model, c), "sensor.adaptive_gain_min");
+  c = {};
+  c.cell_m = -0.25e-3;
+  EXPECT_THROW_MSG(est.configure(model, c), "sensor.memory_cell_mm = -0.250000 is out of range: allowed [0, 10]");
 }
 
 }  // namespace
