@@ -5,6 +5,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <fstream>
 #include <map>
 #include <set>
@@ -460,9 +461,9 @@ Scenario parse_scenario(const std::string& text, const std::string& name, const 
             Eigen::Vector3d pt;
             for (int c = 0; c < 3; ++c) {
               const toml::node* e = xyz->get(static_cast<std::size_t>(c));
-              if (!e->is_number() || !std::isfinite(config::Reader::number_of(*e)))
-                r.fail(e, p + ".points_mm[" + std::to_string(k) + "] must hold numbers");
-              pt(c) = mm_to_m(config::Reader::number_of(*e));
+              const double v = e->is_number() ? config::Reader::number_of(*e) : std::numeric_limits<double>::quiet_NaN();
+              if (!std::isfinite(v)) r.fail(e, p + ".points_mm[" + std::to_string(k) + "] must hold numbers");
+              pt(c) = mm_to_m(v);
             }
             z.points_m.push_back(pt);
           }
