@@ -30,6 +30,8 @@ for t in "${targets[@]}"; do
   if ! "$build/fuzz/fuzz_$t" -max_total_time="$secs" -print_final_stats=1 -artifact_prefix="$build/crashes/${t}-" \
        -timeout=10 -rss_limit_mb=2048 "$work" "${seeds[@]}" >"$log" 2>&1; then
     echo "fuzz_$t: FAILED, see $log and $build/crashes/"; status=1
+    # CI keeps only what is printed: the report (its cause, stack and the input, base64) goes there.
+    grep -v -E "^#[0-9]+[[:space:]]+(NEW|REDUCE|pulse|INITED)" "$log" | tail -n 60 | sed "s/^/  fuzz_$t| /"
   fi
   execs=$(grep -m1 "stat::number_of_executed_units" "$log" | awk '{print $2}')
   rate=$(grep -m1 "stat::average_exec_per_sec" "$log" | awk '{print $2}')

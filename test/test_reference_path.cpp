@@ -58,6 +58,26 @@ TEST(ReferencePath, SectionsWithBadValuesAreRejectedNamingTheField) {
   EXPECT_THROW(ReferencePath::from_sections(paper::table2_sections(), paper::start_pose(), 0.0), std::invalid_argument);
 }
 
+// A sample so fine that the path would hold more than kMaxSamples points is refused naming
+// path.sample_mm and the finest it allows (a hang the config fuzzer can reach: 1e-5 mm on a 120 mm path
+// is 12 million samples and tens of seconds under ASan); the finest allowed still builds.
+TEST(ReferencePath, ASampleTooFineForThePathsLengthIsRefusedNamingTheFinestAllowed) {
+  const std::vector<PathSection> straight = {{1.0, 0.0, 0.0}};  // 1 m
+  try {
+    (void)ReferencePath::from_sections(straight, paper::start_pose(), 1e-8);
+    FAIL() << "a 1 m path at 1e-5 mm was accepted";
+  } catch (const std::invalid_argument& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("path.sample_mm = 1e-05 mm"), std::string::npos) << m;
+    EXPECT_NE(m.find("100000001 times; at most 200000 (path.sample_mm >= 0.00500003 mm)"), std::string::npos) << m;
+  }
+  EXPECT_THROW((void)ReferencePath::from_points({Eigen::Vector3d::Zero(), Eigen::Vector3d(1.0, 0.0, 0.0)}, 1e-8), std::invalid_argument);
+  const ReferencePath finest =
+      ReferencePath::from_sections(straight, paper::start_pose(), 1.0 / static_cast<double>(ReferencePath::kMaxSamples - 1));
+  EXPECT_LE(finest.size(), ReferencePath::kMaxSamples);
+  EXPECT_NEAR(finest.length_m(), 1.0, 1e-12);
+}
+
 // Brute force on a much finer sampling of the same polyline.
 PathPoint brute_closest(const ReferencePath& p, const Eigen::Vector3d& q) {
   PathPoint best;

@@ -3,6 +3,7 @@
 
 #include <fstream>
 
+#include "pbn/config/toml_reader.hpp"
 #include "test_util.hpp"
 
 namespace pbn {
@@ -188,6 +189,30 @@ TEST(Scenario, ACsvPathIsReadRelativeToTheScenarioFile) {
   const Scenario s = load_scenario(dir + "/csv.toml");
   EXPECT_NEAR(s.build_path().length_m(), 0.06, 1e-12);
   EXPECT_THROW(load_scenario(dir + "/missing.toml"), ConfigError);
+}
+
+// What the config fuzzer can reach: a sample so fine that building the path runs for tens of seconds,
+// and a file name that is not a file. Each is refused at once, naming the key or the file.
+TEST(Scenario, ASampleTooFineAndAFileThatIsNotAFileAreRefusedNamingThem) {
+  const std::string e = error_of("[path]\nsample_mm = 0.00001\nsections = [ { length_mm = 120.0 } ]\n");
+  EXPECT_NE(e.find("s.toml:2:13: path.sample_mm = 1e-05 mm would sample the 120 mm path 12000001 times; at most 200000"), std::string::npos)
+      << e;
+  auto message = [](const std::string& file) {
+    try {
+      (void)load_scenario(file);
+    } catch (const ConfigError& err) {
+      return std::string(err.what());
+    }
+    return std::string();
+  };
+  EXPECT_EQ(message("/dev/zero"), "/dev/zero: the scenario file is not a regular file");
+  EXPECT_EQ(message(kDir), kDir + ": the scenario file is not a regular file");
+  const std::string big = ::testing::TempDir() + "/big.toml";
+  {
+    std::ofstream out(big);
+    out << std::string(config::kMaxConfigFileBytes + 1, '#');
+  }
+  EXPECT_EQ(message(big), big + ": the scenario file is larger than 4 MiB");
 }
 
 }  // namespace

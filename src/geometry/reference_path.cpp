@@ -44,12 +44,23 @@ void check_sample(double sample_m) {
   if (!(sample_m > 0.0) || !std::isfinite(sample_m)) throw std::invalid_argument("path.sample_mm must be > 0 (got " + mm(sample_m) + ")");
 }
 
+// The samples a path of length_m holds at sample_m, refused beyond ReferencePath::kMaxSamples.
+std::size_t sample_count(double length_m, double sample_m) {
+  const double n = std::floor(length_m / sample_m + 1e-9);
+  if (!(n < static_cast<double>(ReferencePath::kMaxSamples)))
+    throw std::invalid_argument("path.sample_mm = " + mm(sample_m) + " would sample the " + mm(length_m) + " path " +
+                                std::to_string(static_cast<unsigned long long>(std::min(n + 1.0, 1e18))) + " times; at most " +
+                                std::to_string(ReferencePath::kMaxSamples) +
+                                " (path.sample_mm >= " + mm(length_m / static_cast<double>(ReferencePath::kMaxSamples - 1)) + ")");
+  return static_cast<std::size_t>(n);
+}
+
 // Linear resampling of a polyline by arc length at `step`, keeping the end point.
 void resample(const std::vector<Eigen::Vector3d>& in, double step, std::vector<Eigen::Vector3d>& out, std::vector<double>& s_out) {
   std::vector<double> cum(in.size(), 0.0);
   for (std::size_t i = 1; i < in.size(); ++i) cum[i] = cum[i - 1] + (in[i] - in[i - 1]).norm();
   const double L = cum.back();
-  const auto n = static_cast<std::size_t>(std::floor(L / step + 1e-9));
+  const std::size_t n = sample_count(L, step);
   out.clear();
   s_out.clear();
   std::size_t j = 0;
@@ -125,7 +136,7 @@ ReferencePath ReferencePath::from_sections(const std::vector<PathSection>& secti
   const Eigen::Vector3d end = X.block<3, 1>(0, 3);
   std::vector<Eigen::Vector3d> pts;
   std::vector<double> s;
-  const auto n = static_cast<std::size_t>(std::floor(total / sample_m + 1e-9));
+  const std::size_t n = sample_count(total, sample_m);
   std::size_t k_sec = 0;
   for (std::size_t k = 0; k <= n; ++k) {
     const double sk = static_cast<double>(k) * sample_m;

@@ -8,6 +8,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <filesystem>
 #include <fstream>
 #include <set>
 #include <sstream>
@@ -22,7 +24,18 @@ namespace pbn::config {
 struct ConfigFile {
   std::string text, dir;
 };
+/// The largest configuration file read (a scenario with a hull of thousands of points is < 1 MiB).
+inline constexpr std::uintmax_t kMaxConfigFileBytes = 4u << 20;
+/// Reads a configuration file whole; a file that is not a regular file (a folder, a device such
+/// as /dev/zero, a pipe) or that is larger than kMaxConfigFileBytes is a ConfigError naming it.
 inline ConfigFile read_config_file(const std::string& file, const char* what) {
+  std::error_code ec;
+  const std::filesystem::file_status st = std::filesystem::status(file, ec);
+  if (ec || !std::filesystem::exists(st)) throw ConfigError(file + ": cannot open the " + what);
+  if (!std::filesystem::is_regular_file(st)) throw ConfigError(file + ": the " + what + " is not a regular file");
+  const std::uintmax_t bytes = std::filesystem::file_size(file, ec);
+  if (ec || bytes > kMaxConfigFileBytes)
+    throw ConfigError(file + ": the " + what + " is larger than " + std::to_string(kMaxConfigFileBytes >> 20) + " MiB");
   std::ifstream in(file);
   if (!in) throw ConfigError(file + ": cannot open the " + what);
   std::stringstream ss;

@@ -60,6 +60,9 @@ class SphereShell {
 class ReferencePath {
  public:
   static constexpr double kDefaultSampleM = 50e-6;  ///< 50 um, Section VI.B
+  /// The most samples a path may hold (10 m at the default sample): a finer sample_mm is refused
+  /// naming it, so that no configuration can make the path, and every search over it, unbounded.
+  static constexpr std::size_t kMaxSamples = 200000;
 
   /// Builds the path from sections with the parallel transport frame (eq. 1-2) from start_pose
   /// (columns T, N1, N2, p). Throws std::invalid_argument naming the section and field.
