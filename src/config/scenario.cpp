@@ -93,16 +93,18 @@ void validate(const Mission& s) {
   if (s.target.enabled) {
     Controller c;
     c.configure(s.controller, nullptr);
-  } else {
-    const ReferencePath path = s.build_path();
+    (void)s.no_go_zones();
+    return;
+  }
+  const ReferencePath path = s.build_path();
+  {
     Controller c;
     c.configure(s.controller, &path);
     if (s.run.settle_m >= path.length_m())
       throw std::invalid_argument("run.settle_mm must be below the path length " + Reader::fmt(m_to_mm(path.length_m())) + " mm");
   }
   const NoGoZones zones = s.no_go_zones();
-  if (!s.target.enabled && !zones.empty()) {
-    const ReferencePath path = s.build_path();
+  if (!zones.empty()) {
     for (std::size_t i = 0; i + 1 < path.size(); ++i) {
       const NoGoHit h = zones.check_capsule(path.point(i), path.point(i + 1), zones.capsule_radius_m());
       if (h.hit)

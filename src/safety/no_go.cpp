@@ -5,6 +5,7 @@
 #include <ccd/ccd.h>
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -115,6 +116,27 @@ void NoGoZones::configure(const std::vector<NoGoZone>& zones, double needle_radi
   }
   zones_ = zones;
   radius_ = needle_radius_m + margin_m;
+  bounds_.clear();
+  for (const NoGoZone& z : zones_) {
+    Bound b{z.center_m, 0.0};
+    switch (z.kind) {
+      case NoGoZone::Kind::kSphere: b.radius_m = z.radius_m; break;
+      case NoGoZone::Kind::kBox: b.radius_m = z.half_extents_m.norm(); break;
+      case NoGoZone::Kind::kCapsule:
+        b.center_m = 0.5 * (z.a_m + z.b_m);
+        b.radius_m = 0.5 * (z.b_m - z.a_m).norm() + z.radius_m;
+        break;
+      case NoGoZone::Kind::kHull:
+        b.center_m = Eigen::Vector3d::Zero();
+        for (const auto& p : z.points_m) b.center_m += p;
+        b.center_m /= static_cast<double>(z.points_m.size());
+        for (const auto& p : z.points_m) b.radius_m = std::max(b.radius_m, (p - b.center_m).norm());
+        break;
+    }
+    // Inflated well beyond rounding and MPR's tolerance, so that the skip never hides a touch.
+    b.radius_m = b.radius_m * (1.0 + 1e-9) + 1e-7;
+    bounds_.push_back(b);
+  }
 }
 
 NoGoHit NoGoZones::check_capsule(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double r) const noexcept {
@@ -128,7 +150,14 @@ NoGoHit NoGoZones::check_capsule(const Eigen::Vector3d& a, const Eigen::Vector3d
   ccd.center2 = center_zone;
   ccd.max_iterations = 100;
   ccd.mpr_tolerance = 1e-9;
+  const Eigen::Vector3d ab = b - a;
+  const double ab2 = ab.squaredNorm();
   for (std::size_t i = 0; i < zones_.size(); ++i) {
+    // The capsule reaches the zone's ball only if its axis comes within r + the ball's radius.
+    const Eigen::Vector3d ac = bounds_[i].center_m - a;
+    const double t = ab2 > 0.0 ? std::clamp(ac.dot(ab) / ab2, 0.0, 1.0) : 0.0;
+    const double reach = r + bounds_[i].radius_m;
+    if ((ac - t * ab).squaredNorm() > reach * reach) continue;
     if (ccdMPRIntersect(&cap, &zones_[i], &ccd)) {
       h.hit = true;
       h.zone = static_cast<int>(i);

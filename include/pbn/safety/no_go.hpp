@@ -41,14 +41,20 @@ class NoGoZones {
 
   /// Tests the chain of capsules through points [0, n). Real-time safe.
   NoGoHit check_chain(const Eigen::Vector3d* points, int n) const noexcept;
-  /// Tests one capsule from a to b of radius r against every zone.
+  /// Tests one capsule from a to b of radius r against every zone: a zone whose bounding ball the
+  /// capsule cannot reach is skipped without the MPR test (same answer, a distance's cost).
   NoGoHit check_capsule(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double r) const noexcept;
   /// Tests the needle's arc from pose (4x4) over length_m at the constant curvature pair c
   /// [1/m] (eq. 1-2), as capsules of at most step_m. Real-time safe.
   NoGoHit check_arc(const Eigen::Matrix4d& pose, const Eigen::Vector2d& c_per_m, double length_m, double step_m) const noexcept;
 
  private:
+  struct Bound {
+    Eigen::Vector3d center_m;
+    double radius_m;
+  };
   std::vector<NoGoZone> zones_;
+  std::vector<Bound> bounds_;  // per zone, a ball holding it
   double radius_ = 0.0;
 };
 
