@@ -4,9 +4,13 @@
 # total. A crash stops the run with its input saved in build-fuzz/crashes/ (make it a regression
 # test: test/test_fuzz_regressions.cpp replays fuzz/regressions/).
 #   scripts/fuzz.sh [SECONDS] [TARGET...]      targets: datagram canopen config lcm_log streams
+# PBN_FUZZ_SEED (default 1) fixes libFuzzer's seed, so that a run on a fresh corpus is the same
+# sequence of inputs on every machine (CI's 15 s are the first part of a longer run here, and a CI
+# failure can be replayed); PBN_FUZZ_SEED=0 draws a new seed each run, for exploring.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 secs=${1:-60}
+seed=${PBN_FUZZ_SEED:-1}
 shift || true
 targets=("$@")
 [ ${#targets[@]} -gt 0 ] || targets=(datagram canopen config lcm_log streams)
@@ -27,7 +31,7 @@ for t in "${targets[@]}"; do
   seeds=()
   [ -d "$root/fuzz/corpus/$t" ] && seeds+=("$root/fuzz/corpus/$t")
   [ "$t" = config ] && seeds+=("$root/scenarios" "$root/config")
-  if ! "$build/fuzz/fuzz_$t" -max_total_time="$secs" -print_final_stats=1 -artifact_prefix="$build/crashes/${t}-" \
+  if ! "$build/fuzz/fuzz_$t" -max_total_time="$secs" -seed="$seed" -print_final_stats=1 -artifact_prefix="$build/crashes/${t}-" \
        -timeout=10 -rss_limit_mb=2048 "$work" "${seeds[@]}" >"$log" 2>&1; then
     echo "fuzz_$t: FAILED, see $log and $build/crashes/"; status=1
     # CI keeps only what is printed: the report (its cause, stack and the input, base64) goes there.
@@ -36,6 +40,7 @@ for t in "${targets[@]}"; do
   execs=$(grep -m1 "stat::number_of_executed_units" "$log" | awk '{print $2}')
   rate=$(grep -m1 "stat::average_exec_per_sec" "$log" | awk '{print $2}')
   cov=$(grep -E "^#[0-9]+.*cov:" "$log" | tail -1 | sed -E 's/.*cov: ([0-9]+).*/\1/')
-  echo "fuzz_$t: ${execs:-?} executions in ${secs} s (${rate:-?}/s), coverage ${cov:-?} edges, corpus $(ls "$work" | wc -l) + $(find "${seeds[@]}" -type f | wc -l) seeds"
+  used=$(grep -m1 -E "^INFO: Seed: " "$log" | awk '{print $3}')
+  echo "fuzz_$t: ${execs:-?} executions in ${secs} s (${rate:-?}/s), coverage ${cov:-?} edges, corpus $(ls "$work" | wc -l) + $(find "${seeds[@]}" -type f | wc -l) seeds, seed ${used:-?}"
 done
 exit $status
