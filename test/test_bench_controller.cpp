@@ -206,6 +206,9 @@ TEST(BenchController, TheVirtualDrivesKeepMovingWhileTheirOwnHostSkipsPeriods) {
   // the segments' true speeds (P1-P2, docs/permissibility.md) then failed without a real cause.
   const std::string m = b.vb->metrics_json(b.t);
   EXPECT_NE(m.find("\"permissibility_violation\": false"), std::string::npos) << m;
+  // Its position tolerance grows by speed x (SYNC period 10 ms + the drives' lag 4 ms): how far a
+  // drive that has just joined a moving ramp can be from one that has been on it.
+  EXPECT_NE(m.find("\"permissibility_lag_skew_s\": 0.0140"), std::string::npos) << m;
 }
 
 TEST(BenchController, ATipOffThePathStopsTheInsertionWithTheErrorAndTheDepth) {

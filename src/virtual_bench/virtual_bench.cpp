@@ -24,7 +24,7 @@ namespace pbn {
 using units::m_to_mm;
 
 namespace {
-// P1-P2 checked on the drives' true positions allow for their lag (step() explains the values).
+// P1-P2 checked on the drives' true positions allow for their lag (move() explains the values).
 constexpr double kPermissibilityLagTolerance_m = 50e-6;
 constexpr double kPermissibilityLagSpeedTolerance_m_s = 20e-6;
 constexpr double kPermissibilityLagSpeedFraction = 0.02;
@@ -130,6 +130,7 @@ VirtualBench::VirtualBench(const BenchConfig& cfg, can::Bus& bus, const Impairme
   prepare_simulated_sensor(sc.sensor, sc.noise, entry, sc.sim.seed + 1, 1, fwd_, unused);
   shape_ = plant_.shape();
   dt_ = 1.0 / cfg_.virtual_bench.rate_hz;
+  lag_skew_s_ = 1.0 / cfg_.can_cycle_hz + cfg_.virtual_bench.lag_time_constant_s;
   sample_dt_ = 1.0 / (cfg_.virtual_bench.interrogator_hz > 0.0 ? cfg_.virtual_bench.interrogator_hz : sc.run.sample_hz);
   rows_.reserve(static_cast<std::size_t>(600.0 * sc.run.sample_hz));
   for (auto& d : drives_) d.power_on(0.0);
@@ -210,19 +211,25 @@ void VirtualBench::move(double t, can::Bus& bus) {
   }
   const double grown = plant_.follow(s_new);
   if (grown > 0.0) truth_discrepancy_.accumulate(plant_.curvature_at(before), grown);
-  // With the real, lagging positions. Drives following the same ramp lag by different amounts:
-  // about 5 ms of following error, 50 um at 10 mm/s, and speeds 1 % apart (0.01 mm/s seen at
-  // 1.1 mm/s). Where three offsets are nearly equal (one segment leading) that lag alone puts a
-  // diagonal pair 20-30 um ahead while it moves, so the tolerances are the lag's, not the plan's.
-  const double vtol = kPermissibilityLagSpeedTolerance_m_s + kPermissibilityLagSpeedFraction * v.cwiseAbs().maxCoeff();
-  if (const PermissibilityCheck pc = check_permissibility(model_, s_new, v, kPermissibilityLagTolerance_m, vtol); !pc.ok()) {
+  // With the real, lagging positions. Drives on one ramp are apart by their timing: a CI run saw
+  // one 7.5 ms (51 um at 6.9 mm/s) behind two others at equal speed, beyond a fixed 50 um, with
+  // commands the guard had verified within 2 um (docs/bench.md). A SYNC latched late, a drive
+  // joining a moving ramp, the CSP hold of a setpoint for a SYNC period with the drives' lag: each
+  // is bounded by one SYNC period plus the lag time constant, so the position tolerance grows by
+  // speed x that. Speeds are 1 % apart (0.01 mm/s seen at 1.1 mm/s). Where three offsets are
+  // nearly equal (one segment leading) that alone puts a diagonal pair ahead while it moves, so
+  // the tolerances are the lag's, not the plan's.
+  const double vmax = v.cwiseAbs().maxCoeff();
+  const double vtol = kPermissibilityLagSpeedTolerance_m_s + kPermissibilityLagSpeedFraction * vmax;
+  const double ptol = kPermissibilityLagTolerance_m + vmax * lag_skew_s_;
+  if (const PermissibilityCheck pc = check_permissibility(model_, s_new, v, ptol, vtol); !pc.ok()) {
     if (!perm_violation_) {  // the first one, with what broke it (a test's failure names it)
       char b[320];
       std::snprintf(b, sizeof b,
                     "[%9.3f s] permissibility broken, %s (segment %d), at depth %.3f mm: s = (%.4f, %.4f, %.4f, %.4f) mm, "
-                    "v = (%.4f, %.4f, %.4f, %.4f) mm/s",
+                    "v = (%.4f, %.4f, %.4f, %.4f) mm/s, tolerance %.4f mm",
                     t, to_string(pc.verdict), pc.segment + 1, m_to_mm(plant_.depth_m()), m_to_mm(s_new(0)), m_to_mm(s_new(1)),
-                    m_to_mm(s_new(2)), m_to_mm(s_new(3)), m_to_mm(v(0)), m_to_mm(v(1)), m_to_mm(v(2)), m_to_mm(v(3)));
+                    m_to_mm(s_new(2)), m_to_mm(s_new(3)), m_to_mm(v(0)), m_to_mm(v(1)), m_to_mm(v(2)), m_to_mm(v(3)), m_to_mm(ptol));
       events_.push_back(b);
     }
     perm_violation_ = true;
@@ -327,6 +334,7 @@ std::string VirtualBench::metrics_json(double t) const {
   w.boolean("drives_stopped", drives_stopped()).string("drive_states", states).fixed("first_fault_t_s", first_fault_t_, 4);
   w.boolean("permissibility_violation", perm_violation_)
       .fixed("permissibility_tolerance_mm", m_to_mm(kPermissibilityLagTolerance_m), 3)
+      .fixed("permissibility_lag_skew_s", lag_skew_s_, 4)
       .integer("following_error_faults", following)
       .integer("drives_faulted", faulted);  // at the end: after a clean release, none
   // Each insertion on its own (one unless the needle was retracted and went in again): the true

@@ -264,8 +264,8 @@ def run_case(build, src, case, base, out):
     if v["permissibility_violation"]:
         ev = os.path.join(out, "virtual_bench_events.txt")
         first = [l.strip() for l in open(ev) if "permissibility broken" in l] if os.path.exists(ev) else []
-        fails.append("the real (lagging) segment positions broke P1-P2 by more than %.3f mm (%s)" %
-                     (v["permissibility_tolerance_mm"], first[0] if first else "no event logged"))
+        fails.append("the real (lagging) segment positions broke P1-P2 by more than %.3f mm + speed x %.4f s (%s)" %
+                     (v["permissibility_tolerance_mm"], v["permissibility_lag_skew_s"], first[0] if first else "no event logged"))
     if v["following_error_faults"]:
         fails.append("%d following-error faults" % v["following_error_faults"])
     # The end releases the drives (disabled, heartbeat consumer off, pre-operational): none faults

@@ -98,6 +98,7 @@ class VirtualBench {
   double next_sample_ = 0.0, silence_until_ = -1.0, busoff_until_ = -1.0, last_rx_t_ = -1.0, first_fault_t_ = -1.0;
   bool controller_seen_ = false;
   bool perm_violation_ = false;
+  double lag_skew_s_ = 0.0;  // SYNC period + the drives' lag time constant: P1-P2's tolerance grows by speed x this
   /// The needle is being pulled back (or waits at the entry after it): the plant follows the lead
   /// back, the permissibility check (an insertion's rules) and the truth rows pause.
   bool retracted_ = false, out_ = false;  ///< out_: after the retract, every drive at insertion 0 or behind
