@@ -24,6 +24,14 @@ Eigen::Vector3d unit(const Eigen::Vector3d& d) {
   return n > 1e-300 ? Eigen::Vector3d(d / n) : Eigen::Vector3d::UnitX();
 }
 
+// The mean of a hull's vertices: libccd's centre of it, the origin of its non-coplanarity test
+// and the centre of its bounding ball.
+Eigen::Vector3d centroid(const std::vector<Eigen::Vector3d>& points) {
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (const auto& p : points) c += p;
+  return c / static_cast<double>(points.size());
+}
+
 void support_zone(const void* obj, const ccd_vec3_t* dir, ccd_vec3_t* out) {
   const auto& z = *static_cast<const NoGoZone*>(obj);
   const Eigen::Vector3d d = dir_of(dir);
@@ -55,12 +63,7 @@ void center_zone(const void* obj, ccd_vec3_t* out) {
     case NoGoZone::Kind::kSphere:
     case NoGoZone::Kind::kBox: put(z.center_m, out); return;
     case NoGoZone::Kind::kCapsule: put(0.5 * (z.a_m + z.b_m), out); return;
-    case NoGoZone::Kind::kHull: {
-      Eigen::Vector3d c = Eigen::Vector3d::Zero();
-      for (const auto& p : z.points_m) c += p;
-      put(c / static_cast<double>(z.points_m.size()), out);
-      return;
-    }
+    case NoGoZone::Kind::kHull: put(centroid(z.points_m), out); return;
   }
 }
 void support_capsule(const void* obj, const ccd_vec3_t* dir, ccd_vec3_t* out) {
@@ -101,9 +104,7 @@ void NoGoZones::configure(const std::vector<NoGoZone>& zones, double needle_radi
           throw std::invalid_argument(where(i, z) + ": points_mm needs 4 to 256 points");
         // Not coplanar: the points span 3-D.
         Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-        Eigen::Vector3d c = Eigen::Vector3d::Zero();
-        for (const auto& p : z.points_m) c += p;
-        c /= static_cast<double>(z.points_m.size());
+        const Eigen::Vector3d c = centroid(z.points_m);
         for (const auto& p : z.points_m) cov += (p - c) * (p - c).transpose();
         const double smallest = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov).eigenvalues().minCoeff();
         if (!(smallest > 1e-14)) throw std::invalid_argument(where(i, z) + ": points_mm are coplanar (a hull needs volume)");
@@ -127,9 +128,7 @@ void NoGoZones::configure(const std::vector<NoGoZone>& zones, double needle_radi
         b.radius_m = 0.5 * (z.b_m - z.a_m).norm() + z.radius_m;
         break;
       case NoGoZone::Kind::kHull:
-        b.center_m = Eigen::Vector3d::Zero();
-        for (const auto& p : z.points_m) b.center_m += p;
-        b.center_m /= static_cast<double>(z.points_m.size());
+        b.center_m = centroid(z.points_m);
         for (const auto& p : z.points_m) b.radius_m = std::max(b.radius_m, (p - b.center_m).norm());
         break;
     }
