@@ -156,7 +156,7 @@ TEST(ReferencePath, ASphereShellNarrowedLikeABisectionGivesTheFullSearchsCrossin
   const ReferencePath path = paper::table2_path();
   SphereShell shell;
   EXPECT_FALSE(path.begin_shell(Eigen::Vector3d::Zero(), 1e-3, 2e-3, shell)) << "an unreserved shell is refused";
-  shell.reserve(path.chunk_count());
+  shell.reserve(path.chunk_count(), path.size());
   std::mt19937_64 rng(17);
   std::uniform_real_distribution<double> s(0.0, 0.13), off(-4e-3, 4e-3), u(0.0, 1.0);
   int crossings = 0, smaller = 0;
@@ -181,6 +181,70 @@ TEST(ReferencePath, ASphereShellNarrowedLikeABisectionGivesTheFullSearchsCrossin
   }
   EXPECT_GT(crossings, 8000);
   EXPECT_GT(smaller, 15000) << "the shell must leave chunks out";
+}
+
+// The search leaves most segments before their square root (ReferencePath::cross_segment): the
+// crossings must still be those of the plain quadratic over every segment, written out here,
+// to the bit, also for the spheres where a shortcut could go wrong: through a vertex, touching
+// a segment, and a hair inside or outside either.
+SphereIntersections every_segments_roots(const ReferencePath& path, const Eigen::Vector3d& c, double r) {
+  SphereIntersections out;
+  double last_s = -1.0;
+  const std::size_t n = path.size();
+  for (std::size_t i = 0; i + 1 < n; ++i) {
+    const Eigen::Vector3d ab = path.point(i + 1) - path.point(i), ac = path.point(i) - c;
+    const double A = ab.squaredNorm(), B = ac.dot(ab), C = ac.squaredNorm() - r * r;
+    if (A <= 0.0) continue;
+    const double disc = B * B - A * C;
+    if (disc < 0.0) continue;
+    const double sq = std::sqrt(disc), qv = -(B + std::copysign(sq, B));
+    double t1 = qv / A, t2 = qv != 0.0 ? C / qv : t1;
+    if (t1 > t2) std::swap(t1, t2);
+    const double t_hi = i == n - 2 ? 1.0 : std::nextafter(1.0, 0.0);
+    for (int k = 0; k < 2; ++k) {
+      const double t = k == 0 ? t1 : t2;
+      if (!(t >= 0.0 && t <= t_hi) || (k == 1 && !(disc > 0.0 || !(t1 >= 0.0 && t1 <= t_hi)))) continue;
+      const PathPoint p{path.point(i) + t * ab, path.arc_length(i) + t * (path.arc_length(i + 1) - path.arc_length(i)), r};
+      if (out.n > 0 && std::abs(p.s_m - last_s) < 1e-9) continue;
+      last_s = p.s_m;
+      if (out.n == 0 || p.s_m > out.forward.s_m) out.forward = p;
+      if (out.n == 0 || p.s_m < out.backward.s_m) out.backward = p;
+      ++out.n;
+    }
+  }
+  return out;
+}
+
+TEST(ReferencePath, SegmentsLeftBeforeTheirRootsChangeNoCrossingEvenThroughAVertexOrATangent) {
+  const ReferencePath path = paper::table2_path();
+  SphereShell shell;
+  shell.reserve(path.chunk_count(), path.size());
+  std::mt19937_64 rng(23);
+  std::uniform_real_distribution<double> s(0.0, path.length_m()), off(-4e-3, 4e-3), u(0.0, 1.0);
+  std::uniform_int_distribution<std::size_t> vertex(0, path.size() - 2);
+  int crossings = 0;
+  for (int k = 0; k < 3000; ++k) {
+    const Eigen::Vector3d c = path.at(s(rng)) + Eigen::Vector3d(off(rng), off(rng), off(rng));
+    const std::size_t i = vertex(rng);
+    const Eigen::Vector3d a = path.point(i), ab = path.point(i + 1) - a;
+    const double t = std::clamp((c - a).dot(ab) / ab.squaredNorm(), 0.0, 1.0);
+    double r = 5e-3 + 55e-3 * u(rng);                   // any sphere
+    if (k % 3 == 1) r = (a - c).norm();                 // through a vertex
+    if (k % 3 == 2) r = (a + t * ab - c).norm();        // touching (or ending on) a segment
+    if (k % 2 == 1) r *= 1.0 + (u(rng) - 0.5) * 1e-13;  // a hair inside or outside it
+    const SphereIntersections want = every_segments_roots(path, c, r), full = path.intersect_sphere(c, r);
+    ASSERT_TRUE(path.begin_shell(c, std::min(r, 5e-3), std::max(r, 60e-3), shell));
+    const SphereIntersections part = path.intersect_sphere(shell, r);
+    for (const SphereIntersections* got : {&full, &part}) {
+      ASSERT_EQ(got->n, want.n) << "k = " << k << ", r = " << r;
+      if (want.n == 0) continue;
+      ASSERT_EQ(got->forward.s_m, want.forward.s_m) << "k = " << k;
+      ASSERT_EQ(got->backward.s_m, want.backward.s_m) << "k = " << k;
+      ASSERT_TRUE(got->forward.point == want.forward.point && got->backward.point == want.backward.point) << "k = " << k;
+    }
+    crossings += want.n;
+  }
+  EXPECT_GT(crossings, 4000);
 }
 
 TEST(ReferencePath, TipOnTheStraightSectionSeesTwoIntersectionsSymmetricAboutIt) {

@@ -60,7 +60,7 @@ void Nlgl::configure(const NlglConfig& config, const ReferencePath* path) {
   r_max_m_ = config.sphere_radius_max_m > 0.0 ? config.sphere_radius_max_m : 0.06;
   if (kmax > 0.0) r_max_m_ = std::min(r_max_m_, 0.9 / kmax);
   r_max_m_ = std::max(r_max_m_, r_m_);
-  shell_.reserve(path->chunk_count());
+  shell_.reserve(path->chunk_count(), path->size());
 }
 
 void Nlgl::configure_target_mode(const NlglConfig& config) {
@@ -176,7 +176,7 @@ GuidanceResult Nlgl::step(const Eigen::Matrix4d& X) const noexcept {
   }
   // Saturation-aware, every sphere of the step is about the tip with a radius in [r, r_max]: the
   // chunks of the path none of them can cross are left out once, and more as the bracket narrows.
-  const SphereShell* shell = kmax_per_m_ > 0.0 && path_->begin_shell(X.block<3, 1>(0, 3), r_m_, r_max_m_, shell_) ? &shell_ : nullptr;
+  SphereShell* shell = kmax_per_m_ > 0.0 && path_->begin_shell(X.block<3, 1>(0, 3), r_m_, r_max_m_, shell_) ? &shell_ : nullptr;
   GuidanceResult out = step_with_radius(X, r_m_, shell);
   if (kmax_per_m_ > 0.0 && out.valid && out.cd.norm() > kmax_per_m_) {
     // The smallest sphere (between r and r_max) whose demand fits the authority, by bisection.
@@ -199,7 +199,7 @@ GuidanceResult Nlgl::step(const Eigen::Matrix4d& X) const noexcept {
   return out;
 }
 
-GuidanceResult Nlgl::step_with_radius(const Eigen::Matrix4d& X, double r, const SphereShell* shell) const noexcept {
+GuidanceResult Nlgl::step_with_radius(const Eigen::Matrix4d& X, double r, SphereShell* shell) const noexcept {
   GuidanceResult out;
   out.sphere_radius_m = r;
   if (path_ == nullptr) return out;

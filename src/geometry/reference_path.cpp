@@ -304,28 +304,42 @@ struct CrossingRecorder {
 }  // namespace
 
 template <class Record>
+void ReferencePath::cross_segment(std::size_t i, double A, double B, double C, double r2, Record& record) const {
+  if (A <= 0.0) return;
+  // Most segments near a sphere have no root in [0, 1]; these three cases are left before the
+  // square root and the divisions, without changing a recorded root:
+  // - outside (C > 0) and moving away (B >= 0): both roots are negative, and so are their
+  //   floating-point values below (qv < 0, C / qv < 0: the signs are exact);
+  // - both ends inside, or outside with the far end still approaching (B <= -A), each by more
+  //   than 1e-10 r^2: then the roots lie farther than about 1e-9 beyond [0, 1] (the slope of f
+  //   over a segment is at most 2 |ab| (|ab| + |ac|), |ac| about r), and their rounding is
+  //   1e-16. f(1) = A + 2B + C is the far end's |b - c|^2 - r^2 to a rounding of 1e-16 r^2.
+  if (C > 0.0 && B >= 0.0) return;
+  const double m = 1e-10 * r2, f1 = A + 2.0 * B + C;
+  if ((C < -m && f1 < -m) || (C > m && f1 > m && B <= -A)) return;
+  const double disc = B * B - A * C;
+  if (disc < 0.0) return;
+  const double sq = std::sqrt(disc);
+  // Numerically stable roots of A t^2 + 2 B t + C = 0.
+  const double qv = -(B + std::copysign(sq, B));
+  double t1 = qv / A, t2 = qv != 0.0 ? C / qv : t1;
+  if (t1 > t2) std::swap(t1, t2);
+  const double t_hi = i == pts_.size() - 2 ? 1.0 : std::nextafter(1.0, 0.0);  // the last segment includes t = 1
+  const bool in1 = t1 >= 0.0 && t1 <= t_hi, in2 = t2 >= 0.0 && t2 <= t_hi;
+  if (in1) record(i, t1);
+  if (in2 && (disc > 0.0 || !in1)) record(i, t2);
+}
+
+template <class Record>
 void ReferencePath::cross_chunk(std::size_t k, double d_m, const Eigen::Vector3d& c, double r, Record& record) const {
   const Chunk& ch = chunks_[k];
   if (misses(d_m, ch.radius_m, r)) return;  // chunk wholly outside or inside
-  const std::size_t last_segment = pts_.size() - 2;
   for (const Ball& sub : ch.sub) {
     if (sub.first == sub.last || misses((sub.center - c).norm(), sub.radius_m, r)) continue;
     for (std::size_t i = sub.first; i < sub.last; ++i) {
       // |a + t (b - a) - c|^2 = r^2, t in [0, 1) (the last segment includes t = 1).
       const Eigen::Vector3d ab = pts_[i + 1] - pts_[i], ac = pts_[i] - c;
-      const double A = ab.squaredNorm(), B = ac.dot(ab), C = ac.squaredNorm() - r * r;
-      if (A <= 0.0) continue;
-      const double disc = B * B - A * C;
-      if (disc < 0.0) continue;
-      const double sq = std::sqrt(disc);
-      // Numerically stable roots of A t^2 + 2 B t + C = 0.
-      const double qv = -(B + std::copysign(sq, B));
-      double t1 = qv / A, t2 = qv != 0.0 ? C / qv : t1;
-      if (t1 > t2) std::swap(t1, t2);
-      const double t_hi = i == last_segment ? 1.0 : std::nextafter(1.0, 0.0);
-      const bool in1 = t1 >= 0.0 && t1 <= t_hi, in2 = t2 >= 0.0 && t2 <= t_hi;
-      if (in1) record(i, t1);
-      if (in2 && (disc > 0.0 || !in1)) record(i, t2);
+      cross_segment(i, ab.squaredNorm(), ac.dot(ab), ac.squaredNorm() - r * r, r * r, record);
     }
   }
 }
@@ -336,20 +350,73 @@ SphereIntersections ReferencePath::intersect_sphere(const Eigen::Vector3d& c, do
   return rec.out;
 }
 
-SphereIntersections ReferencePath::intersect_sphere(const SphereShell& shell, double r) const {
+void SphereShell::reserve(std::size_t chunks, std::size_t samples) {
+  chunk_.resize(chunks);
+  d_m_.resize(chunks);
+  chunk_stamp_.assign(chunks, 0);
+  sub_stamp_.assign(chunks * kSubs, 0);
+  sub_d_m_.resize(chunks * kSubs);
+  const std::size_t segments = samples > 0 ? samples - 1 : 0;
+  seg_A_.resize(segments);
+  seg_B_.resize(segments);
+  seg_C0_.resize(segments);
+  generation_ = 0;
+}
+
+SphereIntersections ReferencePath::intersect_sphere(SphereShell& shell, double r) const {
+  // cross_chunk's search, its radius-free terms taken from the shell (computed by the same
+  // expressions the first time: the crossings are the full search's to the bit).
+  static_assert(SphereShell::kSubs == static_cast<std::size_t>(kSubChunks), "the shell keeps one distance per sub-ball");
   CrossingRecorder rec{pts_, s_, r, {}};
-  for (std::size_t j = 0; j < shell.n_; ++j) cross_chunk(shell.chunk_[j], shell.d_m_[j], shell.c_, r, rec);
+  const Eigen::Vector3d& c = shell.c_;
+  const std::uint32_t gen = shell.generation_;
+  for (std::size_t j = 0; j < shell.n_; ++j) {
+    const std::size_t k = shell.chunk_[j];
+    const Chunk& ch = chunks_[k];
+    if (misses(shell.d_m_[j], ch.radius_m, r)) continue;
+    double* sub_d = &shell.sub_d_m_[k * SphereShell::kSubs];
+    if (shell.chunk_stamp_[k] != gen) {
+      for (std::size_t q = 0; q < SphereShell::kSubs; ++q) sub_d[q] = (ch.sub[q].center - c).norm();
+      shell.chunk_stamp_[k] = gen;
+    }
+    for (std::size_t q = 0; q < SphereShell::kSubs; ++q) {
+      const Ball& sub = ch.sub[q];
+      if (sub.first == sub.last || misses(sub_d[q], sub.radius_m, r)) continue;
+      std::uint32_t& stamp = shell.sub_stamp_[k * SphereShell::kSubs + q];
+      if (stamp != gen) {
+        for (std::size_t i = sub.first; i < sub.last; ++i) {
+          const Eigen::Vector3d ab = pts_[i + 1] - pts_[i], ac = pts_[i] - c;
+          shell.seg_A_[i] = ab.squaredNorm();
+          shell.seg_B_[i] = ac.dot(ab);
+          shell.seg_C0_[i] = ac.squaredNorm();
+        }
+        stamp = gen;
+      }
+      for (std::size_t i = sub.first; i < sub.last; ++i)
+        cross_segment(i, shell.seg_A_[i], shell.seg_B_[i], shell.seg_C0_[i] - r * r, r * r, rec);
+    }
+  }
   return rec.out;
 }
 
 bool ReferencePath::begin_shell(const Eigen::Vector3d& c, double r_lo, double r_hi, SphereShell& shell) const {
   shell.n_ = 0;
-  if (shell.chunk_.size() < chunks_.size() || shell.d_m_.size() < chunks_.size()) return false;
+  if (shell.chunk_.size() < chunks_.size() || shell.chunk_stamp_.size() < chunks_.size() || shell.seg_A_.size() + 1 < pts_.size())
+    return false;
   shell.c_ = c;
+  if (++shell.generation_ == 0) {  // the stamps wrapped (after 4e9 shells): none is valid
+    std::fill(shell.chunk_stamp_.begin(), shell.chunk_stamp_.end(), 0);
+    std::fill(shell.sub_stamp_.begin(), shell.sub_stamp_.end(), 0);
+    shell.generation_ = 1;
+  }
   for (std::size_t k = 0; k < chunks_.size(); ++k) {
-    const double d = (chunks_[k].center - c).norm();
-    // Every radius in [r_lo, r_hi] misses the chunk when the whole range lies outside or inside it.
-    if (d - chunks_[k].radius_m > r_hi || d + chunks_[k].radius_m < r_lo) continue;
+    // Every radius in [r_lo, r_hi] misses the chunk when the whole range lies outside or inside
+    // it. Far chunks are left out on the squared distance, with a margin that keeps every chunk
+    // the test on the distance itself would keep; the square root only for the rest.
+    const double rad = chunks_[k].radius_m, d2 = (chunks_[k].center - c).squaredNorm(), out = r_hi + rad;
+    if (d2 > out * out * (1.0 + 1e-12)) continue;
+    const double d = std::sqrt(d2);
+    if (d - rad > r_hi || d + rad < r_lo) continue;
     shell.chunk_[shell.n_] = k;
     shell.d_m_[shell.n_] = d;
     ++shell.n_;

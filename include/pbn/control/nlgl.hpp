@@ -108,7 +108,7 @@ class Nlgl {
  private:
   /// Algorithm 1 with a sphere of radius r_m; with a shell about the tip (ReferencePath::begin_shell)
   /// the path's chunks it cannot cross are not visited (the same result to the bit).
-  GuidanceResult step_with_radius(const Eigen::Matrix4d& tip_pose, double r_m, const SphereShell* shell = nullptr) const noexcept;
+  GuidanceResult step_with_radius(const Eigen::Matrix4d& tip_pose, double r_m, SphereShell* shell = nullptr) const noexcept;
   static void arc_curvature(const Eigen::Matrix4d& tip_pose, const Eigen::Vector3d& pseudo_target, GuidanceResult& out) noexcept;
   void cross_track_curvature(const Eigen::Matrix4d& tip_pose, GuidanceResult& out) const noexcept;
   Eigen::Vector3d path_curvature_at(double s_m) const noexcept;

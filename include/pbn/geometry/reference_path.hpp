@@ -7,6 +7,7 @@
 
 #include <Eigen/Core>
 #include <cstddef>
+#include <cstdint>
 #include <limits>
 #include <string>
 #include <vector>
@@ -39,22 +40,31 @@ struct SphereIntersections {
 
 /// The chunks of a path that a sphere about one centre can cross for some radius in [r_lo, r_hi],
 /// with their distances from the centre, for a search over the radius (the saturation-aware
-/// widening of Algorithm 1): each sphere then visits only these. reserve() allocates (configure);
-/// ReferencePath::begin_shell and narrow_shell never do.
+/// widening of Algorithm 1): each sphere then visits only these. What does not depend on the
+/// radius is computed once per centre, the first time a sphere needs it: each sub-ball's distance
+/// from the centre and, per segment ab with a = p_i, the terms |ab|^2, (a - c).ab and |a - c|^2 of
+/// the crossing's quadratic. A sphere then costs a subtraction and a discriminant per segment.
+/// reserve() allocates (configure); ReferencePath::begin_shell, narrow_shell and
+/// intersect_sphere(shell, r) never do.
 class SphereShell {
  public:
-  void reserve(std::size_t chunks) {
-    chunk_.resize(chunks);
-    d_m_.resize(chunks);
-  }
+  /// Room for a path of `chunks` chunks (ReferencePath::chunk_count()) and `samples` samples (size()).
+  void reserve(std::size_t chunks, std::size_t samples);
   std::size_t size() const { return n_; }
 
  private:
   friend class ReferencePath;
+  static constexpr std::size_t kSubs = 4;  // = ReferencePath::kSubChunks
   Eigen::Vector3d c_ = Eigen::Vector3d::Zero();
   std::vector<std::size_t> chunk_;  // chunk indices, increasing
   std::vector<double> d_m_;         // |chunk centre - c|
   std::size_t n_ = 0;
+  // The radius-free terms, valid where their stamp equals generation_ (begin_shell starts a new
+  // generation instead of clearing them).
+  std::uint32_t generation_ = 0;
+  std::vector<std::uint32_t> chunk_stamp_, sub_stamp_;  // by chunk k; by sub-ball k * kSubs + q
+  std::vector<double> sub_d_m_;                         // |sub-ball centre - c|, by k * kSubs + q
+  std::vector<double> seg_A_, seg_B_, seg_C0_;          // by segment i: |ab|^2, (a - c).ab, |a - c|^2
 };
 
 class ReferencePath {
@@ -101,9 +111,10 @@ class ReferencePath {
   SphereIntersections intersect_sphere(const Eigen::Vector3d& c, double r_m) const;
   /// The same crossings of a sphere of radius r_m about the shell's centre, visiting only the
   /// shell's chunks: equal, to the bit, to intersect_sphere(c, r_m) for r_m in the shell's range.
-  SphereIntersections intersect_sphere(const SphereShell& shell, double r_m) const;
+  /// Fills the shell's radius-free terms where this sphere first needs them.
+  SphereIntersections intersect_sphere(SphereShell& shell, double r_m) const;
   /// The shell of the spheres about c with radii in [r_lo_m, r_hi_m]; false (and the shell
-  /// unusable) when its capacity (chunk_count()) is too small.
+  /// unusable) when its capacity (SphereShell::reserve(chunk_count(), size())) is too small.
   bool begin_shell(const Eigen::Vector3d& c, double r_lo_m, double r_hi_m, SphereShell& shell) const;
   /// Keeps the chunks that radii in [r_lo_m, r_hi_m] can still cross (a subrange of the shell's).
   void narrow_shell(double r_lo_m, double r_hi_m, SphereShell& shell) const;
@@ -125,6 +136,10 @@ class ReferencePath {
   /// The crossings of the sphere (c, r) with the segments of chunk k, whose centre is d_m from c.
   template <class Record>
   void cross_chunk(std::size_t k, double d_m, const Eigen::Vector3d& c, double r, Record& record) const;
+  /// The crossings of segment i with a sphere of radius^2 r2, from the terms of its quadratic
+  /// A t^2 + 2 B t + C = 0 (A = |ab|^2 > 0, B = (a - c).ab, C = |a - c|^2 - r^2).
+  template <class Record>
+  void cross_segment(std::size_t i, double A, double B, double C, double r2, Record& record) const;
   ReferencePath(std::vector<Eigen::Vector3d> pts, std::vector<double> s, double sample_m, double kappa_max,
                 const Eigen::Matrix4d& start_pose);
   void build_chunks();
