@@ -14,6 +14,7 @@ pbn_add_library(core
     control/insertion_cycle.cpp
     control/target_prediction.cpp
     paper.cpp
+    random.cpp
     json_writer.cpp
     error_statistics.cpp
   PUBLIC_DEPS Eigen3::Eigen

@@ -18,6 +18,7 @@ endfunction()
 
 pbn_add_test(se3 pbn::core)
 pbn_add_test(ptf pbn::core)
+pbn_add_test(random pbn::core)
 pbn_add_test(igtl pbn::igtl)
 pbn_add_test(error_statistics pbn::core)
 pbn_add_test(reference_path pbn::core)

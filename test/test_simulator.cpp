@@ -37,7 +37,7 @@ TEST(NeedlePlant, TheHistoryTheGratingsReadIsTheCurvatureTheTipHadEvenWhenItsDep
   PbnModel model;
   model.configure(PbnConfig{});
   NeedlePlant plant;
-  std::mt19937_64 rng(1);
+  Rng rng(1);
   plant.configure(PlantConfig{}, model, Eigen::Matrix4d::Identity(), 0.05, rng);
   const ptf::Curvature before(46.0, 42.0), after(20.0, 17.0);
   for (int i = 0; i < 150; ++i) plant.advance(before, 1e-4);

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <random>
 
 namespace pbn {
 
@@ -43,8 +44,7 @@ void FbgForwardModel::sample(const ShapeFunction& shape, const Offsets& depth, I
   out.clear();
   out.channels = cfg_.cores;
   out.sequence = sequence_++;
-  std::normal_distribution<double> noise(0.0, units::pm_to_nm(noise_.wavelength_noise_pm));
-  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const double sigma_nm = units::pm_to_nm(noise_.wavelength_noise_pm);
   const double thermal = noise_.thermal_sensitivity_per_K * noise_.temperature_offset_K;
   for (int f = 0; f < cfg_.fibers; ++f) {
     for (int g = 0; g < cfg_.gratings; ++g) {
@@ -63,10 +63,10 @@ void FbgForwardModel::sample(const ShapeFunction& shape, const Offsets& depth, I
       }
       for (int c = 0; c < cfg_.cores; ++c) {
         if (noise_.dead_core[static_cast<std::size_t>(f)] == c) continue;
-        if (noise_.drop_probability > 0.0 && u(rng_) < noise_.drop_probability) continue;
+        if (noise_.drop_probability > 0.0 && rng_.uniform() < noise_.drop_probability) continue;
         const double lb = ref_.nm[f][c][g];
         // eq. (15): d_lambda = lambda_B ((1 - p_e) eps + (alpha_lambda + alpha_n) dT)
-        const double nm = lb * (1.0 + cfg_.gauge_factor * core_strain(f, c, k) + thermal) + noise(rng_);
+        const double nm = lb * (1.0 + cfg_.gauge_factor * core_strain(f, c, k) + thermal) + sigma_nm * rng_.normal();
         out.add_peak(c, nm);
       }
     }
@@ -75,7 +75,7 @@ void FbgForwardModel::sample(const ShapeFunction& shape, const Offsets& depth, I
   for (int c = 0; c < cfg_.cores; ++c) {
     if (noise_.spurious_per_channel > 0.0) {
       std::poisson_distribution<int> extra(noise_.spurious_per_channel);
-      for (int e = extra(rng_); e > 0; --e) out.add_peak(c, lo + (hi - lo) * u(rng_));
+      for (int e = extra(rng_); e > 0; --e) out.add_peak(c, lo + (hi - lo) * rng_.uniform());
     }
     auto& p = out.peaks_nm[static_cast<std::size_t>(c)];
     std::sort(p.begin(), p.begin() + out.peak_count[static_cast<std::size_t>(c)]);

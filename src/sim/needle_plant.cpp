@@ -8,7 +8,7 @@
 namespace pbn {
 
 void NeedlePlant::configure(const PlantConfig& plant, const PbnModel& model, const Eigen::Matrix4d& entry_pose, double max_depth_m,
-                            std::mt19937_64& rng) {
+                            Rng& rng) {
   cfg_ = plant;
   model_ = &model;
   // The slowly varying bias: a first-order Gauss-Markov process in depth (two independent
@@ -17,10 +17,13 @@ void NeedlePlant::configure(const PlantConfig& plant, const PbnModel& model, con
   const auto n = static_cast<std::size_t>(max_depth_m / dz) + 3;
   bias_.assign(n, Eigen::Vector2d::Zero());
   if (sigma > 0.0) {
-    std::normal_distribution<double> g(0.0, 1.0);
     const double a = std::exp(-dz / ell), k = sigma * std::sqrt(1.0 - a * a);
-    bias_[0] = sigma * Eigen::Vector2d(g(rng), g(rng));
-    for (std::size_t i = 1; i < n; ++i) bias_[i] = a * bias_[i - 1] + k * Eigen::Vector2d(g(rng), g(rng));
+    auto g = [&rng] {  // two draws in a fixed order (an Eigen comma list's order is unspecified)
+      const double x = rng.normal();
+      return Eigen::Vector2d(x, rng.normal());
+    };
+    bias_[0] = sigma * g();
+    for (std::size_t i = 1; i < n; ++i) bias_[i] = a * bias_[i - 1] + k * g();
   }
   hist_.clear();
   hist_.reserve(static_cast<std::size_t>(max_depth_m / kHistStep_m) + 8);

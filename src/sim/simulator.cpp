@@ -6,7 +6,6 @@
 #include <cstdio>
 #include <Eigen/Geometry>
 #include <optional>
-#include <random>
 #include <sstream>
 
 #include "pbn/sensing/pipeline.hpp"
@@ -53,7 +52,7 @@ SimResult simulate(const Scenario& sc, bool keep) {
   const double nu_all = sc.controller.programming.nu_all_mps;
   const double o_max = sc.controller.needle.o_max_m;
   const Eigen::Matrix4d entry = sc.start_pose();
-  std::mt19937_64 rng(sc.sim.seed);
+  Rng rng(sc.sim.seed);
 
   // Goal and stop depth.
   Eigen::Vector3d target = sc.target.start_m;
@@ -77,7 +76,6 @@ SimResult simulate(const Scenario& sc, bool keep) {
   fitter.configure(sc.sensor);
   const double lambda_mid = 0.5 * (sc.sensor.nominal_nm(0, 0) + sc.sensor.nominal_nm(sc.sensor.fibers - 1, sc.sensor.gratings - 1));
   const double strain_sigma = units::pm_to_nm(sc.noise.wavelength_noise_pm) / (lambda_mid * sc.sensor.gauge_factor);
-  std::normal_distribution<double> strain_noise(0.0, 1.0);
   const double mount0 = sc.sensor.fiber[0].mount_rad;
   const Eigen::Matrix2d to_needle = Eigen::Rotation2Dd(mount0).toRotationMatrix();
   ptf::Curvature last_potential_reading = ptf::Curvature::Zero();
@@ -85,7 +83,7 @@ SimResult simulate(const Scenario& sc, bool keep) {
     std::array<double, kMaxCores> eps{};
     std::array<std::uint8_t, kMaxCores> ok{};
     for (int c = 0; c < sc.sensor.cores; ++c) {
-      eps[static_cast<std::size_t>(c)] = fwd.core_strain(0, c, c_true) + strain_sigma * strain_noise(rng);
+      eps[static_cast<std::size_t>(c)] = fwd.core_strain(0, c, c_true) + strain_sigma * rng.normal();
       ok[static_cast<std::size_t>(c)] = sc.noise.dead_core[0] == c ? 0 : 1;
     }
     const CurvatureFit f = fitter.fit(eps, ok, std::max(strain_sigma, 1e-12));

@@ -30,11 +30,10 @@ TrueShape helix_shape(double kappa, double tau) {
 void prepare_simulated_sensor(const SensorConfig& sensor, const FbgNoiseConfig& noise, const Eigen::Matrix4d& entry, std::uint64_t seed,
                               int tare_samples, FbgForwardModel& fwd, SensingPipeline& pipe, const ReferenceWavelengths* reference) {
   ReferenceWavelengths truth = ReferenceWavelengths::nominal(sensor);
-  std::mt19937_64 rng(seed ^ 0x9e3779b97f4a7c15ULL);
-  std::uniform_real_distribution<double> dev(-0.2, 0.2);
+  Rng rng(seed ^ 0x9e3779b97f4a7c15ULL);
   for (int f = 0; f < sensor.fibers; ++f)
     for (int c = 0; c < sensor.cores; ++c)
-      for (int g = 0; g < sensor.gratings; ++g) truth.nm[f][c][g] += dev(rng);
+      for (int g = 0; g < sensor.gratings; ++g) truth.nm[f][c][g] += -0.2 + 0.4 * rng.uniform();  // off nominal by up to 0.2 nm
   FbgNoiseConfig tare_noise = noise;
   tare_noise.temperature_offset_K = 0.0;
   fwd.configure(sensor, truth, tare_noise, seed);

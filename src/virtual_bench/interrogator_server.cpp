@@ -121,57 +121,56 @@ void InterrogatorServer::send_stream(const std::uint8_t* b, std::size_t n) {
 }
 
 void InterrogatorServer::send(InterrogatorSample& s, const Impairments& imp) {
-  std::uniform_real_distribution<double> U(0.0, 1.0);
-  if (imp.bad_peak > 0.0 && U(rng_) < imp.bad_peak && s.channels > 0) {  // one peak of the sample is NaN
-    const int c = static_cast<int>(U(rng_) * s.channels) % s.channels;
+  if (imp.bad_peak > 0.0 && rng_.uniform() < imp.bad_peak && s.channels > 0) {  // one peak of the sample is NaN
+    const int c = static_cast<int>(rng_.uniform() * s.channels) % s.channels;
     const int k = s.peak_count[static_cast<std::size_t>(c)];
     if (k > 0)
-      s.peaks_nm[static_cast<std::size_t>(c)][static_cast<std::size_t>(static_cast<int>(U(rng_) * k) % k)] =
+      s.peaks_nm[static_cast<std::size_t>(c)][static_cast<std::size_t>(static_cast<int>(rng_.uniform() * k) % k)] =
           std::numeric_limits<double>::quiet_NaN();
     ++n_.bad_peaks;
   }
   if (protocol_ != interrogator::Protocol::kPbn) {
-    if (U(rng_) < imp.loss) {
+    if (rng_.uniform() < imp.loss) {
       ++n_.dropped;
       return;
     }
     const std::size_t n = interrogator::encode_record(protocol_, s, nullptr, buf_.data(), buf_.size());
     if (n == 0) return;
-    if (U(rng_) < imp.malformed) {  // refused by the reader, its framing intact
+    if (rng_.uniform() < imp.malformed) {  // refused by the reader, its framing intact
       if (protocol_ == interrogator::Protocol::kHyperion) {
         buf_[interrogator::kHyperionReadHeaderBytes + interrogator::kHyperionPeaksHeaderBytes] = 0xFF;  // channel 1: -1 peaks
         buf_[interrogator::kHyperionReadHeaderBytes + interrogator::kHyperionPeaksHeaderBytes + 1] = 0xFF;
       } else {
-        std::size_t at = interrogator::kIllumisensePrefixBytes + static_cast<std::size_t>(U(rng_) * static_cast<double>(n - 6));
+        std::size_t at = interrogator::kIllumisensePrefixBytes + static_cast<std::size_t>(rng_.uniform() * static_cast<double>(n - 6));
         while (at < n && (buf_[at] < '0' || buf_[at] > '9')) ++at;  // a digit becomes a letter
         if (at < n) buf_[at] = 'x';
       }
       ++n_.corrupted;
     }
     send_stream(buf_.data(), n);
-    if (U(rng_) < imp.duplicate) send_stream(buf_.data(), n), ++n_.duplicated;
+    if (rng_.uniform() < imp.duplicate) send_stream(buf_.data(), n), ++n_.duplicated;
     return;
   }
   std::uint8_t buf[interrogator::kMaxDatagramBytes];
   const std::size_t n = interrogator::encode_datagram(s, ++seq_, 0, buf, sizeof buf);
-  if (U(rng_) < imp.loss) {
+  if (rng_.uniform() < imp.loss) {
     ++n_.dropped;
   } else {
-    if (U(rng_) < imp.malformed) {
-      buf[40 + static_cast<std::size_t>(U(rng_) * static_cast<double>(n - 44))] ^= 0x5A;
+    if (rng_.uniform() < imp.malformed) {
+      buf[40 + static_cast<std::size_t>(rng_.uniform() * static_cast<double>(n - 44))] ^= 0x5A;
       ++n_.corrupted;
     }
     if (!held_.empty()) {
       send_datagram(buf, n);
       send_datagram(held_.data(), held_.size());  // the older one arrives late
       held_.clear();
-    } else if (U(rng_) < imp.reorder) {
+    } else if (rng_.uniform() < imp.reorder) {
       held_.assign(buf, buf + n);
       ++n_.reordered;
     } else {
       send_datagram(buf, n);
     }
-    if (U(rng_) < imp.duplicate) send_datagram(buf, n), ++n_.duplicated;
+    if (rng_.uniform() < imp.duplicate) send_datagram(buf, n), ++n_.duplicated;
   }
 }
 

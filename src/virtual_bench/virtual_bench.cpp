@@ -123,7 +123,7 @@ VirtualBench::VirtualBench(const BenchConfig& cfg, can::Bus& bus, const Impairme
   truth_discrepancy_.configure(model_);
   const Eigen::Matrix4d entry = sc.start_pose();
   entry_z_m_ = entry(2, 3);
-  std::mt19937_64 rng(sc.sim.seed);
+  Rng rng(sc.sim.seed);
   const double max_depth = sc.max_depth_m(path()) + 0.02;
   plant_.configure(sc.plant, model_, entry, max_depth + 0.01, rng);
   SensingPipeline unused;  // prepare_simulated_sensor also tares a pipeline; the controller tares its own

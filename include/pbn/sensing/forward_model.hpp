@@ -6,8 +6,8 @@
 
 #include <Eigen/Core>
 #include <functional>
-#include <random>
 
+#include "pbn/random.hpp"
 #include "pbn/needle/pbn_model.hpp"
 #include "pbn/sensing/interrogator_sample.hpp"
 #include "pbn/sensing/peak_assignment.hpp"
@@ -46,7 +46,7 @@ class FbgForwardModel {
   FbgNoiseConfig noise_;
   std::array<double, kMaxFibers> mount_cos_{}, mount_sin_{}, radial_cos_{}, radial_sin_{};
   std::array<double, kMaxCores> core_cos_{}, core_sin_{};
-  std::mt19937_64 rng_;
+  Rng rng_;
   std::uint64_t sequence_ = 0;
 };
 

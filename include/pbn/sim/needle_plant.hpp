@@ -6,9 +6,9 @@
 // curvature history behind it (the shape the FBG forward model reads).
 
 #include <Eigen/Core>
-#include <random>
 #include <vector>
 
+#include "pbn/random.hpp"
 #include "pbn/geometry/ptf.hpp"
 #include "pbn/needle/pbn_model.hpp"
 #include "pbn/sensing/forward_model.hpp"
@@ -21,8 +21,7 @@ class NeedlePlant {
   static constexpr double kHistStep_m = 50e-6;  ///< resolution of the curvature history
 
   /// max_depth_m bounds the history; the bias process draws from rng here (and only here).
-  void configure(const PlantConfig& plant, const PbnModel& model, const Eigen::Matrix4d& entry_pose, double max_depth_m,
-                 std::mt19937_64& rng);
+  void configure(const PlantConfig& plant, const PbnModel& model, const Eigen::Matrix4d& entry_pose, double max_depth_m, Rng& rng);
   /// The potential curvature of distal positions s at insertion depth [1/m].
   ptf::Curvature potential(const Offsets& s_m, double depth_m) const;
   /// The needle tip follows the leading segment: when max(s) is deeper than the tip, the tip

@@ -9,10 +9,10 @@
 #include <arpa/inet.h>
 
 #include <cstdint>
-#include <random>
 #include <string>
 #include <vector>
 
+#include "pbn/random.hpp"
 #include "pbn/bench/bench_config.hpp"
 
 namespace pbn {
@@ -57,7 +57,7 @@ class InterrogatorServer {
   sockaddr_in target_{}, listen_{};
   std::string listen_name_;
   double away_until_s_ = -1.0;
-  std::mt19937_64 rng_;
+  Rng rng_;
   std::uint32_t seq_ = 0;
   std::vector<std::uint8_t> held_, pending_, buf_;
   InterrogatorServerCounts n_;
