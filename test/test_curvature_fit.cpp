@@ -37,10 +37,10 @@ TEST(CurvatureFit, RecoversKappaBetaAndBiasFromFourCores) {
     const CurvatureFit f = fitter.fit(strains(cfg, k, 3e-5), all, 1e-6);
     ASSERT_TRUE(f.valid);
     EXPECT_EQ(f.cores_used, 4);
-    EXPECT_NEAR(f.kappa_per_m, 8.0, 1e-9);
+    EXPECT_NEAR(f.kappa_per_m(), 8.0, 1e-9);
     EXPECT_NEAR(std::remainder(f.beta_rad() - beta_deg * kDeg, 2 * 3.14159265358979), 0.0, 1e-9);
     EXPECT_NEAR(f.eps0, 3e-5, 1e-15);
-    EXPECT_LT(f.residual, 1e-15);
+    EXPECT_LT(f.residual(), 1e-15);
   }
 }
 

@@ -53,9 +53,8 @@ CurvatureFit CurvatureFitter::fit(const std::array<double, kMaxCores>& eps, cons
     ss += e * e;
   }
   const int dof = r.cores_used - 3;
-  r.residual = std::sqrt(ss / r.cores_used);
+  r.residual_ss = ss;
   r.kappa_fiber = Eigen::Vector2d(-x(0), -x(1)) / d_;  // kappa (cos psi, sin psi) with psi = -beta
-  r.kappa_per_m = r.kappa_fiber.norm();
   r.eps0 = x(2);
   // Cov(p, q) = s^2 (A^T A)^-1 (top-left block); s from the noise model, or from the residual
   // when redundant cores show more scatter than the model.
@@ -63,8 +62,10 @@ CurvatureFit CurvatureFitter::fit(const std::array<double, kMaxCores>& eps, cons
   if (dof > 0) s2 = std::max(s2, ss / dof);
   r.variance = s2 * 0.5 * (inv(0, 0) + inv(1, 1)) / (d_ * d_);
   // With redundant cores, a residual far above the noise means one core's peak belongs to another
-  // grating (or fiber): refuse the set rather than let it corrupt the shape memory.
-  r.inconsistent = dof > 0 && r.residual > kResidualGateSigmas * sigma;
+  // grating (or fiber): refuse the set rather than let it corrupt the shape memory. The RMS
+  // residual against the gate, compared squared (no square root per fit).
+  const double gate = kResidualGateSigmas * sigma;
+  r.inconsistent = dof > 0 && ss > gate * gate * r.cores_used;
   r.valid = !r.inconsistent && r.kappa_fiber.allFinite() && std::isfinite(r.variance);
   return r;
 }

@@ -20,7 +20,8 @@ void ShapeMemory::configure(double cell_m, double length_m, double process_noise
   const std::size_t nb = (n + kBlock - 1) / kBlock;
   block_R_.assign(nb, Eigen::Matrix3d::Identity());
   block_p_.assign(nb, Eigen::Vector3d::Zero());
-  block_dirty_.assign(nb, 1);
+  block_dirty_from_.assign(nb, 0);
+  cell_frame_.resize(nb * kBlock);
   block_seen_.assign(nb, 0);
   reset();
 }
@@ -29,7 +30,7 @@ void ShapeMemory::reset() noexcept {
   std::fill(x_.begin(), x_.end(), ptf::Curvature::Zero());
   std::fill(P_.begin(), P_.end(), 0.0);
   std::fill(seen_.begin(), seen_.end(), 0);
-  std::fill(block_dirty_.begin(), block_dirty_.end(), 1);
+  std::fill(block_dirty_from_.begin(), block_dirty_from_.end(), 0);
   std::fill(block_seen_.begin(), block_seen_.end(), 0);
   deepest_m_ = -1.0;
 }
@@ -51,7 +52,8 @@ void ShapeMemory::update(double s, const ptf::Curvature& z, double R, double t) 
     P_[k] = (1.0 - K) * P;
   }
   t_[k] = t;
-  block_dirty_[k / kBlock] = 1;
+  std::uint8_t& from = block_dirty_from_[k / kBlock];
+  from = std::min(from, static_cast<std::uint8_t>(k % kBlock));
   deepest_m_ = std::max(deepest_m_, s);
 }
 
@@ -69,14 +71,20 @@ double ShapeMemory::variance_at(double s) const noexcept {
 }
 
 void ShapeMemory::refresh_block(int b) const noexcept {
-  ptf::Frame F{Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY(), Eigen::Vector3d::UnitZ(), Eigen::Vector3d::Zero()};
-  for (int i = b * kBlock; i < (b + 1) * kBlock; ++i) ptf::advance(F, x_[static_cast<std::size_t>(i)], cell_m_);
   const auto k = static_cast<std::size_t>(b);
+  const int from = block_dirty_from_[k];
+  ptf::Frame F = from == 0
+                     ? ptf::Frame{Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY(), Eigen::Vector3d::UnitZ(), Eigen::Vector3d::Zero()}
+                     : cell_frame_[static_cast<std::size_t>(b * kBlock + from - 1)];
+  for (int i = b * kBlock + from; i < (b + 1) * kBlock; ++i) {
+    ptf::advance(F, x_[static_cast<std::size_t>(i)], cell_m_);
+    cell_frame_[static_cast<std::size_t>(i)] = F;
+  }
   block_R_[k].col(0) = F.T;
   block_R_[k].col(1) = F.N1;
   block_R_[k].col(2) = F.N2;
   block_p_[k] = F.p;
-  block_dirty_[k] = 0;
+  block_dirty_from_[k] = kBlock;
 }
 
 bool LeadOutHistory::at(double s, ptf::Curvature& c) const noexcept {
@@ -105,7 +113,7 @@ Eigen::Matrix4d ShapeMemory::integrate(const Eigen::Matrix4d& entry, double tip_
     const int b = i / kBlock;
     const bool whole = i % kBlock == 0 && i + kBlock <= n_full && block_seen_[static_cast<std::size_t>(b)] == kBlock;
     if (whole) {
-      if (block_dirty_[static_cast<std::size_t>(b)]) refresh_block(b);
+      if (block_dirty_from_[static_cast<std::size_t>(b)] < kBlock) refresh_block(b);
       p += R * block_p_[static_cast<std::size_t>(b)];
       R = R * block_R_[static_cast<std::size_t>(b)];
       c = x_[static_cast<std::size_t>(i + kBlock - 1)];

@@ -108,6 +108,15 @@ SimResult simulate(const Scenario& sc, bool keep) {
   ptf::Curvature cd = ptf::Curvature::Zero(), c_meas = ptf::Curvature::Zero();
   int phase = 0;
   std::vector<double> depths, errs, errs_true;
+  {
+    // A sample per sensor period: the advance takes max_depth / nu_all, and programming has
+    // taken at most half of that again in every scenario here (the paper's: 48 s beside 120 s).
+    // A longer run only grows the vectors as before; a very long one is not reserved past 200,000.
+    const double rows = std::min(2e5, 1.5 * sc.run.sample_hz * max_depth / nu_all);
+    const auto expected = static_cast<std::size_t>(rows) + 16;
+    if (!target_mode) depths.reserve(expected), errs.reserve(expected), errs_true.reserve(expected);
+    if (keep) res.trajectory.reserve(expected);
+  }
   std::size_t recon_chunk = 0, true_chunk = 0;  // the path chunks of the last nearest points (ReferencePath::closest_point)
 
   auto note = [&](const std::string& what) {

@@ -26,16 +26,18 @@ struct CurvatureFit {
   bool valid = false;         ///< three or more cores, a well-conditioned fit, residual consistent with noise
   bool inconsistent = false;  ///< redundant cores disagree far beyond the noise: a mis-assigned peak
   int cores_used = 0;
-  double kappa_per_m = 0.0;  ///< kappa of eq. (17)
   double eps0 = 0.0;         ///< strain bias (temperature, axial load, fiber off the neutral axis)
-  double residual = 0.0;     ///< RMS strain residual of the fit (0 with exactly three cores)
+  double residual_ss = 0.0;  ///< sum of the squared strain residuals of the fit (0 with exactly three cores)
   /// The curvature vector in the fiber's cross-section frame (x toward core 1) [1/m].
   Eigen::Vector2d kappa_fiber = Eigen::Vector2d::Zero();
   /// Variance of each component of kappa_fiber [(1/m)^2]: the wavelength noise propagated
   /// through the fit, inflated by the residual when redundant cores show more scatter.
   double variance = 0.0;
-  /// beta of eq. (17): the angle from the curvature vector to core 1 [rad] (computed on demand).
+  /// kappa of eq. (17) [1/m], beta of eq. (17) (the angle from the curvature vector to core 1)
+  /// [rad] and the RMS strain residual: computed on demand, the pipeline needs none of them.
+  double kappa_per_m() const noexcept { return kappa_fiber.norm(); }
   double beta_rad() const noexcept { return -std::atan2(kappa_fiber.y(), kappa_fiber.x()); }
+  double residual() const noexcept { return cores_used > 0 ? std::sqrt(residual_ss / cores_used) : 0.0; }
 };
 
 /// Solves eq. (17). configure() precomputes the core directions and, for every subset of valid

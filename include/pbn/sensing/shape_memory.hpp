@@ -89,15 +89,17 @@ class ShapeMemory {
     return c >= static_cast<double>(x_.size()) ? static_cast<int>(x_.size()) : static_cast<int>(c);
   }
   // The rigid transform across block b (kBlock cells) in the block's entry frame. Blocks that
-  // no update touched since the last integration are reused; the result is the same as
-  // stepping every cell (the cache only avoids recomputing unchanged products).
+  // no update touched since the last integration are reused, and a block is stepped again only
+  // from its first changed cell, from the frame kept after the cell before it; the result is
+  // the same as stepping every cell (the cache only avoids recomputing unchanged products).
   static constexpr int kBlock = 16;
   void refresh_block(int b) const noexcept;
 
   double cell_m_ = 0.25e-3;
   mutable std::vector<Eigen::Matrix3d> block_R_;
   mutable std::vector<Eigen::Vector3d> block_p_;
-  mutable std::vector<std::uint8_t> block_dirty_;
+  mutable std::vector<std::uint8_t> block_dirty_from_;  ///< the block's first cell changed since its refresh (kBlock: none)
+  mutable std::vector<ptf::Frame> cell_frame_;          ///< the frame after each cell, in its block's entry frame
   double q_ = 0.0;
   std::vector<ptf::Curvature> x_;
   std::vector<double> P_;
