@@ -54,6 +54,23 @@ TEST(TipProgramming, SameLeaderKeepsItFixedAndRetractsTheDiagonalFirst) {
   expect_permissible_throughout(f, p);
 }
 
+// Two segments level to a fraction of a micron, the offsets asking the lower one to lead: the
+// plan holds the true leader and brings the other level with it. Holding the lower one instead
+// (the tie it used to be within 1 um) dropped the lead by the gap in every tick, and over one
+// cycle by more than 1 um (target-hitting, seed 9, P3 in the simulator's self-check).
+TEST(TipProgramming, ASegmentAHairBelowTheLeaderIsNotHeldInItsPlaceSoTheLeadDoesNotDrop) {
+  Fixture f;
+  const Offsets s(10 * kMm - 0.4e-6, 10 * kMm, 4 * kMm, 6 * kMm);
+  const Offsets od(6 * kMm, 5 * kMm, 0.0, 2 * kMm);
+  const TipProgram p = f.prog.plan(s, od, 5 * kMm);
+  ASSERT_TRUE(p.ok()) << to_string(p.violation.verdict);
+  EXPECT_EQ(p.leading, 1) << "the true leader, 0.4 um ahead";
+  EXPECT_EQ(p.desired_leading, 0);
+  EXPECT_EQ(p.end_m.maxCoeff(), s.maxCoeff()) << "the lead held to the bit";
+  EXPECT_LT((relative_offsets(p.end_m) - od).cwiseAbs().maxCoeff(), 1e-12);
+  expect_permissible_throughout(f, p);
+}
+
 TEST(TipProgramming, SameLeaderPositionsTheOthersOneAfterTheOtherTheHindOneLast) {
   Fixture f;
   const Offsets s(10 * kMm, 2 * kMm, 0.0, 1 * kMm);

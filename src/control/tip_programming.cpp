@@ -10,6 +10,11 @@ namespace pbn {
 namespace {
 constexpr double kTol = kPermissibilityTolerance_m;
 constexpr double kMinMove_m = 1e-12;  // moves shorter than this are not commanded
+// Segments this close count as level when the leader L is chosen. The leader is the one segment
+// the plan holds still, so a segment chosen within this of the true lead lets the lead drop by
+// the difference in every tick; with kTol (1 um) such drops added up over one cycle's ticks to
+// more than 1 um (target-hitting, seed 9: 1.13 um, P3). At 1 nm they stay far below it.
+constexpr double kLevel_m = 1e-9;
 }  // namespace
 
 const char* to_string(PlanStatus s) noexcept {
@@ -65,10 +70,10 @@ TipProgram TipProgrammer::plan(const Offsets& s, const Offsets& od, double advan
   // L: the current leader; L^d: the desired leader. Ties (level segments) resolve toward L = L^d.
   int L = -1, Ld = -1;
   for (int i = 0; i < kSegments && L < 0; ++i)
-    if (s(i) >= lead - kTol && od(i) >= od_max - kTol) L = Ld = i;
+    if (s(i) >= lead - kLevel_m && od(i) >= od_max - kTol) L = Ld = i;
   if (L < 0) {
     for (int i = 0; i < kSegments && L < 0; ++i)
-      if (s(i) >= lead - kTol) L = i;
+      if (s(i) >= lead - kLevel_m) L = i;
     for (int i = 0; i < kSegments && Ld < 0; ++i)
       if (od(i) >= od_max - kTol) Ld = i;
   }
