@@ -4,6 +4,7 @@
 #include <Eigen/Geometry>
 #include <cmath>
 
+#include "pbn/control/nlgl.hpp"
 #include "test_util.hpp"
 
 namespace pbn {
@@ -95,6 +96,33 @@ TEST(Se3, SlightlyNonOrthogonalInputIsProjectedInsteadOfGivingNaN) {
   const Eigen::Matrix3d R = se3::orthonormalize(X.topLeftCorner<3, 3>());
   EXPECT_LT(se3::orthogonality_error(R), 1e-14);
   EXPECT_NEAR(R.determinant(), 1.0, 1e-14);
+}
+
+// The guidance checks the tip's rotation once per step and then takes log_so3_orthonormal of
+// R^T R^d (Nlgl::kTipOrthonormal): a rotation within 1e-14 of SO(3), times one built orthonormal,
+// must pass log_so3's own check, so that both give the same logarithm to the bit.
+TEST(Se3, ARotationWithin1e14TimesAnOrthonormalOneNeedsNoProjection) {
+  std::mt19937_64 rng(31);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  double worst = 0.0;
+  int near_limit = 0;
+  for (int k = 0; k < 20000; ++k) {
+    Eigen::Matrix3d R = Eigen::AngleAxisd(draw_angle(rng, k), test::random_unit(rng)).toRotationMatrix();
+    Eigen::Matrix3d E;
+    for (int i = 0; i < 9; ++i) E(i / 3, i % 3) = u(rng);
+    R += 0.4 * Nlgl::kTipOrthonormal * E;  // off SO(3) by up to about the gate
+    const double err = se3::orthogonality_error(R);
+    if (!(err <= Nlgl::kTipOrthonormal)) continue;  // the guidance would take the checked log
+    near_limit += err > 0.5 * Nlgl::kTipOrthonormal;
+    const Eigen::Matrix3d Y = Eigen::AngleAxisd(draw_angle(rng, k + 1), test::random_unit(rng)).toRotationMatrix();
+    const Eigen::Matrix3d P = R.transpose() * Y;
+    worst = std::max(worst, se3::orthogonality_error(P));
+    ASSERT_LE(se3::orthogonality_error(P), se3::kOrthonormalTolerance) << "k = " << k;
+    const Eigen::Vector3d a = se3::log_so3(P), b = se3::log_so3_orthonormal(P);
+    ASSERT_TRUE(a == b) << "k = " << k;
+  }
+  EXPECT_LT(worst, 1e-13) << "the bound of Nlgl::kTipOrthonormal: 9e-14 plus rounding";
+  EXPECT_GT(near_limit, 1000) << "rotations near the gate's limit must be among them";
 }
 
 TEST(Se3, OrthonormalizeReturnsAProperRotationForAReflection) {

@@ -71,7 +71,8 @@ void Nlgl::configure_target_mode(const NlglConfig& config) {
   path_ = nullptr;
 }
 
-void Nlgl::desired_curvature(const Eigen::Matrix4d& X, const Eigen::Vector3d& ps, double step_m, GuidanceResult& out) noexcept {
+void Nlgl::desired_curvature(const Eigen::Matrix4d& X, const Eigen::Vector3d& ps, double step_m, GuidanceResult& out,
+                             bool tip_orthonormal) noexcept {
   const Eigen::Vector3d pT = X.block<3, 1>(0, 3);
   const Eigen::Vector3d N1 = X.block<3, 1>(0, 1), N2 = X.block<3, 1>(0, 2);
   const Eigen::Vector3d d = ps - pT;
@@ -103,7 +104,8 @@ void Nlgl::desired_curvature(const Eigen::Matrix4d& X, const Eigen::Vector3d& ps
   // matrix: the rotational part alone, which is the SO(3) log of R^T R^d (the translation's
   // V^-1 p, half of se3::log's work, is not needed).
   se3::Vector6d A = se3::Vector6d::Zero();
-  A.tail<3>() = se3::log_so3(X.topLeftCorner<3, 3>().transpose() * Xd.topLeftCorner<3, 3>()) / step_m;
+  const Eigen::Matrix3d R = X.topLeftCorner<3, 3>().transpose() * Xd.topLeftCorner<3, 3>();
+  A.tail<3>() = (tip_orthonormal ? se3::log_so3_orthonormal(R) : se3::log_so3(R)) / step_m;
   out.cd = ptf::curvature_of_twist(A);
   out.valid = out.cd.allFinite();
   if (!out.valid) out.cd.setZero();
@@ -177,16 +179,18 @@ GuidanceResult Nlgl::step(const Eigen::Matrix4d& X) const noexcept {
   // Saturation-aware, every sphere of the step is about the tip with a radius in [r, r_max]: the
   // chunks of the path none of them can cross are left out once, and more as the bracket narrows.
   SphereShell* shell = kmax_per_m_ > 0.0 && path_->begin_shell(X.block<3, 1>(0, 3), r_m_, r_max_m_, shell_) ? &shell_ : nullptr;
-  GuidanceResult out = step_with_radius(X, r_m_, shell);
+  // The widening evaluates lines 13-19 up to ten times from one tip: its rotation is checked once.
+  const bool ortho = shell != nullptr && se3::orthogonality_error(X.topLeftCorner<3, 3>()) <= kTipOrthonormal;
+  GuidanceResult out = step_with_radius(X, r_m_, shell, ortho);
   if (kmax_per_m_ > 0.0 && out.valid && out.cd.norm() > kmax_per_m_) {
     // The smallest sphere (between r and r_max) whose demand fits the authority, by bisection.
-    GuidanceResult hi = step_with_radius(X, r_max_m_, shell);
+    GuidanceResult hi = step_with_radius(X, r_max_m_, shell, ortho);
     if (hi.valid && hi.cd.norm() <= kmax_per_m_) {
       double a = r_m_, b = r_max_m_;
       for (int i = 0; i < 8 && b - a > 1e-5; ++i) {  // radius to (r_max - r) / 256
         const double mid = 0.5 * (a + b);
         if (shell != nullptr) path_->narrow_shell(a, b, shell_);
-        const GuidanceResult g = step_with_radius(X, mid, shell);
+        const GuidanceResult g = step_with_radius(X, mid, shell, ortho);
         if (g.valid && g.cd.norm() <= kmax_per_m_)
           hi = g, b = mid;
         else
@@ -199,7 +203,7 @@ GuidanceResult Nlgl::step(const Eigen::Matrix4d& X) const noexcept {
   return out;
 }
 
-GuidanceResult Nlgl::step_with_radius(const Eigen::Matrix4d& X, double r, SphereShell* shell) const noexcept {
+GuidanceResult Nlgl::step_with_radius(const Eigen::Matrix4d& X, double r, SphereShell* shell, bool tip_orthonormal) const noexcept {
   GuidanceResult out;
   out.sphere_radius_m = r;
   if (path_ == nullptr) return out;
@@ -223,7 +227,7 @@ GuidanceResult Nlgl::step_with_radius(const Eigen::Matrix4d& X, double r, Sphere
     ps = path_->closest_to_sphere(pT, r);
   }
   out.pseudo_target_s_m = ps.s_m;
-  desired_curvature(X, ps.point, config_.step_m, out);  // lines 13-19
+  desired_curvature(X, ps.point, config_.step_m, out, tip_orthonormal);  // lines 13-19
   if (config_.law == GuidanceLaw::kArc && out.valid) arc_curvature(X, ps.point, out);
   return out;
 }

@@ -74,7 +74,10 @@ Eigen::Matrix3d orthonormalize(const Eigen::Matrix3d& R) {
 }
 
 Eigen::Vector3d log_so3(const Eigen::Matrix3d& R_in) {
-  const Eigen::Matrix3d R = orthogonality_error(R_in) > kOrthonormalTolerance ? orthonormalize(R_in) : R_in;
+  return log_so3_orthonormal(orthogonality_error(R_in) > kOrthonormalTolerance ? orthonormalize(R_in) : R_in);
+}
+
+Eigen::Vector3d log_so3_orthonormal(const Eigen::Matrix3d& R) {
   // 2 sin(theta) n = vee(R - R^T), 2 cos(theta) = trace(R) - 1; atan2 keeps theta accurate
   // over the whole range [0, pi] (acos loses half the digits near 0 and pi).
   const Eigen::Vector3d s2(R(2, 1) - R(1, 2), R(0, 2) - R(2, 0), R(1, 0) - R(0, 1));

@@ -92,8 +92,13 @@ class Nlgl {
   GuidanceResult step_to_target(const Eigen::Matrix4d& tip_pose, const Eigen::Vector3d& target) const noexcept;
 
   /// Lines 13-19 alone: desired frame toward p_s and the curvature pair of log(X^-1 X^d) / m.
-  static void desired_curvature(const Eigen::Matrix4d& tip_pose, const Eigen::Vector3d& pseudo_target, double step_m,
-                                GuidanceResult& out) noexcept;
+  /// tip_orthonormal: the caller has found the tip's rotation within kTipOrthonormal of SO(3).
+  static void desired_curvature(const Eigen::Matrix4d& tip_pose, const Eigen::Vector3d& pseudo_target, double step_m, GuidanceResult& out,
+                                bool tip_orthonormal = false) noexcept;
+  /// A tip rotation this close to SO(3) (max |R^T R - I|) makes R^T R^d, with R^d built
+  /// orthonormal, pass se3::log_so3's check of 1e-12 by far: |R R^T - I| <= 3 |R^T R - I|, so
+  /// the product's error is at most 9e-14 plus rounding (1e-15).
+  static constexpr double kTipOrthonormal = 1e-14;
 
   const NlglConfig& config() const { return config_; }
   /// The curvature limit saturation-aware guidance uses now [1/m]: max_curvature_per_m times
@@ -108,7 +113,8 @@ class Nlgl {
  private:
   /// Algorithm 1 with a sphere of radius r_m; with a shell about the tip (ReferencePath::begin_shell)
   /// the path's chunks it cannot cross are not visited (the same result to the bit).
-  GuidanceResult step_with_radius(const Eigen::Matrix4d& tip_pose, double r_m, SphereShell* shell = nullptr) const noexcept;
+  GuidanceResult step_with_radius(const Eigen::Matrix4d& tip_pose, double r_m, SphereShell* shell = nullptr,
+                                  bool tip_orthonormal = false) const noexcept;
   static void arc_curvature(const Eigen::Matrix4d& tip_pose, const Eigen::Vector3d& pseudo_target, GuidanceResult& out) noexcept;
   void cross_track_curvature(const Eigen::Matrix4d& tip_pose, GuidanceResult& out) const noexcept;
   Eigen::Vector3d path_curvature_at(double s_m) const noexcept;

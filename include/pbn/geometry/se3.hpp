@@ -29,6 +29,9 @@ Eigen::Matrix3d exp_so3(const Eigen::Vector3d& w);
 /// SO(3) logarithm: theta in [0, pi]. Robust near pi (axis from the symmetric part) and near 0
 /// (series). Input that is slightly non-orthogonal is projected onto SO(3) first.
 Eigen::Vector3d log_so3(const Eigen::Matrix3d& R);
+/// The same for R the caller knows to be orthonormal within kOrthonormalTolerance: log_so3
+/// without its check (the same result, to the bit, for such R).
+Eigen::Vector3d log_so3_orthonormal(const Eigen::Matrix3d& R);
 
 /// SE(3) exponential exp(hat(xi)), closed form.
 Eigen::Matrix4d exp(const Vector6d& xi);
