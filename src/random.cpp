@@ -6,12 +6,14 @@ namespace {
 // The ziggurat's 128 layers of equal area V under exp(-x^2 / 2), the base layer holding the
 // tail beyond R (Marsaglia and Tsang 2000; the constants and the layout are Doornik's ZIGNOR).
 constexpr int kLayers = 128;
+constexpr std::size_t kEdges = 129;  // kLayers + 1 right edges
+static_assert(kEdges == kLayers + 1, "one edge more than layers");
 constexpr double kR = 3.442619855899;
 constexpr double kV = 9.91256303526217e-3;
 
 struct Ziggurat {
-  std::array<double, kLayers + 1> x{};  // right edges: x[0] = V / f(R) (the base's width), x[1] = R, x[128] = 0
-  std::array<double, kLayers> core{};   // x[i + 1] / x[i]: the part of layer i wholly under the curve
+  std::array<double, kEdges> x{};      // right edges: x[0] = V / f(R) (the base's width), x[1] = R, x[128] = 0
+  std::array<double, kLayers> core{};  // x[i + 1] / x[i]: the part of layer i wholly under the curve
   Ziggurat() noexcept {
     double f = std::exp(-0.5 * kR * kR);
     x[0] = kV / f;
