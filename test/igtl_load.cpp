@@ -17,6 +17,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <mutex>
 #include <string>
 #include <thread>
 #include <vector>
@@ -43,9 +44,19 @@ struct ClientResult {
   bool connected = false;
 };
 
+// igtl::Socket::Connect resolves the host with gethostbyname, whose result lives in one static
+// buffer: the client threads connect one at a time (concurrent connects crashed igtl_load with
+// SIGSEGV half a second in, once in a clean-clone run).
+std::mutex connect_mutex;
+
+int connect_once(igtl::ClientSocket& s, int port) {
+  const std::lock_guard<std::mutex> hold(connect_mutex);
+  return s.ConnectToServer("127.0.0.1", port);
+}
+
 void receive(int port, std::atomic<bool>& publishing, ClientResult& r) {
   igtl::ClientSocket::Pointer s = igtl::ClientSocket::New();
-  for (int i = 0; i < 100 && s->ConnectToServer("127.0.0.1", port) != 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  for (int i = 0; i < 100 && connect_once(*s, port) != 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
   r.connected = s->GetConnected();
   if (!r.connected) return;
   r.transform_age_ms.reserve(1u << 16);
