@@ -229,5 +229,84 @@ TEST(Nlgl, TableIIPathFromThePaperStartSteersBackTowardThePath) {
   EXPECT_NEAR(r.cd.norm(), 90.0, 15.0);
 }
 
+// The saturation-aware widening as it was first written: every sphere of the bisection evaluated
+// in full (lines 1-19), from the public pieces. Nlgl::step decides most spheres in the tip frame.
+GuidanceResult widened_in_full(const ReferencePath& path, const NlglConfig& c, double r_max, const Eigen::Matrix4d& X) {
+  const Eigen::Vector3d pT = X.block<3, 1>(0, 3);
+  auto eval = [&](double r) {
+    GuidanceResult out;
+    out.sphere_radius_m = r;
+    const SphereIntersections hits = path.intersect_sphere(pT, r);
+    out.n = hits.n;
+    PathPoint ps;
+    if (hits.n >= 2) {
+      out.which = GuidanceCase::kForwardIntersection, ps = hits.forward;
+    } else if (hits.n == 1 && (pT - path.start()).norm() < (pT - path.end()).norm()) {
+      out.which = GuidanceCase::kSingleIntersection, ps = hits.forward;
+    } else if (hits.n == 1) {
+      out.which = GuidanceCase::kPathEnd, ps = {path.end(), path.length_m(), (path.end() - pT).norm()};
+    } else {
+      out.which = GuidanceCase::kClosestToSphere, ps = path.closest_to_sphere(pT, r);
+    }
+    out.pseudo_target_s_m = ps.s_m;
+    Nlgl::desired_curvature(X, ps.point, c.step_m, out);
+    return out;
+  };
+  const double kmax = c.max_curvature_per_m;
+  GuidanceResult out = eval(c.sphere_radius_m);
+  if (!(out.valid && out.cd.norm() > kmax)) return out;
+  GuidanceResult hi = eval(r_max);
+  if (hi.valid && hi.cd.norm() <= kmax) {
+    double a = c.sphere_radius_m, b = r_max;
+    for (int i = 0; i < 8 && b - a > 1e-5; ++i) {
+      const double mid = 0.5 * (a + b);
+      const GuidanceResult g = eval(mid);
+      if (g.valid && g.cd.norm() <= kmax)
+        hi = g, b = mid;
+      else
+        a = mid;
+    }
+  }
+  if (hi.valid) out = hi;
+  if (out.cd.norm() > kmax) out.cd *= kmax / out.cd.norm(), out.limited = true;
+  return out;
+}
+
+TEST(Nlgl, TheWideningDecidesItsSpheresInTheTipFrameAndChoosesTheRadiusFullEvaluationsChoose) {
+  // Tips scattered about the Table II path in every direction, limits from tight to loose: the
+  // widened result must be the full evaluations' to the bit (radius, case, p_s, c^d).
+  const ReferencePath path = paper::table2_path();
+  std::mt19937_64 rng(14);
+  std::uniform_real_distribution<double> U(0.0, 1.0);
+  int widened = 0, bisected = 0;
+  for (const double kmax : {8.0, 20.0, 45.0, 72.0, 150.0}) {
+    NlglConfig c{5e-3, 5e-3};
+    c.max_curvature_per_m = kmax;
+    c.sphere_radius_max_m = 0.04;
+    Nlgl g;
+    g.configure(c, &path);
+    for (int k = 0; k < 1500; ++k) {
+      const double s = U(rng) * path.length_m();
+      const Eigen::Vector3d p = path.at(s) + 0.012 * U(rng) * test::random_unit(rng);
+      const Eigen::Vector3d ahead = (path.at(std::min(path.length_m(), s + 1e-3)) - path.at(std::max(0.0, s - 1e-3))).normalized();
+      // Mostly along the path, some across it, a few backwards.
+      const Eigen::Vector3d T = k % 5 == 0 ? test::random_unit(rng) : (ahead + 0.4 * test::random_unit(rng)).normalized();
+      const Eigen::Matrix4d X = ptf::make_pose(p, T, test::random_unit(rng));
+      const GuidanceResult want = widened_in_full(path, c, 0.04, X), got = g.step(X);
+      ASSERT_EQ(got.sphere_radius_m, want.sphere_radius_m) << "kmax " << kmax << " tip " << k;
+      ASSERT_EQ(got.which, want.which);
+      ASSERT_EQ(got.n, want.n);
+      ASSERT_EQ(got.valid, want.valid);
+      ASSERT_EQ(got.limited, want.limited);
+      ASSERT_EQ(got.pseudo_target_s_m, want.pseudo_target_s_m);
+      ASSERT_EQ(got.cd, want.cd);
+      widened += got.sphere_radius_m != 5e-3;
+      bisected += got.sphere_radius_m != 5e-3 && got.sphere_radius_m != 0.04;
+    }
+  }
+  EXPECT_GT(widened, 5000);  // the comparison covered the widening, not just the first sphere
+  EXPECT_GT(bisected, 1000);
+}
+
 }  // namespace
 }  // namespace pbn

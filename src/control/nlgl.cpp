@@ -180,56 +180,110 @@ GuidanceResult Nlgl::step(const Eigen::Matrix4d& X) const noexcept {
   // chunks of the path none of them can cross are left out once, and more as the bracket narrows.
   SphereShell* shell = kmax_per_m_ > 0.0 && path_->begin_shell(X.block<3, 1>(0, 3), r_m_, r_max_m_, shell_) ? &shell_ : nullptr;
   // The widening evaluates lines 13-19 up to ten times from one tip: its rotation is checked once.
-  const bool ortho = shell != nullptr && se3::orthogonality_error(X.topLeftCorner<3, 3>()) <= kTipOrthonormal;
+  const Eigen::Matrix3d R = X.topLeftCorner<3, 3>();
+  const bool ortho = shell != nullptr && se3::orthogonality_error(R) <= kTipOrthonormal;
   GuidanceResult out = step_with_radius(X, r_m_, shell, ortho);
   if (kmax_per_m_ > 0.0 && out.valid && out.cd.norm() > kmax_per_m_) {
     // The smallest sphere (between r and r_max) whose demand fits the authority, by bisection.
-    GuidanceResult hi = step_with_radius(X, r_max_m_, shell, ortho);
-    if (hi.valid && hi.cd.norm() <= kmax_per_m_) {
-      double a = r_m_, b = r_max_m_;
+    // Only the decisions are needed on the way; lines 13-19 run in full for the radius chosen.
+    // A right-handed orthonormal tip frame lets fits_limit() decide in the tip frame.
+    const Eigen::Matrix3d Rt = R.transpose();
+    const Eigen::Matrix3d* tip_Rt = ortho && R.col(0).dot(R.col(1).cross(R.col(2))) > 0.0 ? &Rt : nullptr;
+    const Eigen::Vector3d pT = X.block<3, 1>(0, 3);
+    Located best = locate(pT, r_max_m_, shell);
+    double b = r_max_m_;
+    const Fit at_max = fits_limit(X, tip_Rt, ortho, r_max_m_, best);
+    if (at_max == Fit::kFits) {
+      double a = r_m_;
       for (int i = 0; i < 8 && b - a > 1e-5; ++i) {  // radius to (r_max - r) / 256
         const double mid = 0.5 * (a + b);
         if (shell != nullptr) path_->narrow_shell(a, b, shell_);
-        const GuidanceResult g = step_with_radius(X, mid, shell, ortho);
-        if (g.valid && g.cd.norm() <= kmax_per_m_)
-          hi = g, b = mid;
+        const Located g = locate(pT, mid, shell);
+        if (fits_limit(X, tip_Rt, ortho, mid, g) == Fit::kFits)
+          best = g, b = mid;
         else
           a = mid;
       }
     }
-    out = hi.valid ? hi : out;
+    if (at_max != Fit::kInvalid) out = finish(X, b, best, ortho);
     limit(out);
   }
   return out;
 }
 
 GuidanceResult Nlgl::step_with_radius(const Eigen::Matrix4d& X, double r, SphereShell* shell, bool tip_orthonormal) const noexcept {
-  GuidanceResult out;
-  out.sphere_radius_m = r;
-  if (path_ == nullptr) return out;
-  const Eigen::Vector3d pT = X.block<3, 1>(0, 3);
+  if (path_ == nullptr) {
+    GuidanceResult out;
+    out.sphere_radius_m = r;
+    return out;
+  }
+  return finish(X, r, locate(X.block<3, 1>(0, 3), r, shell), tip_orthonormal);
+}
+
+Nlgl::Located Nlgl::locate(const Eigen::Vector3d& pT, double r, SphereShell* shell) const noexcept {
+  Located at;
   const SphereIntersections hits = shell != nullptr ? path_->intersect_sphere(*shell, r) : path_->intersect_sphere(pT, r);  // line 1
-  out.n = hits.n;
-  PathPoint ps;
+  at.n = hits.n;
   if (hits.n >= 2) {  // line 2-3
-    out.which = GuidanceCase::kForwardIntersection;
-    ps = hits.forward;
+    at.which = GuidanceCase::kForwardIntersection;
+    at.ps = hits.forward;
   } else if (hits.n == 1) {  // lines 4-9
     if ((pT - path_->start()).norm() < (pT - path_->end()).norm()) {
-      out.which = GuidanceCase::kSingleIntersection;
-      ps = hits.forward;
+      at.which = GuidanceCase::kSingleIntersection;
+      at.ps = hits.forward;
     } else {
-      out.which = GuidanceCase::kPathEnd;
-      ps = {path_->end(), path_->length_m(), (path_->end() - pT).norm()};
+      at.which = GuidanceCase::kPathEnd;
+      at.ps = {path_->end(), path_->length_m(), (path_->end() - pT).norm()};
     }
   } else {  // lines 10-11
-    out.which = GuidanceCase::kClosestToSphere;
-    ps = path_->closest_to_sphere(pT, r);
+    at.which = GuidanceCase::kClosestToSphere;
+    at.ps = path_->closest_to_sphere(pT, r);
   }
-  out.pseudo_target_s_m = ps.s_m;
-  desired_curvature(X, ps.point, config_.step_m, out, tip_orthonormal);  // lines 13-19
-  if (config_.law == GuidanceLaw::kArc && out.valid) arc_curvature(X, ps.point, out);
+  return at;
+}
+
+GuidanceResult Nlgl::finish(const Eigen::Matrix4d& X, double r, const Located& at, bool tip_orthonormal) const noexcept {
+  GuidanceResult out;
+  out.sphere_radius_m = r;
+  out.n = at.n;
+  out.which = at.which;
+  out.pseudo_target_s_m = at.ps.s_m;
+  desired_curvature(X, at.ps.point, config_.step_m, out, tip_orthonormal);  // lines 13-19
+  if (config_.law == GuidanceLaw::kArc && out.valid) arc_curvature(X, at.ps.point, out);
   return out;
+}
+
+Nlgl::Fit Nlgl::fits_limit(const Eigen::Matrix4d& X, const Eigen::Matrix3d* tip_Rt, bool ortho, double r,
+                           const Located& at) const noexcept {
+  const double kmax = kmax_per_m_;
+  if (tip_Rt != nullptr && config_.law == GuidanceLaw::kTwist) {
+    // Lines 13-19 in the tip frame: with u = R^T (p_s - p_T) / |p_s - p_T| and rho = |(u_x, u_y)|,
+    // R^T R^d = [u, (-u_y, u_x, 0) / rho, (-u_z u_x / rho, -u_z u_y / rho, rho)] (R^T (a x b) =
+    // R^T a x R^T b for a rotation), so vee(R^T R^d - (R^T R^d)^T) = 2 sin(theta) n =
+    // (u_z u_y / rho, -u_z (1 + u_x / rho), u_y (1 + 1 / rho)), 2 cos(theta) + 1 = u_x (1 + 1 / rho) + rho,
+    // and |c^d| = theta / (2 sin theta) |(s_y, s_z)| / m. It differs from lines 13-19 by rounding
+    // amplified at most 1/rho (1e3 here); within kDecide of the limit, or with the frame near
+    // line 14's degenerate case or theta near pi, lines 13-19 decide.
+    constexpr double kDecide = 1e-6;  // relative to the limit
+    const Eigen::Vector3d d = at.ps.point - X.block<3, 1>(0, 3);
+    const double dist = d.norm();
+    if (dist > 1e-9 && std::isfinite(dist)) {
+      const Eigen::Vector3d u = (*tip_Rt * d) / dist;
+      const double rho = std::sqrt(u.x() * u.x() + u.y() * u.y());
+      const double cos_t = rho > 1e-3 ? 0.5 * (u.x() * (1.0 + 1.0 / rho) + rho - 1.0) : -1.0;
+      if (cos_t > -0.4) {
+        const double sx = u.z() * u.y() / rho, sy = -u.z() * (1.0 + u.x() / rho), sz = u.y() * (1.0 + 1.0 / rho);
+        const double syz = std::sqrt(sy * sy + sz * sz), sin_t = 0.5 * std::sqrt(sx * sx + syz * syz);
+        const double k = sin_t > 1e-8 ? 0.5 * std::atan2(sin_t, cos_t) / sin_t : 0.5;
+        const double c = k * syz / config_.step_m, margin = kDecide * kmax;
+        if (c < kmax - margin) return Fit::kFits;
+        if (c > kmax + margin) return Fit::kExceeds;
+      }
+    }
+  }
+  const GuidanceResult g = finish(X, r, at, ortho);
+  if (!g.valid) return Fit::kInvalid;
+  return g.cd.norm() <= kmax ? Fit::kFits : Fit::kExceeds;
 }
 
 GuidanceResult Nlgl::step_to_target(const Eigen::Matrix4d& X, const Eigen::Vector3d& target) const noexcept {

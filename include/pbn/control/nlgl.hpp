@@ -115,6 +115,22 @@ class Nlgl {
   /// the path's chunks it cannot cross are not visited (the same result to the bit).
   GuidanceResult step_with_radius(const Eigen::Matrix4d& tip_pose, double r_m, SphereShell* shell = nullptr,
                                   bool tip_orthonormal = false) const noexcept;
+  /// Lines 1-11 alone: the case, the intersection count and p_s for a sphere of radius r_m.
+  struct Located {
+    GuidanceCase which = GuidanceCase::kClosestToSphere;
+    int n = 0;
+    PathPoint ps;
+  };
+  Located locate(const Eigen::Vector3d& tip_m, double r_m, SphereShell* shell) const noexcept;
+  /// Lines 13-19 (and the arc law) toward a located p_s: step_with_radius's result.
+  GuidanceResult finish(const Eigen::Matrix4d& tip_pose, double r_m, const Located& at, bool tip_orthonormal) const noexcept;
+  /// Whether the widening's sphere of radius r_m, located at `at`, asks for no more than the
+  /// limit: the valid result of lines 13-19 with |c^d| <= kmax. Decided from |c^d| in the tip
+  /// frame where that is clear of the limit (tip_Rt: the transposed tip rotation, orthonormal and
+  /// right-handed, or null), else from finish() itself; either way the answer finish() gives.
+  enum class Fit { kInvalid, kFits, kExceeds };
+  Fit fits_limit(const Eigen::Matrix4d& tip_pose, const Eigen::Matrix3d* tip_Rt, bool tip_orthonormal, double r_m,
+                 const Located& at) const noexcept;
   static void arc_curvature(const Eigen::Matrix4d& tip_pose, const Eigen::Vector3d& pseudo_target, GuidanceResult& out) noexcept;
   void cross_track_curvature(const Eigen::Matrix4d& tip_pose, GuidanceResult& out) const noexcept;
   Eigen::Vector3d path_curvature_at(double s_m) const noexcept;
