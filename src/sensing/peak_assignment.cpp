@@ -153,6 +153,7 @@ SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& 
     // entering new tissue: a step tracking cannot follow) and is uncertain (the model's) gets a
     // wider window, and its grating is matched in the second pass, to the peaks the others left.
     std::array<double, kN> wide{};  // each grating's wide window (0: none), by position in ord
+    bool any_wide = false;
     if (predicted != nullptr)
       for (int k = 0; k < n_gratings_; ++k) {
         const int f = ord[k] >> 8, g = ord[k] & 0xFF;
@@ -160,17 +161,24 @@ SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& 
         if (!std::isfinite(p)) continue;
         const double u = uncertainty != nullptr ? (*uncertainty)[f][c][g] : 0.0;
         const bool jumped = std::abs(p - pr[k]) > 0.5 * win;
-        if (std::isfinite(u) && ((u > 0.0 && jumped) || u < 0.0)) wide[k] = win + std::abs(u);
+        if (std::isfinite(u) && ((u > 0.0 && jumped) || u < 0.0)) wide[k] = win + std::abs(u), any_wide = true;
         pr[k] = p;
       }
     for (int a = 1; a < n_gratings_; ++a)
       for (int b = a; b > 0 && pr[b - 1] > pr[b]; --b)
         std::swap(ord[b - 1], ord[b]), std::swap(pr[b - 1], pr[b]), std::swap(wide[b - 1], wide[b]);
-    std::array<int, kN> sure;   // indices into ord of the gratings of the first pass, in order
-    std::array<double, kN> ps;  // their predictions, contiguous for the merge
-    int m = 0;
-    for (int k = 0; k < n_gratings_; ++k)
-      if (wide[k] == 0.0) ps[m] = pr[k], sure[m++] = k;
+    // The first pass's gratings: all of them in order (ps is pr), or, with wide windows, the
+    // others (sure[] maps their positions back into ord).
+    std::array<int, kN> sure;        // indices into ord of the gratings of the first pass, in order
+    std::array<double, kN> ps_wide;  // their predictions, contiguous for the merge
+    const double* ps = pr.data();
+    int m = n_gratings_;
+    if (any_wide) {
+      m = 0;
+      for (int k = 0; k < n_gratings_; ++k)
+        if (wide[k] == 0.0) ps_wide[m] = pr[k], sure[m++] = k;
+      ps = ps_wide.data();
+    }
 
     // First pass: a merge of the sorted peaks with the sorted predictions, each peak to its
     // nearest grating within the window, order kept where two peaks want one grating.
@@ -179,6 +187,7 @@ SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& 
     std::array<std::uint8_t, kN> claimed{};              // by position in sure[] (first pass), then by k
     std::array<std::uint8_t, kMaxPeaksPerChannel> ok{};  // finite, positive, distinct, in band
     double prev = -1.0;
+    int n_ok = 0;
     int j = 0;  // merge pointer into sure
     for (int i = 0; i < n; ++i) {
       const double nm = peaks[i];
@@ -200,6 +209,7 @@ SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& 
         continue;
       }
       ok[static_cast<std::size_t>(i)] = 1;
+      ++n_ok;
       if (m == 0) continue;
       auto P = [&](int t) { return ps[t]; };
       while (j + 1 < m && std::abs(P(j + 1) - nm) <= std::abs(P(j) - nm)) ++j;
@@ -229,37 +239,46 @@ SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& 
         best_d[j] = d, best_nm[j] = nm, best_i[j] = i;
       }
     }
-    // Back from positions in sure[] to grating indices.
-    std::array<std::uint8_t, kN> have{};
-    std::array<double, kN> nm_of;
-    std::array<std::uint8_t, kMaxPeaksPerChannel> used{};
-    for (int t = 0; t < m; ++t)
-      if (claimed[t]) have[sure[t]] = 1, nm_of[sure[t]] = best_nm[t], used[static_cast<std::size_t>(best_i[t])] = 1;
+    // By grating position in ord: whether it has a peak, and which. Without wide windows the
+    // first pass's arrays are that already.
+    const std::uint8_t* have = claimed.data();
+    const double* nm_of = best_nm.data();
+    std::array<std::uint8_t, kN> have_wide{};
+    std::array<double, kN> nm_wide;
+    if (any_wide) {
+      // Back from positions in sure[] to grating indices.
+      std::array<std::uint8_t, kMaxPeaksPerChannel> used{};
+      for (int t = 0; t < m; ++t)
+        if (claimed[t]) have_wide[sure[t]] = 1, nm_wide[sure[t]] = best_nm[t], used[static_cast<std::size_t>(best_i[t])] = 1;
 
-    // Second pass: each wide-window grating takes a peak left over, the nearest pairs (distance
-    // over window) first.
-    int n_cand = 0;
-    for (int k = 0; k < n_gratings_; ++k) {
-      if (wide[k] == 0.0) continue;
-      for (int i = 0; i < n; ++i) {
-        if (!ok[static_cast<std::size_t>(i)] || used[static_cast<std::size_t>(i)]) continue;
-        const double d = std::abs(pr[k] - peaks[i]);
-        if (d < wide[k] && n_cand < kMaxCandidates)
-          cand_[static_cast<std::size_t>(n_cand++)] = {d / wide[k], static_cast<std::uint16_t>(k), static_cast<std::uint16_t>(i)};
+      // Second pass: each wide-window grating takes a peak left over, the nearest pairs (distance
+      // over window) first.
+      int n_cand = 0;
+      for (int k = 0; k < n_gratings_; ++k) {
+        if (wide[k] == 0.0) continue;
+        for (int i = 0; i < n; ++i) {
+          if (!ok[static_cast<std::size_t>(i)] || used[static_cast<std::size_t>(i)]) continue;
+          const double d = std::abs(pr[k] - peaks[i]);
+          if (d < wide[k] && n_cand < kMaxCandidates)
+            cand_[static_cast<std::size_t>(n_cand++)] = {d / wide[k], static_cast<std::uint16_t>(k), static_cast<std::uint16_t>(i)};
+        }
       }
-    }
-    std::sort(cand_.begin(), cand_.begin() + n_cand, [](const Candidate& a, const Candidate& b) {
-      return a.cost < b.cost || (a.cost == b.cost && (a.grating < b.grating || (a.grating == b.grating && a.peak < b.peak)));
-    });
-    for (int t = 0; t < n_cand; ++t) {
-      const Candidate& cd = cand_[static_cast<std::size_t>(t)];
-      if (have[cd.grating] || used[cd.peak]) continue;
-      have[cd.grating] = used[cd.peak] = 1;
-      nm_of[cd.grating] = peaks[cd.peak];
+      std::sort(cand_.begin(), cand_.begin() + n_cand, [](const Candidate& a, const Candidate& b) {
+        return a.cost < b.cost || (a.cost == b.cost && (a.grating < b.grating || (a.grating == b.grating && a.peak < b.peak)));
+      });
+      for (int t = 0; t < n_cand; ++t) {
+        const Candidate& cd = cand_[static_cast<std::size_t>(t)];
+        if (have_wide[cd.grating] || used[cd.peak]) continue;
+        have_wide[cd.grating] = used[cd.peak] = 1;
+        nm_wide[cd.grating] = peaks[cd.peak];
+      }
+      have = have_wide.data();
+      nm_of = nm_wide.data();
     }
 
-    for (int i = 0; i < n; ++i)
-      if (ok[static_cast<std::size_t>(i)] && !used[static_cast<std::size_t>(i)]) ++q.unassigned;
+    // Every peak is held by at most one grating (a conflict moves or drops one), so the usable
+    // peaks no grating took are the usable ones less the gratings assigned.
+    int assigned = 0;
     for (int k = 0; k < n_gratings_; ++k) {
       if (!have[k]) {
         ++q.missing;
@@ -269,8 +288,10 @@ SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& 
       out.nm[f][c][g] = nm_of[k];
       out.valid[f][c][g] = 1;
       pr[k] = nm_of[k];
-      ++q.assigned;
+      ++assigned;
     }
+    q.assigned += assigned;
+    q.unassigned += n_ok - assigned;
   }
   return q;
 }
