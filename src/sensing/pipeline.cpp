@@ -48,9 +48,17 @@ void SensingPipeline::reset() noexcept {
 ptf::Curvature SensingPipeline::predicted_curvature(double s, ptf::Curvature* unmeasured) const noexcept {
   // The model read as the grating reads: at its centre, or averaged over its length.
   ptf::Curvature k = ptf::Curvature::Zero();
-  const int kPoints = cfg_.grating_reads_mean ? 5 : 1;
+  if (!cfg_.grating_reads_mean) {  // one point: the loop below with kPoints = 1 (x / 1 is x)
+    if (s < 0.0) return k;
+    ptf::Curvature ki = ptf::Curvature::Zero();
+    if (memory_.measured(s, ki)) return k += ki;
+    if (!(cfg_.lead_out_from_steering && steered_.at(s, ki))) ki = memory_.at(s);
+    if (unmeasured != nullptr) *unmeasured += ki;
+    return k += ki;
+  }
+  const int kPoints = 5;
   for (int i = 0; i < kPoints; ++i) {
-    const double si = s + (kPoints > 1 ? cfg_.grating_length_m * ((i + 0.5) / kPoints - 0.5) : 0.0);
+    const double si = s + cfg_.grating_length_m * ((i + 0.5) / kPoints - 0.5);
     if (si < 0.0) continue;  // outside the tissue: straight
     ptf::Curvature ki = ptf::Curvature::Zero();
     if (memory_.measured(si, ki)) {
