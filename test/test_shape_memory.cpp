@@ -80,6 +80,41 @@ TEST(ShapeMemory, IntegrationEqualsSteppingEveryCellWithTheCacheWarmOrCold) {
   EXPECT_LT(test::max_abs_diff(m.integrate(Eigen::Matrix4d::Identity(), tip), reference(tip)), 1e-12);
 }
 
+TEST(ShapeMemory, AnIntegrationResumedAfterTheUnchangedBlocksIsAColdOnesToTheBit) {
+  // One memory integrated after every update (it resumes after the leading blocks no update
+  // touched since), against a memory given the same updates and integrated once, cold: an
+  // insertion with gaps, the sets behind the tip re-measuring, tips short of the deepest
+  // measurement, and a second entry pose now and then.
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(-8.0, 8.0), unit(0.0, 1.0);
+  struct Update {
+    double s;
+    ptf::Curvature z;
+  };
+  std::vector<Update> updates;
+  ShapeMemory warm;
+  warm.configure(0.25e-3, 0.2, 0.0);
+  const Eigen::Matrix4d entry_a = Eigen::Matrix4d::Identity();
+  const Eigen::Matrix4d entry_b = ptf::make_pose({0.01, -0.02, 0.003}, {0.1, 0.2, 1.0}, {1.0, 0.0, 0.0});
+  double depth = 0.0;
+  for (int k = 0; k < 600; ++k) {
+    depth += 0.15e-3 * unit(rng);
+    const double s = unit(rng) < 0.3 ? depth * unit(rng) : depth;  // mostly the tip set, some sets behind
+    if (unit(rng) < 0.97) {                                        // some samples lost: gaps
+      const Update up{s, {u(rng), u(rng)}};
+      updates.push_back(up);
+      warm.update(up.s, up.z, 0.1, 0.0);
+    }
+    const Eigen::Matrix4d& entry = k % 17 == 0 ? entry_b : entry_a;
+    const double tip = unit(rng) < 0.2 ? depth * unit(rng) : depth + 5e-3;
+    ShapeMemory cold;
+    cold.configure(0.25e-3, 0.2, 0.0);
+    for (const Update& up : updates) cold.update(up.s, up.z, 0.1, 0.0);
+    const Eigen::Matrix4d want = cold.integrate(entry, tip), got = warm.integrate(entry, tip);
+    ASSERT_TRUE(got == want) << "update " << k << ": differs by " << test::max_abs_diff(got, want);
+  }
+}
+
 TEST(ShapeMemory, OutOfRangeOrInvalidMeasurementsAreIgnored) {
   ShapeMemory m;
   m.configure(0.25e-3, 0.1, 0.0);

@@ -23,6 +23,8 @@ void ShapeMemory::configure(double cell_m, double length_m, double process_noise
   block_dirty_from_.assign(nb, 0);
   cell_frame_.resize(nb * kBlock);
   block_seen_.assign(nb, 0);
+  prefix_R_.assign(nb + 1, Eigen::Matrix3d::Identity());
+  prefix_p_.assign(nb + 1, Eigen::Vector3d::Zero());
   reset();
 }
 
@@ -32,6 +34,7 @@ void ShapeMemory::reset() noexcept {
   std::fill(seen_.begin(), seen_.end(), 0);
   std::fill(block_dirty_from_.begin(), block_dirty_from_.end(), 0);
   std::fill(block_seen_.begin(), block_seen_.end(), 0);
+  prefix_blocks_ = 0;
   deepest_m_ = -1.0;
 }
 
@@ -54,6 +57,7 @@ void ShapeMemory::update(double s, const ptf::Curvature& z, double R, double t) 
   t_[k] = t;
   std::uint8_t& from = block_dirty_from_[k / kBlock];
   from = std::min(from, static_cast<std::uint8_t>(k % kBlock));
+  prefix_blocks_ = std::min(prefix_blocks_, static_cast<int>(k / kBlock));
   deepest_m_ = std::max(deepest_m_, s);
 }
 
@@ -109,6 +113,15 @@ Eigen::Matrix4d ShapeMemory::integrate(const Eigen::Matrix4d& entry, double tip_
   Eigen::Vector3d p = entry.topRightCorner<3, 1>();
   ptf::Curvature c = ptf::Curvature::Zero();
   int i = 0;
+  // Resume after the leading whole blocks integrated before from the same entry pose.
+  if (!(entry == prefix_entry_)) prefix_entry_ = entry, prefix_blocks_ = 0;
+  const int resume = std::min(prefix_blocks_, n_full / kBlock);
+  if (resume > 0) {
+    R = prefix_R_[static_cast<std::size_t>(resume)];
+    p = prefix_p_[static_cast<std::size_t>(resume)];
+    c = x_[static_cast<std::size_t>(resume * kBlock - 1)];
+    i = resume * kBlock;
+  }
   while (i < n_full) {
     const int b = i / kBlock;
     const bool whole = i % kBlock == 0 && i + kBlock <= n_full && block_seen_[static_cast<std::size_t>(b)] == kBlock;
@@ -118,6 +131,11 @@ Eigen::Matrix4d ShapeMemory::integrate(const Eigen::Matrix4d& entry, double tip_
       R = R * block_R_[static_cast<std::size_t>(b)];
       c = x_[static_cast<std::size_t>(i + kBlock - 1)];
       i += kBlock;
+      if (b == prefix_blocks_) {  // still whole from the entry on: keep the pose after it
+        prefix_R_[static_cast<std::size_t>(b + 1)] = R;
+        prefix_p_[static_cast<std::size_t>(b + 1)] = p;
+        prefix_blocks_ = b + 1;
+      }
       continue;
     }
     ptf::Frame F{R.col(0), R.col(1), R.col(2), p};

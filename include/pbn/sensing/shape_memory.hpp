@@ -100,6 +100,13 @@ class ShapeMemory {
   mutable std::vector<Eigen::Vector3d> block_p_;
   mutable std::vector<std::uint8_t> block_dirty_from_;  ///< the block's first cell changed since its refresh (kBlock: none)
   mutable std::vector<ptf::Frame> cell_frame_;          ///< the frame after each cell, in its block's entry frame
+  // The pose at the start of block j, integrated from prefix_entry_ over the whole blocks before
+  // it, for j <= prefix_blocks_: the same values the loop computes (it resumes from them). An
+  // update in block b keeps the prefixes up to block b.
+  mutable std::vector<Eigen::Matrix3d> prefix_R_;
+  mutable std::vector<Eigen::Vector3d> prefix_p_;
+  mutable Eigen::Matrix4d prefix_entry_ = Eigen::Matrix4d::Identity();
+  mutable int prefix_blocks_ = 0;
   double q_ = 0.0;
   std::vector<ptf::Curvature> x_;
   std::vector<double> P_;
