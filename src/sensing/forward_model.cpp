@@ -77,8 +77,11 @@ void FbgForwardModel::sample(const ShapeFunction& shape, const Offsets& depth, I
       std::poisson_distribution<int> extra(noise_.spurious_per_channel);
       for (int e = extra(rng_); e > 0; --e) out.add_peak(c, lo + (hi - lo) * rng_.uniform());
     }
+    // Ascending, as interrogators report them. The bands are pushed in order, so the peaks are
+    // sorted already unless a spurious one or a strain beyond a neighbour's band came in.
     auto& p = out.peaks_nm[static_cast<std::size_t>(c)];
-    std::sort(p.begin(), p.begin() + out.peak_count[static_cast<std::size_t>(c)]);
+    const auto end = p.begin() + out.peak_count[static_cast<std::size_t>(c)];
+    if (!std::is_sorted(p.begin(), end)) std::sort(p.begin(), end);
   }
 }
 
