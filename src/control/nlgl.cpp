@@ -274,10 +274,17 @@ Nlgl::Fit Nlgl::fits_limit(const Eigen::Matrix4d& X, const Eigen::Matrix3d* tip_
       if (cos_t > -0.4) {
         const double sx = u.z() * u.y() / rho, sy = -u.z() * (1.0 + u.x() / rho), sz = u.y() * (1.0 + 1.0 / rho);
         const double syz = std::sqrt(sy * sy + sz * sz), sin_t = 0.5 * std::sqrt(sx * sx + syz * syz);
-        const double k = sin_t > 1e-8 ? 0.5 * std::atan2(sin_t, cos_t) / sin_t : 0.5;
-        const double c = k * syz / config_.step_m, margin = kDecide * kmax;
-        if (c < kmax - margin) return Fit::kFits;
-        if (c > kmax + margin) return Fit::kExceeds;
+        // |c^d| = c0 theta / sin(theta). Below pi/2, 3 / (2 + cos) < theta / sin < cos^(-1/3)
+        // (the Cusa-Huygens and Mitrinovic-Adamovic inequalities) decide most spheres without
+        // the arctangent; the bracket is about theta^4 / 180 wide.
+        const double c0 = 0.5 * syz / config_.step_m, lo = kmax * (1.0 - kDecide), hi = kmax * (1.0 + kDecide);
+        if (cos_t > 0.0) {
+          if (c0 * c0 * c0 < lo * lo * lo * cos_t) return Fit::kFits;
+          if (3.0 * c0 > hi * (2.0 + cos_t)) return Fit::kExceeds;
+        }
+        const double c = sin_t > 1e-8 ? c0 * std::atan2(sin_t, cos_t) / sin_t : c0;
+        if (c < lo) return Fit::kFits;
+        if (c > hi) return Fit::kExceeds;
       }
     }
   }
