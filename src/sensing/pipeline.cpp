@@ -91,13 +91,21 @@ const ShapeEstimate& SensingPipeline::update(const InterrogatorSample& sample, c
       for (int g = 0; g < cfg_.gratings; ++g) {
         const double s = depth(f) - cfg_.set_distance_from_tip_m(cfg_.set_of_grating(g));
         ptf::Curvature k_unmeasured = ptf::Curvature::Zero();  // the part only the model (or a held value) predicts
-        const Eigen::Vector2d kf = R.transpose() * predicted_curvature(s, &k_unmeasured);  // needle frame -> fiber frame
+        // Where a one-point grating's three positions are all measured (the common case), the
+        // memory's cells are what predicted_curvature() returns (0 + x), without its calls.
+        ptf::Curvature m_at = ptf::Curvature::Zero(), m_before = m_at, m_after = m_at;
+        const bool measured = !cfg_.grating_reads_mean && memory_.measured(s, m_at) &&
+                              (w <= 0.0 || (memory_.measured(s - w, m_before) && memory_.measured(s + w, m_after)));
+        auto predicted = [&](double si, const ptf::Curvature& m, ptf::Curvature* unmeasured) -> ptf::Curvature {
+          return measured ? ptf::Curvature(ptf::Curvature::Zero() + m) : predicted_curvature(si, unmeasured);
+        };
+        const Eigen::Vector2d kf = R.transpose() * predicted(s, m_at, &k_unmeasured);  // needle frame -> fiber frame
         const Eigen::Vector2d kf_unmeasured = R.transpose() * k_unmeasured;
         // A curvature step within the registration tolerance of the grating: the step may really
         // lie on either side of it, so either side's wavelength is a prediction.
         Eigen::Vector2d kf_before = kf, kf_after = kf;
         if (w > 0.0)
-          kf_before = R.transpose() * predicted_curvature(s - w, nullptr), kf_after = R.transpose() * predicted_curvature(s + w, nullptr);
+          kf_before = R.transpose() * predicted(s - w, m_before, nullptr), kf_after = R.transpose() * predicted(s + w, m_after, nullptr);
         const bool step_near = kf_before != kf || kf_after != kf;  // else either side predicts what kf does
         // The set's common-mode strain (temperature, axial load) from its last fit: eps0 of eq. (17).
         const CurvatureFit& last = fits_[static_cast<std::size_t>(f)][static_cast<std::size_t>(cfg_.set_of_grating(g))];
