@@ -132,8 +132,9 @@ Eigen::Matrix4d ShapeMemory::integrate(const Eigen::Matrix4d& entry, double tip_
       c = x_[static_cast<std::size_t>(i + kBlock - 1)];
       i += kBlock;
       if (b == prefix_blocks_) {  // still whole from the entry on: keep the pose after it
-        prefix_R_[static_cast<std::size_t>(b + 1)] = R;
-        prefix_p_[static_cast<std::size_t>(b + 1)] = p;
+        const auto next = static_cast<std::size_t>(b) + 1;
+        prefix_R_[next] = R;
+        prefix_p_[next] = p;
         prefix_blocks_ = b + 1;
       }
       continue;
