@@ -121,7 +121,7 @@ BENCHMARK(BM_OffsetQpNlopt);
 
 // One guidance update (Algorithm 1 on the Table II path from a tip near it) plus one observer,
 // control-law and allocation iteration (eq. 7-13). Argument 0: Algorithm 1 exactly; 1: with the
-// saturation-aware widening (the default), which may evaluate Algorithm 1 up to 10 times.
+// saturation-aware widening (the default), which may intersect up to 10 spheres with the path.
 void BM_ControllerStep(benchmark::State& state) {
   const ReferencePath path = paper::table2_path();
   Controller ctl;

@@ -179,7 +179,8 @@ GuidanceResult Nlgl::step(const Eigen::Matrix4d& X) const noexcept {
   // Saturation-aware, every sphere of the step is about the tip with a radius in [r, r_max]: the
   // chunks of the path none of them can cross are left out once, and more as the bracket narrows.
   SphereShell* shell = kmax_per_m_ > 0.0 && path_->begin_shell(X.block<3, 1>(0, 3), r_m_, r_max_m_, shell_) ? &shell_ : nullptr;
-  // The widening evaluates lines 13-19 up to ten times from one tip: its rotation is checked once.
+  // The widening intersects up to ten spheres about one tip and may run lines 13-19 for several
+  // (r, the radius chosen, any sphere near the limit): the tip's rotation is checked once.
   const Eigen::Matrix3d R = X.topLeftCorner<3, 3>();
   const bool ortho = shell != nullptr && se3::orthogonality_error(R) <= kTipOrthonormal;
   GuidanceResult out = step_with_radius(X, r_m_, shell, ortho);
