@@ -16,6 +16,7 @@ pbn_add_library(core
     paper.cpp
     random.cpp
     json_writer.cpp
+    number_format.cpp
     error_statistics.cpp
   PUBLIC_DEPS Eigen3::Eigen
   PRIVATE_DEPS NLopt::nlopt)

@@ -4,6 +4,8 @@
 #include <cstdio>
 #include <stdexcept>
 
+#include "pbn/number_format.hpp"
+
 namespace pbn {
 
 std::string json_escape(std::string_view s) {
@@ -83,23 +85,25 @@ JsonWriter& JsonWriter::end_array() {
   return *this;
 }
 
-JsonWriter& JsonWriter::real(const char* key, double v, const char* conversion, int precision) {
+JsonWriter& JsonWriter::number(const char* key, double v, int digits) {
   value_prefix(key);
-  if (!std::isfinite(v)) {
+  if (std::isfinite(v))
+    append_general(out_, v, digits);
+  else
     out_ += "null";
-    return *this;
-  }
-  char b[400];  // %.*f of 1e308 with a few decimals fits
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wformat-nonliteral"
-  std::snprintf(b, sizeof b, conversion, precision, v);
-#pragma GCC diagnostic pop
-  out_ += b;
   return *this;
 }
-
-JsonWriter& JsonWriter::number(const char* key, double v, int digits) { return real(key, v, "%.*g", digits); }
-JsonWriter& JsonWriter::fixed(const char* key, double v, int decimals) { return real(key, v, "%.*f", decimals); }
+JsonWriter& JsonWriter::fixed(const char* key, double v, int decimals) {
+  value_prefix(key);
+  if (std::isfinite(v)) {
+    char b[400];  // %.*f of 1e308 with a few decimals fits
+    std::snprintf(b, sizeof b, "%.*f", decimals, v);
+    out_ += b;
+  } else {
+    out_ += "null";
+  }
+  return *this;
+}
 
 JsonWriter& JsonWriter::integer(const char* key, long long v) {
   value_prefix(key);

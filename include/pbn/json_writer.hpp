@@ -39,7 +39,6 @@ class JsonWriter {
 
  private:
   void value_prefix(const char* key);
-  JsonWriter& real(const char* key, double v, const char* conversion, int precision);
   void close(char bracket);
   std::string out_;
   std::vector<bool> first_;  ///< per open level: no member written yet

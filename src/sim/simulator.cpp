@@ -1,7 +1,6 @@
 #include "pbn/sim/simulator.hpp"
 
 #include <algorithm>
-#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <Eigen/Geometry>
@@ -12,6 +11,7 @@
 #include "pbn/control/insertion_cycle.hpp"
 #include "pbn/control/target_prediction.hpp"
 #include "pbn/json_writer.hpp"
+#include "pbn/number_format.hpp"
 #include "pbn/sensing/curvature_feedback.hpp"
 #include "pbn/sim/metrics.hpp"
 #include "pbn/sim/needle_plant.hpp"
@@ -321,17 +321,6 @@ std::string metrics_json(const SimMetrics& m, bool target_mode) {
   return w.str();
 }
 
-namespace {
-// Appends v as printf's "%.<precision>g" writes it (std::to_chars' general format is specified
-// so), without a stream or a locale: the CSV's text is unchanged, its formatting several times
-// faster (issue 14).
-void append_g(std::string& s, double v, int precision) {
-  char b[40];
-  const std::to_chars_result r = std::to_chars(b, b + sizeof b, v, std::chars_format::general, precision);
-  s.append(b, r.ptr);
-}
-}  // namespace
-
 std::string trajectory_csv(const std::vector<SimSample>& rows) {
   constexpr int kPrecision = 7;  // significant digits, as the stream's precision(7) gave
   std::string o =
@@ -341,10 +330,10 @@ std::string trajectory_csv(const std::vector<SimSample>& rows) {
   o.reserve(o.size() + rows.size() * 320);  // 27 numbers of at most 14 characters, the separators and the phase
   auto num = [&](double v) {
     o += ',';
-    append_g(o, v, kPrecision);
+    append_general(o, v, kPrecision);
   };
   for (const SimSample& r : rows) {
-    append_g(o, r.t_s, kPrecision);
+    append_general(o, r.t_s, kPrecision);
     num(m_to_mm(r.depth_m));
     for (int i = 0; i < 3; ++i) num(m_to_mm(r.tip_m(i)));
     for (int i = 0; i < 3; ++i) num(m_to_mm(r.recon_m(i)));
@@ -355,7 +344,7 @@ std::string trajectory_csv(const std::vector<SimSample>& rows) {
     for (int i = 0; i < 4; ++i) num(m_to_mm(r.insertion(i)));
     for (int i = 0; i < 3; ++i) {
       o += ',';
-      if (std::isfinite(r.target_m(i))) append_g(o, m_to_mm(r.target_m(i)), 6);  // empty in path mode
+      if (std::isfinite(r.target_m(i))) append_general(o, m_to_mm(r.target_m(i)), 6);  // empty in path mode
     }
     o += r.phase == 0 ? ",programming\n" : ",advancing\n";
   }
