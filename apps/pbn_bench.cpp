@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <random>
+#include <stdexcept>
 
 #include "pbn/control/controller.hpp"
 #include "pbn/geometry/reference_path.hpp"
@@ -234,25 +235,33 @@ void BM_SimulateInsertion(benchmark::State& state) {
 BENCHMARK(BM_SimulateInsertion)->Unit(benchmark::kMillisecond);
 
 // What `pbn-sim run` does for the same scenario: the insertion with its trajectory recorded, then
-// metrics.json and trajectory.csv formatted and written (to a file in the temporary directory).
+// metrics.json and trajectory.csv formatted and written (to files in the temporary directory).
 void BM_SimulateInsertionWithOutput(benchmark::State& state) {
   const Scenario sc = default_scenario();
   const std::string path = (std::filesystem::temp_directory_path() / "pbn-bench-trajectory.csv").string();
+  const std::string metrics_path = (std::filesystem::temp_directory_path() / "pbn-bench-metrics.json").string();
   std::size_t bytes = 0;
   for (auto _ : state) {
     const SimResult r = simulate(sc, true);
-    const std::string metrics = metrics_json(r.metrics, sc.target.enabled), csv = trajectory_csv(r.trajectory);
-    std::FILE* f = std::fopen(path.c_str(), "w");
-    if (f == nullptr) {
-      state.SkipWithError("cannot write the temporary file");
+    const std::string metrics = metrics_json(r.metrics, sc.target.enabled);
+    bool ok = false;
+    if (std::FILE* f = std::fopen(metrics_path.c_str(), "w")) {
+      ok = std::fwrite(metrics.data(), 1, metrics.size(), f) == metrics.size();
+      ok = std::fclose(f) == 0 && ok;
+    }
+    try {
+      write_trajectory_csv(path, r.trajectory);
+    } catch (const std::runtime_error&) {
+      ok = false;
+    }
+    if (!ok) {
+      state.SkipWithError("cannot write the temporary files");
       break;
     }
-    std::fwrite(metrics.data(), 1, metrics.size(), f);
-    std::fwrite(csv.data(), 1, csv.size(), f);
-    std::fclose(f);
-    bytes += metrics.size() + csv.size();
+    bytes += metrics.size() + std::filesystem::file_size(path);
   }
   std::remove(path.c_str());
+  std::remove(metrics_path.c_str());
   state.counters["bytes"] = benchmark::Counter(static_cast<double>(bytes), benchmark::Counter::kAvgIterations);
 }
 BENCHMARK(BM_SimulateInsertionWithOutput)->Unit(benchmark::kMillisecond);

@@ -154,7 +154,7 @@ int cmd_run(const Args& a) {
   const SimResult r = simulate(sc, true);
   make_dir(a.out);
   write_file(a.out + "/metrics.json", metrics_json(r.metrics, sc.target.enabled));
-  write_file(a.out + "/trajectory.csv", trajectory_csv(r.trajectory));
+  write_trajectory_csv(a.out + "/trajectory.csv", r.trajectory);
   r.fbg_reference.save(a.out + "/fbg_reference.csv", sc.sensor);  // the tare, for sensor.reference_file
   if (!sc.target.enabled) {
     const ReferencePath path = sc.build_path();

@@ -3,7 +3,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
+#include <iterator>
+#include <stdexcept>
 
 #include "pbn/sim/needle_plant.hpp"
 #include "pbn/sim/robustness.hpp"
@@ -258,10 +261,25 @@ TEST(Simulator, OutputsCarryTheDocumentedKeysAndColumns) {
     EXPECT_NE(header.find(c), std::string::npos) << c;
   // One row per interrogator sample at 50 Hz.
   EXPECT_NEAR(static_cast<double>(r.trajectory.size()), r.metrics.duration_s * 50.0, 3.0);
+
+  // pbn-sim writes the same text through its 64 kB buffer (the 1.9 MB cross it some 30 times).
+  const std::string file = ::testing::TempDir() + "pbn-outputs-trajectory.csv";
+  write_trajectory_csv(file, r.trajectory);
+  std::ifstream in(file, std::ios::binary);
+  const std::string written((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_GT(csv.size(), 1'000'000u);
+  EXPECT_TRUE(written == csv) << written.size() << " bytes written, " << csv.size() << " formatted";
+  std::remove(file.c_str());
+  try {
+    write_trajectory_csv("/nonexistent-dir/trajectory.csv", r.trajectory);
+    ADD_FAILURE() << "wrote into a directory that does not exist";
+  } catch (const std::runtime_error& e) {
+    EXPECT_EQ(std::string(e.what()), "/nonexistent-dir/trajectory.csv: cannot write");
+  }
 }
 
 TEST(Simulator, TheTrajectoryCsvWritesEachNumberAsPrintfsSevenSignificantDigits) {
-  // The CSV is formatted with std::to_chars (issue 14); its text must be what "%.7g" (and "%.6g"
+  // The CSV is formatted by append_general (issue 14); its text must be what "%.7g" (and "%.6g"
   // for the target) gives, for the awkward values too.
   const double values[] = {0.0, -0.0, 1.0 / 3.0, -2.5e-7, 123456789.0, 1e21, 0.1, -66.6, 5e-324, 178.40000000000001};
   for (double v : values) {

@@ -4,8 +4,10 @@
 #include <cmath>
 #include <cstdio>
 #include <Eigen/Geometry>
+#include <limits>
 #include <optional>
 #include <sstream>
+#include <stdexcept>
 
 #include "pbn/sensing/pipeline.hpp"
 #include "pbn/control/insertion_cycle.hpp"
@@ -321,18 +323,23 @@ std::string metrics_json(const SimMetrics& m, bool target_mode) {
   return w.str();
 }
 
-std::string trajectory_csv(const std::vector<SimSample>& rows) {
+namespace {
+constexpr std::size_t kMaxCsvRow = 448;  // 27 numbers of at most 14 characters, their commas and the phase
+
+// trajectory.csv appended to o, handed to sink (a callable taking o, which may empty it) before a
+// row whenever o holds flush_at bytes, and at the end.
+template <class Sink>
+void format_trajectory_csv(const std::vector<SimSample>& rows, std::string& o, std::size_t flush_at, const Sink& sink) {
   constexpr int kPrecision = 7;  // significant digits, as the stream's precision(7) gave
-  std::string o =
-      "t_s,depth_mm,tip_x_mm,tip_y_mm,tip_z_mm,recon_x_mm,recon_y_mm,recon_z_mm,e_pos_mm,e_pos_true_mm,"
-      "cd1_per_m,cd2_per_m,c1_meas_per_m,c2_meas_per_m,c1_true_per_m,c2_true_per_m,"
-      "o1_mm,o2_mm,o3_mm,o4_mm,l1_mm,l2_mm,l3_mm,l4_mm,target_x_mm,target_y_mm,target_z_mm,phase\n";
-  o.reserve(o.size() + rows.size() * 320);  // 27 numbers of at most 14 characters, the separators and the phase
+  o += "t_s,depth_mm,tip_x_mm,tip_y_mm,tip_z_mm,recon_x_mm,recon_y_mm,recon_z_mm,e_pos_mm,e_pos_true_mm,"
+       "cd1_per_m,cd2_per_m,c1_meas_per_m,c2_meas_per_m,c1_true_per_m,c2_true_per_m,"
+       "o1_mm,o2_mm,o3_mm,o4_mm,l1_mm,l2_mm,l3_mm,l4_mm,target_x_mm,target_y_mm,target_z_mm,phase\n";
   auto num = [&](double v) {
     o += ',';
     append_general(o, v, kPrecision);
   };
   for (const SimSample& r : rows) {
+    if (o.size() >= flush_at) sink(o);
     append_general(o, r.t_s, kPrecision);
     num(m_to_mm(r.depth_m));
     for (int i = 0; i < 3; ++i) num(m_to_mm(r.tip_m(i)));
@@ -348,7 +355,30 @@ std::string trajectory_csv(const std::vector<SimSample>& rows) {
     }
     o += r.phase == 0 ? ",programming\n" : ",advancing\n";
   }
+  sink(o);
+}
+}  // namespace
+
+std::string trajectory_csv(const std::vector<SimSample>& rows) {
+  std::string o;
+  o.reserve(256 * (rows.size() + 1));  // a row is about 215 characters
+  format_trajectory_csv(rows, o, std::numeric_limits<std::size_t>::max(), [](std::string&) {});
   return o;
+}
+
+void write_trajectory_csv(const std::string& file, const std::vector<SimSample>& rows) {
+  constexpr std::size_t kBuffer = 64 * 1024;
+  std::FILE* f = std::fopen(file.c_str(), "w");
+  if (f == nullptr) throw std::runtime_error(file + ": cannot write");
+  std::string o;
+  o.reserve(kBuffer + kMaxCsvRow);
+  bool ok = true;
+  format_trajectory_csv(rows, o, kBuffer, [&](std::string& text) {
+    ok = ok && std::fwrite(text.data(), 1, text.size(), f) == text.size();
+    text.clear();
+  });
+  ok = std::fclose(f) == 0 && ok;
+  if (!ok) throw std::runtime_error(file + ": cannot write");
 }
 
 }  // namespace pbn

@@ -87,5 +87,9 @@ std::string metrics_json(const SimMetrics& m, bool target_mode);
 void write_metrics(JsonWriter& w, const SimMetrics& m, bool target_mode, const char* key = nullptr);
 /// trajectory.csv text.
 std::string trajectory_csv(const std::vector<SimSample>& rows);
+/// trajectory.csv written to file through a 64 kB buffer, the text never held whole (a first
+/// touch of a 2 MB string's pages costs this VM about 4 ms). Throws std::runtime_error naming
+/// the file when it cannot be written.
+void write_trajectory_csv(const std::string& file, const std::vector<SimSample>& rows);
 
 }  // namespace pbn
