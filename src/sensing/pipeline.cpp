@@ -86,6 +86,13 @@ const ShapeEstimate& SensingPipeline::update(const InterrogatorSample& sample, c
     const ReferenceWavelengths& rf = assigner_.reference();
     const double G = cfg_.gauge_factor, r = cfg_.core_radius_m, half_window = 0.5 * cfg_.assignment_window_nm;
     const double model_uncertainty = cfg_.assignment_model_uncertainty, w = cfg_.assignment_step_tolerance_m;
+    // The largest reference wavelength [nm]: nm_max G r bounds every grating's shift per 1/m of
+    // curvature, for the bound on a step's spread below.
+    double nm_max = 0.0;
+    for (int f = 0; f < cfg_.fibers; ++f)
+      for (int c = 0; c < cfg_.cores; ++c)
+        for (int g = 0; g < cfg_.gratings; ++g) nm_max = std::max(nm_max, rf.nm[f][c][g]);
+    const double spread_scale = nm_max * G * r * (nm_max * G * r) * (1.0 + 1e-6), half_window2 = half_window * half_window;
     for (int f = 0; f < cfg_.fibers; ++f) {
       const Eigen::Matrix2d& R = mount_[static_cast<std::size_t>(f)];
       for (int g = 0; g < cfg_.gratings; ++g) {
@@ -107,6 +114,13 @@ const ShapeEstimate& SensingPipeline::update(const InterrogatorSample& sample, c
         if (w > 0.0)
           kf_before = R.transpose() * predicted(s - w, m_before, nullptr), kf_after = R.transpose() * predicted(s + w, m_after, nullptr);
         const bool step_near = kf_before != kf || kf_after != kf;  // else either side predicts what kf does
+        // A core's three predictions differ by at most nm0 G r |k_i - k_j| (its direction is a unit
+        // vector). Where that is well inside the half window for the largest nm0, no core widens and
+        // each predicts nm_of(kf): the other two are not needed (the common case: the memory's
+        // neighbouring cells differ by noise).
+        const bool spread_wide = step_near && !(spread_scale * std::max({(kf_before - kf).squaredNorm(), (kf_after - kf).squaredNorm(),
+                                                                         (kf_after - kf_before).squaredNorm()}) <
+                                                half_window2);
         // The set's common-mode strain (temperature, axial load) from its last fit: eps0 of eq. (17).
         const CurvatureFit& last = fits_[static_cast<std::size_t>(f)][static_cast<std::size_t>(cfg_.set_of_grating(g))];
         const double eps0 = last.valid ? last.eps0 : 0.0;
@@ -115,7 +129,7 @@ const ShapeEstimate& SensingPipeline::update(const InterrogatorSample& sample, c
           const double nm0 = rf.nm[f][c][g];
           auto nm_of = [&](const Eigen::Vector2d& k) { return nm0 * (1.0 + G * (eps0 - r * (k.x() * cc + k.y() * cs))); };
           double p = nm_of(kf), u = 0.0;
-          if (step_near) {
+          if (spread_wide) {
             const double p_before = nm_of(kf_before), p_after = nm_of(kf_after);
             const double a = std::min({p, p_before, p_after}), b = std::max({p, p_before, p_after});
             if (b - a > half_window) p = 0.5 * (a + b), u = -0.5 * (b - a);  // < 0: wide at every sample
