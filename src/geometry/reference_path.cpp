@@ -256,6 +256,7 @@ PathPoint ReferencePath::closest_point(const Eigen::Vector3d& q, std::size_t& hi
   auto scan = [&](std::size_t k) {
     for (const Ball& sub : chunks_[k].sub) {
       if (sub.first == sub.last || !may_hold(sub)) continue;
+      const double before = best_d2;
       for (std::size_t i = sub.first; i < sub.last; ++i) {
         const Eigen::Vector3d a = pts_[i], ab = pts_[i + 1] - a;
         const double len2 = ab.squaredNorm();
@@ -269,8 +270,9 @@ PathPoint ReferencePath::closest_point(const Eigen::Vector3d& q, std::size_t& hi
           best_chunk = k;
         }
       }
+      // The next sub-ball is pruned by this one's best (the first chunk's too).
+      if (best_d2 != before) best_d = std::sqrt(best_d2);
     }
-    best_d = std::sqrt(best_d2);
   };
   scan(best_chunk);
   const std::size_t first = best_chunk;
