@@ -161,7 +161,8 @@ SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& 
         if (!std::isfinite(p)) continue;
         const double u = uncertainty != nullptr ? (*uncertainty)[f][c][g] : 0.0;
         const bool jumped = std::abs(p - pr[k]) > 0.5 * win;
-        if (std::isfinite(u) && ((u > 0.0 && jumped) || u < 0.0)) wide[k] = win + std::abs(u), any_wide = true;
+        // (a NaN u fails both comparisons; an infinite one is refused after them)
+        if (((u > 0.0 && jumped) || u < 0.0) && std::isfinite(u)) wide[k] = win + std::abs(u), any_wide = true;
         pr[k] = p;
       }
     for (int a = 1; a < n_gratings_; ++a)
@@ -212,8 +213,8 @@ SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& 
       ++n_ok;
       if (m == 0) continue;
       auto P = [&](int t) { return ps[t]; };
-      while (j + 1 < m && std::abs(P(j + 1) - nm) <= std::abs(P(j) - nm)) ++j;
-      const double d = std::abs(P(j) - nm);
+      double d = std::abs(P(j) - nm);  // to the merge's grating; it moves up while the next is no farther
+      for (double next; j + 1 < m && (next = std::abs(P(j + 1) - nm)) <= d;) ++j, d = next;
       if (d >= win) continue;
       if (!claimed[j]) {
         claimed[j] = 1, best_d[j] = d, best_nm[j] = nm, best_i[j] = i;
