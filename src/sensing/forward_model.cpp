@@ -28,17 +28,23 @@ void FbgForwardModel::configure(const SensorConfig& cfg, const ReferenceWaveleng
   sequence_ = 0;
 }
 
-double FbgForwardModel::core_strain(int f, int c, const ptf::Curvature& k) const noexcept {
-  const auto fk = static_cast<std::size_t>(f), ck = static_cast<std::size_t>(c);
+FbgForwardModel::FiberBending FbgForwardModel::fiber_bending(int f, const ptf::Curvature& k) const noexcept {
+  const auto fk = static_cast<std::size_t>(f);
   // Into the fiber frame: rotate the needle-frame curvature by -mount.
   const double cm = mount_cos_[fk], sm = mount_sin_[fk];
-  const Eigen::Vector2d kf(cm * k.x() + sm * k.y(), -sm * k.x() + cm * k.y());
-  // eq. (17): -kappa d cos(theta - psi) = -d (kf . u_theta); plus the axial strain of a fiber
-  // bonded off the bending axis, -(k . r_fiber), the same for all its cores.
-  const double bending = -cfg_.core_radius_m * (kf.x() * core_cos_[ck] + kf.y() * core_sin_[ck]);
-  const double axial = -cfg_.fiber[fk].radial_m * (k.x() * radial_cos_[fk] + k.y() * radial_sin_[fk]);
-  return bending + axial;
+  // The axial strain of a fiber bonded off the bending axis, -(k . r_fiber), the same for all its cores.
+  return {Eigen::Vector2d(cm * k.x() + sm * k.y(), -sm * k.x() + cm * k.y()),
+          -cfg_.fiber[fk].radial_m * (k.x() * radial_cos_[fk] + k.y() * radial_sin_[fk])};
 }
+
+double FbgForwardModel::core_strain(const FiberBending& b, int c) const noexcept {
+  const auto ck = static_cast<std::size_t>(c);
+  // eq. (17): -kappa d cos(theta - psi) = -d (kf . u_theta); plus the fiber's axial strain.
+  const double bending = -cfg_.core_radius_m * (b.kf.x() * core_cos_[ck] + b.kf.y() * core_sin_[ck]);
+  return bending + b.axial;
+}
+
+double FbgForwardModel::core_strain(int f, int c, const ptf::Curvature& k) const noexcept { return core_strain(fiber_bending(f, k), c); }
 
 void FbgForwardModel::sample(const ShapeFunction& shape, const Offsets& depth, InterrogatorSample& out) {
   out.clear();
@@ -61,12 +67,13 @@ void FbgForwardModel::sample(const ShapeFunction& shape, const Offsets& depth, I
           k = shape(s);
         }
       }
+      const FiberBending bending = fiber_bending(f, k);
       for (int c = 0; c < cfg_.cores; ++c) {
         if (noise_.dead_core[static_cast<std::size_t>(f)] == c) continue;
         if (noise_.drop_probability > 0.0 && rng_.uniform() < noise_.drop_probability) continue;
         const double lb = ref_.nm[f][c][g];
         // eq. (15): d_lambda = lambda_B ((1 - p_e) eps + (alpha_lambda + alpha_n) dT)
-        const double nm = lb * (1.0 + cfg_.gauge_factor * core_strain(f, c, k) + thermal) + sigma_nm * rng_.normal();
+        const double nm = lb * (1.0 + cfg_.gauge_factor * core_strain(bending, c) + thermal) + sigma_nm * rng_.normal();
         out.add_peak(c, nm);
       }
     }

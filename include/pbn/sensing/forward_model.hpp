@@ -41,6 +41,15 @@ class FbgForwardModel {
   double core_strain(int f, int c, const ptf::Curvature& k_needle) const noexcept;
 
  private:
+  // core_strain in two parts: what fiber f's cores share under k (the curvature in the fiber
+  // frame, the axial strain of its offset), then core c's strain from that.
+  struct FiberBending {
+    Eigen::Vector2d kf;  ///< the curvature in the fiber frame [1/m]
+    double axial;        ///< the strain of a fiber bonded off the bending axis
+  };
+  FiberBending fiber_bending(int f, const ptf::Curvature& k_needle) const noexcept;
+  double core_strain(const FiberBending& b, int c) const noexcept;
+
   SensorConfig cfg_;
   ReferenceWavelengths ref_;
   FbgNoiseConfig noise_;
