@@ -26,22 +26,22 @@ struct Ziggurat {
     for (int i = 0; i < kLayers; ++i) core[i] = x[i + 1] / x[i];
   }
 };
-// Built before main (a namespace-scope constant): normal() reads it without a guard or a lock.
-const Ziggurat kZig;
-
 }  // namespace
 
-double Rng::normal() noexcept {
-  for (;;) {
-    const std::uint64_t b = (*this)();
-    const auto i = static_cast<std::size_t>(b & 0x7F);                // the layer: the low 7 bits
-    const double u = static_cast<double>(b >> 11) * 0x1.0p-52 - 1.0;  // [-1, 1): the top 53 bits
-    if (std::abs(u) < kZig.core[i]) return u * kZig.x[i];             // inside the layer's core
-    if (i == 0) return normal_tail(u < 0.0);                          // the base: the tail beyond R
-    const double x = u * kZig.x[i], x2 = x * x;                       // the wedge: accept under the curve
-    const double f0 = std::exp(-0.5 * (kZig.x[i] * kZig.x[i] - x2)), f1 = std::exp(-0.5 * (kZig.x[i + 1] * kZig.x[i + 1] - x2));
-    if (f1 + uniform() * (f0 - f1) < 1.0) return x;
+// Built before main (static members): normal() reads them without a guard or a lock.
+const std::array<double, kEdges> Rng::ziggurat_x = Ziggurat().x;
+const std::array<double, kLayers> Rng::ziggurat_core = Ziggurat().core;
+
+bool Rng::off_core(std::size_t i, double u, double& x) noexcept {
+  const auto& X = ziggurat_x;
+  if (i == 0) {  // the base: the tail beyond R
+    x = normal_tail(u < 0.0);
+    return true;
   }
+  x = u * X[i];  // the wedge: accept under the curve
+  const double x2 = x * x;
+  const double f0 = std::exp(-0.5 * (X[i] * X[i] - x2)), f1 = std::exp(-0.5 * (X[i + 1] * X[i + 1] - x2));
+  return f1 + uniform() * (f0 - f1) < 1.0;
 }
 
 double Rng::normal_tail(bool negative) noexcept {

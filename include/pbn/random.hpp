@@ -46,8 +46,17 @@ class Rng {
   }
   /// Uniform on [0, 1), 53 random bits.
   double uniform() noexcept { return static_cast<double>((*this)() >> 11) * 0x1.0p-53; }
-  /// Standard normal (the ziggurat).
-  double normal() noexcept;
+  /// Standard normal (the ziggurat). The common draw, inside a layer's core, is inline; the
+  /// wedges and the tail (about 1 %) go out of line.
+  double normal() noexcept {
+    for (double x = 0.0;;) {
+      const std::uint64_t b = (*this)();
+      const auto i = static_cast<std::size_t>(b & 0x7F);                // the layer: the low 7 bits
+      const double u = static_cast<double>(b >> 11) * 0x1.0p-52 - 1.0;  // [-1, 1): the top 53 bits
+      if (std::abs(u) < ziggurat_core[i]) return u * ziggurat_x[i];     // inside the layer's core
+      if (off_core(i, u, x)) return x;
+    }
+  }
   /// Normal with mean mu and standard deviation sigma.
   double normal(double mu, double sigma) noexcept { return mu + sigma * normal(); }
 
@@ -62,6 +71,13 @@ class Rng {
  private:
   static std::uint64_t rotl(std::uint64_t x, int k) noexcept { return (x << k) | (x >> (64 - k)); }
   double normal_tail(bool negative) noexcept;
+  /// A draw (layer i, abscissa u) outside its layer's core: true with x when the tail or the
+  /// wedge accepts it; false for a new draw.
+  [[nodiscard]] bool off_core(std::size_t i, double u, double& x) noexcept;
+  // The ziggurat's tables (random.cpp): the layers' right edges and the parts of them wholly
+  // under the curve. Filled before main; only read after.
+  static const std::array<double, 129> ziggurat_x;
+  static const std::array<double, 128> ziggurat_core;
   std::array<std::uint64_t, 4> s_{};
 };
 
