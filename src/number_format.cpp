@@ -37,20 +37,29 @@ void append_general(std::string& out, double v, int precision) {
   std::uint64_t bits = 0;
   std::memcpy(&bits, &a, sizeof bits);
   const int e2 = static_cast<int>(bits >> 52) - 1023;  // a in [2^e2, 2^(e2 + 1))
-  int X = static_cast<int>(std::floor(e2 * 0.30102999566398120));
+  // floor(e2 log10(2)) as e2 * 78913 / 2^18 (exact for |e2| <= 1650, as in Ryu), offset by 2^18 so
+  // that the shift floors a non-negative number.
+  int X = static_cast<int>(((static_cast<std::int64_t>(e2) + (1 << 18)) * 78913) >> 18) - 78913;
   if (P - 1 - X > kMaxScale - 1 || X - (P - 1) > kMaxScale - 1) return append_to_chars(out, v, P);
   double y = scaled(a, P - 1 - X);  // the P significant digits, before the point
   if (y >= kPow10[P]) y = scaled(a, P - 1 - ++X);
   // y is the exact a * 10^(P-1-X) rounded once (to within 6e-8). A half, n + 0.5, is a double, so
   // that rounding can reach it but never cross it: rounding y is rounding the exact value, except
   // at a half, where the exact value may lie on either side. Within 1e-6 of one, the library decides.
-  const double whole = std::floor(y), frac = y - whole;
+  const auto whole = static_cast<std::uint32_t>(y);  // y < 1e9
+  const double frac = y - whole;                     // exact: whole <= y < whole + 1
   if (std::fabs(frac - 0.5) < 1e-6) return append_to_chars(out, v, P);
-  std::uint32_t n = static_cast<std::uint32_t>(whole) + (frac > 0.5 ? 1u : 0u);
+  std::uint32_t n = whole + (frac > 0.5 ? 1u : 0u);
   if (n >= kPow10Int[P]) n /= 10, ++X;  // 9.9999996 to 7 digits: 10.00000
 
-  char d[kMaxFastPrecision];
-  for (int i = P - 1; i >= 0; --i) d[i] = static_cast<char>('0' + n % 10), n /= 10;
+  char d[kMaxFastPrecision + 1];  // the digits, two at a time from the right
+  static constexpr char kPairs[] =
+      "00010203040506070809101112131415161718192021222324252627282930313233343536373839"
+      "40414243444546474849505152535455565758596061626364656667686970717273747576777879"
+      "8081828384858687888990919293949596979899";
+  int i = P;
+  for (; i >= 2; i -= 2, n /= 100) std::memcpy(d + i - 2, kPairs + 2 * (n % 100), 2);
+  if (i == 1) d[0] = static_cast<char>('0' + n);
   int nd = P;  // digits kept: %g drops the trailing zeros
   while (nd > 1 && d[nd - 1] == '0') --nd;
 
