@@ -52,7 +52,7 @@ void append_general(std::string& out, double v, int precision) {
   std::uint32_t n = whole + (frac > 0.5 ? 1u : 0u);
   if (n >= kPow10Int[P]) n /= 10, ++X;  // 9.9999996 to 7 digits: 10.00000
 
-  char d[kMaxFastPrecision + 1];  // the digits, two at a time from the right
+  char d[kMaxFastPrecision + 1] = {};  // the digits, two at a time from the right
   static constexpr char kPairs[] =
       "00010203040506070809101112131415161718192021222324252627282930313233343536373839"
       "40414243444546474849505152535455565758596061626364656667686970717273747576777879"
@@ -68,7 +68,8 @@ void append_general(std::string& out, double v, int precision) {
   if (std::signbit(v)) *p++ = '-';
   if (X < -4 || X >= P) {  // d.ddde+XX
     *p++ = d[0];
-    if (nd > 1) *p++ = '.', std::memcpy(p, d + 1, static_cast<std::size_t>(nd - 1)), p += nd - 1;
+    const int after_point = nd - 1;
+    if (after_point > 0) *p++ = '.', std::memcpy(p, d + 1, static_cast<std::size_t>(after_point)), p += after_point;
     *p++ = 'e';
     *p++ = X < 0 ? '-' : '+';
     int ax = X < 0 ? -X : X;
@@ -76,8 +77,9 @@ void append_general(std::string& out, double v, int precision) {
     *p++ = static_cast<char>('0' + ax / 10);
     *p++ = static_cast<char>('0' + ax % 10);
   } else if (X >= 0) {  // ddd.ddd
-    std::memcpy(p, d, static_cast<std::size_t>(X + 1)), p += X + 1;
-    if (nd > X + 1) *p++ = '.', std::memcpy(p, d + X + 1, static_cast<std::size_t>(nd - X - 1)), p += nd - X - 1;
+    const int before_point = X + 1, after_point = nd - before_point;
+    std::memcpy(p, d, static_cast<std::size_t>(before_point)), p += before_point;
+    if (after_point > 0) *p++ = '.', std::memcpy(p, d + before_point, static_cast<std::size_t>(after_point)), p += after_point;
   } else {  // 0.000ddd
     *p++ = '0';
     *p++ = '.';
