@@ -83,7 +83,7 @@ void append_general(std::string& out, double v, int precision) {
   } else {  // 0.000ddd
     *p++ = '0';
     *p++ = '.';
-    for (int i = -1; i > X; --i) *p++ = '0';
+    for (int z = -1; z > X; --z) *p++ = '0';  // the zeros after the point
     std::memcpy(p, d, static_cast<std::size_t>(nd)), p += nd;
   }
   out.append(b, p);

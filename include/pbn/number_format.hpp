@@ -1,7 +1,8 @@
 #pragma once
 // Numbers as text in pbn's output files (trajectory.csv, the JSON writer): printf's
-// "%.<precision>g", written without a stream, a locale or a format string, and for the
-// precisions the files use (up to 9) several times faster than std::to_chars (issue 14).
+// "%.<precision>g", written without a stream, a locale or a format string. For the precisions
+// the files use (up to 9) it is 2.6 times faster than std::to_chars' exact digit search,
+// which it falls back on where a rounding is close (issue 14).
 //
 //   std::string s;
 //   append_general(s, 0.1234567890, 7);  // s == "0.1234568", as std::printf("%.7g") writes it
