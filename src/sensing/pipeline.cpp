@@ -32,6 +32,14 @@ void SensingPipeline::set_reference(const ReferenceWavelengths& reference) noexc
   for (int f = 0; f < cfg_.fibers; ++f)
     for (int c = 0; c < cfg_.cores; ++c)
       for (int g = 0; g < cfg_.gratings; ++g) strain_per_nm_[f][c][g] = 1.0 / (reference.nm[f][c][g] * cfg_.gauge_factor);
+  // The largest reference wavelength [nm]: nm_max G r bounds every grating's shift per 1/m of
+  // curvature, for update()'s bound on a step's spread (squared, with a 1e-6 margin).
+  double nm_max = 0.0;
+  for (int f = 0; f < cfg_.fibers; ++f)
+    for (int c = 0; c < cfg_.cores; ++c)
+      for (int g = 0; g < cfg_.gratings; ++g) nm_max = std::max(nm_max, reference.nm[f][c][g]);
+  const double G = cfg_.gauge_factor, r = cfg_.core_radius_m;
+  spread_scale_ = nm_max * G * r * (nm_max * G * r) * (1.0 + 1e-6);
 }
 
 void SensingPipeline::reset() noexcept {
@@ -48,12 +56,17 @@ void SensingPipeline::reset() noexcept {
 ptf::Curvature SensingPipeline::predicted_curvature(double s, ptf::Curvature* unmeasured) const noexcept {
   // The model read as the grating reads: at its centre, or averaged over its length.
   ptf::Curvature k = ptf::Curvature::Zero();
+  // One point si >= 0: the memory's cell where measured (true), else the steered curvature, else
+  // the value held from behind.
+  auto model_at = [&](double si, ptf::Curvature& ki) {
+    if (memory_.measured(si, ki)) return true;
+    if (!(cfg_.lead_out_from_steering && steered_.at(si, ki))) ki = memory_.at(si);
+    return false;
+  };
   if (!cfg_.grating_reads_mean) {  // one point: the loop below with kPoints = 1 (x / 1 is x)
     if (s < 0.0) return k;
     ptf::Curvature ki = ptf::Curvature::Zero();
-    if (memory_.measured(s, ki)) return k += ki;
-    if (!(cfg_.lead_out_from_steering && steered_.at(s, ki))) ki = memory_.at(s);
-    if (unmeasured != nullptr) *unmeasured += ki;
+    if (!model_at(s, ki) && unmeasured != nullptr) *unmeasured += ki;
     return k += ki;
   }
   const int kPoints = 5;
@@ -61,13 +74,9 @@ ptf::Curvature SensingPipeline::predicted_curvature(double s, ptf::Curvature* un
     const double si = s + cfg_.grating_length_m * ((i + 0.5) / kPoints - 0.5);
     if (si < 0.0) continue;  // outside the tissue: straight
     ptf::Curvature ki = ptf::Curvature::Zero();
-    if (memory_.measured(si, ki)) {
-      k += ki / kPoints;
-      continue;
-    }
-    if (!(cfg_.lead_out_from_steering && steered_.at(si, ki))) ki = memory_.at(si);
+    const bool measured = model_at(si, ki);
     k += ki / kPoints;
-    if (unmeasured != nullptr) *unmeasured += ki / kPoints;
+    if (!measured && unmeasured != nullptr) *unmeasured += ki / kPoints;
   }
   return k;
 }
@@ -86,13 +95,7 @@ const ShapeEstimate& SensingPipeline::update(const InterrogatorSample& sample, c
     const ReferenceWavelengths& rf = assigner_.reference();
     const double G = cfg_.gauge_factor, r = cfg_.core_radius_m, half_window = 0.5 * cfg_.assignment_window_nm;
     const double model_uncertainty = cfg_.assignment_model_uncertainty, w = cfg_.assignment_step_tolerance_m;
-    // The largest reference wavelength [nm]: nm_max G r bounds every grating's shift per 1/m of
-    // curvature, for the bound on a step's spread below.
-    double nm_max = 0.0;
-    for (int f = 0; f < cfg_.fibers; ++f)
-      for (int c = 0; c < cfg_.cores; ++c)
-        for (int g = 0; g < cfg_.gratings; ++g) nm_max = std::max(nm_max, rf.nm[f][c][g]);
-    const double spread_scale = nm_max * G * r * (nm_max * G * r) * (1.0 + 1e-6), half_window2 = half_window * half_window;
+    const double half_window2 = half_window * half_window;
     for (int f = 0; f < cfg_.fibers; ++f) {
       const Eigen::Matrix2d& R = mount_[static_cast<std::size_t>(f)];
       for (int g = 0; g < cfg_.gratings; ++g) {
@@ -115,11 +118,11 @@ const ShapeEstimate& SensingPipeline::update(const InterrogatorSample& sample, c
           kf_before = R.transpose() * predicted(s - w, m_before, nullptr), kf_after = R.transpose() * predicted(s + w, m_after, nullptr);
         const bool step_near = kf_before != kf || kf_after != kf;  // else either side predicts what kf does
         // A core's three predictions differ by at most nm0 G r |k_i - k_j| (its direction is a unit
-        // vector). Where that is well inside the half window for the largest nm0, no core widens and
-        // each predicts nm_of(kf): the other two are not needed (the common case: the memory's
-        // neighbouring cells differ by noise).
-        const bool spread_wide = step_near && !(spread_scale * std::max({(kf_before - kf).squaredNorm(), (kf_after - kf).squaredNorm(),
-                                                                         (kf_after - kf_before).squaredNorm()}) <
+        // vector). Where that is well inside the half window for the largest nm0 (spread_scale_),
+        // no core widens and each predicts nm_of(kf): the other two are not needed (the common
+        // case: the memory's neighbouring cells differ by noise).
+        const bool spread_wide = step_near && !(spread_scale_ * std::max({(kf_before - kf).squaredNorm(), (kf_after - kf).squaredNorm(),
+                                                                          (kf_after - kf_before).squaredNorm()}) <
                                                 half_window2);
         // The set's common-mode strain (temperature, axial load) from its last fit: eps0 of eq. (17).
         const CurvatureFit& last = fits_[static_cast<std::size_t>(f)][static_cast<std::size_t>(cfg_.set_of_grating(g))];

@@ -100,6 +100,7 @@ class SensingPipeline {
   std::array<Eigen::Matrix2d, kMaxFibers> mount_{};  // fiber frame -> needle frame
   double strain_sigma_ = 0.0;
   WavelengthTable strain_per_nm_{};   // eq. (16): 1 / (lambda_B (1 - p_e)) per grating
+  double spread_scale_ = 0.0;         // (max lambda_B G r)^2 (1 + 1e-6) [nm^2 m^2]: bounds a step's spread (update())
   WavelengthTable predicted_nm_{};    // model-predicted wavelengths for the assignment
   WavelengthTable uncertainty_nm_{};  // and how far each may be wrong
   std::array<double, kMaxCores> core_cos_{}, core_sin_{};
