@@ -3,7 +3,10 @@
 
 #include <cmath>
 #include <fstream>
+#include <utility>
+#include <vector>
 
+#include "pbn/random.hpp"
 #include "pbn/sensing/forward_model.hpp"
 #include "test_util.hpp"
 
@@ -71,6 +74,83 @@ TEST(PeakAssignment, AnExtraPeakBetweenGratingsIsUnassignedAndTheNearerOfTwoWins
   EXPECT_GE(q.unassigned, 2);
   EXPECT_EQ(q.conflicts, 1);
   EXPECT_DOUBLE_EQ(f.out.nm[0][0][4], g);
+}
+
+// The first pass takes a shortcut in a clean sample (as many usable peaks as gratings, each its own
+// grating's). One more peak, out of band, sends the same sample through the full merge, and must
+// change nothing but the two counts it adds to. The samples lie on a 1/256 nm grid, so that a
+// peak can sit exactly halfway between two predictions (the merge moves up on a tie) or exactly
+// at the window's edge (outside it); every channel is clean but for at most one such case.
+TEST(PeakAssignment, ACleanSampleIsAssignedAsTheFullMergeWouldAssignIt) {
+  SensorConfig cfg;
+  cfg.assignment_window_nm = 1.0;  // on the grid: d == window is exact
+  PeakAssigner shortcut, full;
+  shortcut.configure(cfg);
+  full.configure(cfg);
+  const ReferenceWavelengths ref = ReferenceWavelengths::nominal(cfg);
+  Rng rng(11);
+  const auto grid = [](double nm) { return std::round(nm * 256.0) / 256.0; };
+  const auto jitter = [&](double a) { return grid(a * (2.0 * rng.uniform() - 1.0)); };
+  int cases[7] = {};
+  for (int step = 0; step < 3000; ++step) {
+    WavelengthTable pred{};
+    InterrogatorSample s, s_full;
+    s.channels = s_full.channels = cfg.cores;
+    for (int c = 0; c < cfg.cores; ++c) {
+      std::vector<double> peaks;  // by (fiber, grating): ascending, as the bands are
+      std::vector<double*> p_of;
+      for (int f = 0; f < cfg.fibers; ++f)
+        for (int g = 0; g < cfg.gratings; ++g) {
+          pred[f][c][g] = grid(ref.nm[f][c][g]) + jitter(0.2);
+          peaks.push_back(pred[f][c][g] + jitter(0.2));
+          p_of.push_back(&pred[f][c][g]);
+        }
+      const int n = static_cast<int>(peaks.size()), k = static_cast<int>(rng.uniform() * (n - 2)) + 1;
+      const int kind = static_cast<int>(rng.uniform() * 7);
+      ++cases[kind];
+      double& pk = *p_of[static_cast<std::size_t>(k)];
+      if (kind == 1) {  // peak k halfway between its prediction and the next one's: the merge moves up
+        *p_of[static_cast<std::size_t>(k) + 1] = pk + 1.0;
+        peaks[static_cast<std::size_t>(k)] = pk + 0.5;
+      } else if (kind == 2) {  // halfway down to the one below (the merge keeps it): still k's
+        *p_of[static_cast<std::size_t>(k) - 1] = pk - 1.0;
+        peaks[static_cast<std::size_t>(k) - 1] = pk - 1.25;
+        peaks[static_cast<std::size_t>(k)] = pk - 0.5;
+      } else if (kind == 6) {  // nearer to the one below, which has its own peak: a conflict
+        *p_of[static_cast<std::size_t>(k) - 1] = pk - 0.75;
+        peaks[static_cast<std::size_t>(k) - 1] = pk - 1.0;
+        peaks[static_cast<std::size_t>(k)] = pk - 0.5;
+      } else if (kind == 3) {  // exactly one window away: outside it
+        peaks[static_cast<std::size_t>(k)] = pk + (rng.uniform() < 0.5 ? 1.0 : -1.0);
+      } else if (kind == 4) {  // two peaks 2^-16 nm apart either side of halfway: the second is a duplicate
+        *p_of[static_cast<std::size_t>(k) - 1] = pk - 1.0;
+        peaks[static_cast<std::size_t>(k) - 1] = pk - 0.5 - 0x1p-16;
+        peaks[static_cast<std::size_t>(k)] = pk - 0.5;
+      } else if (kind == 5) {  // out of order
+        std::swap(peaks[static_cast<std::size_t>(k)], peaks[static_cast<std::size_t>(k) + 1]);
+      }
+      for (double nm : peaks) s.add_peak(c, nm), s_full.add_peak(c, nm);
+      s_full.add_peak(c, 5000.0);  // beyond every band
+    }
+    AssignedSample a, b;
+    const SampleQuality qa = shortcut.assign(s, a, &pred), qb = full.assign(s_full, b, &pred);
+    ASSERT_EQ(qb.peaks, qa.peaks + cfg.cores);
+    ASSERT_EQ(qb.out_of_band, qa.out_of_band + cfg.cores);
+    ASSERT_EQ(qa.assigned, qb.assigned) << "step " << step;
+    ASSERT_EQ(qa.missing, qb.missing);
+    ASSERT_EQ(qa.unassigned, qb.unassigned);
+    ASSERT_EQ(qa.conflicts, qb.conflicts);
+    ASSERT_EQ(qa.duplicate, qb.duplicate);
+    for (int f = 0; f < cfg.fibers; ++f)
+      for (int c = 0; c < cfg.cores; ++c)
+        for (int g = 0; g < cfg.gratings; ++g) {
+          ASSERT_EQ(a.valid[f][c][g], b.valid[f][c][g]) << "step " << step << " fiber " << f << " core " << c << " grating " << g;
+          if (a.valid[f][c][g]) {
+            ASSERT_EQ(a.nm[f][c][g], b.nm[f][c][g]);
+          }
+        }
+  }
+  for (int kind = 0; kind < 7; ++kind) EXPECT_GT(cases[kind], 1000) << kind;  // every case, in many channels
 }
 
 // A straight needle's sample in which core 0's peak of fiber 0's grating 0 moved to `nm`.

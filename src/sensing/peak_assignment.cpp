@@ -87,6 +87,38 @@ void SampleQuality::accumulate(const SampleQuality& q) noexcept {
   conflicts += q.conflicts;
 }
 
+namespace {
+
+// Whether the first pass below would match every peak k to grating k (by position in the order of
+// the predictions pr): n usable peaks for n gratings, ascending and distinct (at least 1e-4 nm
+// apart, as its duplicate test wants), in the band [lo, hi] (lo > 0, so finite and positive), each
+// within the window of its own grating, no farther from it than from the grating below (the merge
+// moves up on a tie) and strictly nearer to it than to the grating above. The merge then moves
+// from grating k-1 to k for peak k, stops there and claims it: no conflict, nothing dropped. The
+// common case, and a fraction of the merge's work.
+bool one_to_one(const double* peaks, const double* pr, int n, double win, double lo, double hi) noexcept {
+  double prev = -1.0;
+  for (int k = 0; k < n; ++k) {
+    const double nm = peaks[k];
+    if (!(nm >= lo && nm <= hi && nm - prev >= 1e-4)) return false;
+    const double d = std::abs(pr[k] - nm);
+    if (!(d < win)) return false;
+    if (k > 0 && !(d <= std::abs(pr[k - 1] - nm))) return false;
+    if (k + 1 < n && !(std::abs(pr[k + 1] - nm) > d)) return false;
+    prev = nm;
+  }
+  return true;
+}
+
+// Every grating of a clean sample has a peak.
+constexpr std::array<std::uint8_t, kMaxFibers* kMaxGratings> kEvery = [] {
+  std::array<std::uint8_t, kMaxFibers * kMaxGratings> a{};
+  for (auto& x : a) x = 1;
+  return a;
+}();
+
+}  // namespace
+
 void PeakAssigner::configure(const SensorConfig& cfg) {
   cfg.validate();
   cfg_ = cfg;
@@ -134,19 +166,10 @@ SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& 
   constexpr int kN = kMaxFibers * kMaxGratings;
   for (int c = 0; c < cfg_.cores; ++c) {
     const auto ck = static_cast<std::size_t>(c);
-    // The peaks, sorted (interrogators report them ascending; a copy is sorted if not).
+    // The channel's peaks.
     const int n = std::clamp(s.peak_count[ck], 0, kMaxPeaksPerChannel);
     q.peaks += n;
     const double* peaks = s.peaks_nm[ck].data();
-    std::array<double, kMaxPeaksPerChannel> sorted;
-    if (!std::is_sorted(peaks, peaks + n)) {
-      std::copy(peaks, peaks + n, sorted.begin());
-      std::sort(sorted.begin(), sorted.begin() + n, [](double a, double b) {
-        return a < b || (std::isnan(b) && !std::isnan(a));  // NaN last, a strict weak order
-      });
-      peaks = sorted.data();
-    }
-    // The gratings ordered by prediction (insertion sort: the order rarely changes).
     auto& ord = ord_[ck];
     auto& pr = pred_[ck];
     // A prediction that jumps from the tracked wavelength by more than half the window (a set
@@ -165,9 +188,21 @@ SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& 
         if (((u > 0.0 && jumped) || u < 0.0) && std::isfinite(u)) wide[k] = win + std::abs(u), any_wide = true;
         pr[k] = p;
       }
+    // The gratings ordered by prediction (insertion sort: the order rarely changes).
     for (int a = 1; a < n_gratings_; ++a)
       for (int b = a; b > 0 && pr[b - 1] > pr[b]; --b)
         std::swap(ord[b - 1], ord[b]), std::swap(pr[b - 1], pr[b]), std::swap(wide[b - 1], wide[b]);
+    // A clean sample (the common case) needs neither the sort nor the merge: peak k is grating k's.
+    const bool clean = !any_wide && n == n_gratings_ && band_lo_nm_ > 0.0 && one_to_one(peaks, pr.data(), n, win, band_lo_nm_, band_hi_nm_);
+    // The peaks, sorted (interrogators report them ascending; a copy is sorted if not).
+    std::array<double, kMaxPeaksPerChannel> sorted;
+    if (!clean && !std::is_sorted(peaks, peaks + n)) {
+      std::copy(peaks, peaks + n, sorted.begin());
+      std::sort(sorted.begin(), sorted.begin() + n, [](double a, double b) {
+        return a < b || (std::isnan(b) && !std::isnan(a));  // NaN last, a strict weak order
+      });
+      peaks = sorted.data();
+    }
     // The first pass's gratings: all of them in order (ps is pr), or, with wide windows, the
     // others (sure[] maps their positions back into ord).
     std::array<int, kN> sure;        // indices into ord of the gratings of the first pass, in order
@@ -187,63 +222,65 @@ SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& 
     std::array<int, kN> best_i;
     std::array<std::uint8_t, kN> claimed{};              // by position in sure[] (first pass), then by k
     std::array<std::uint8_t, kMaxPeaksPerChannel> ok{};  // finite, positive, distinct, in band
-    double prev = -1.0;
-    int n_ok = 0;
-    int j = 0;  // merge pointer into sure
-    for (int i = 0; i < n; ++i) {
-      const double nm = peaks[i];
-      if (!std::isfinite(nm)) {
-        ++q.non_finite;
-        continue;
-      }
-      if (nm <= 0.0) {
-        ++q.non_positive;
-        continue;
-      }
-      if (std::abs(nm - prev) < 1e-4) {
-        ++q.duplicate;
-        continue;
-      }
-      prev = nm;
-      if (nm < band_lo_nm_ || nm > band_hi_nm_) {
-        ++q.out_of_band;
-        continue;
-      }
-      ok[static_cast<std::size_t>(i)] = 1;
-      ++n_ok;
-      if (m == 0) continue;
-      auto P = [&](int t) { return ps[t]; };
-      double d = std::abs(P(j) - nm);  // to the merge's grating; it moves up while the next is no farther
-      for (double next; j + 1 < m && (next = std::abs(P(j + 1) - nm)) <= d;) ++j, d = next;
-      if (d >= win) continue;
-      if (!claimed[j]) {
-        claimed[j] = 1, best_d[j] = d, best_nm[j] = nm, best_i[j] = i;
-        continue;
-      }
-      // Two peaks nearest one grating. Both lists are sorted, so keep the order: either the
-      // earlier (lower) peak moves down to grating j-1, or this one moves up to j+1; take the
-      // arrangement with the smaller total distance. Without a free neighbour, the nearer wins.
-      ++q.conflicts;
-      const double prev_nm = best_nm[j];
-      const int prev_i = best_i[j];
-      const double down = j > 0 && !claimed[j - 1] ? std::abs(P(j - 1) - prev_nm) : 1e300;
-      const double up = j + 1 < m ? std::abs(P(j + 1) - nm) : 1e300;
-      const double cost_down = down < win ? down + d : 1e300;    // prev -> j-1, this -> j
-      const double cost_up = up < win ? best_d[j] + up : 1e300;  // prev -> j, this -> j+1
-      if (cost_down < cost_up && cost_down < 1e300) {
-        claimed[j - 1] = 1, best_d[j - 1] = down, best_nm[j - 1] = prev_nm, best_i[j - 1] = prev_i;
-        best_d[j] = d, best_nm[j] = nm, best_i[j] = i;
-      } else if (cost_up < 1e300) {
-        ++j;
-        claimed[j] = 1, best_d[j] = up, best_nm[j] = nm, best_i[j] = i;
-      } else if (d < best_d[j]) {  // one of the two peaks is dropped: the farther
-        best_d[j] = d, best_nm[j] = nm, best_i[j] = i;
+    int n_ok = clean ? n : 0;
+    if (!clean) {
+      double prev = -1.0;
+      int j = 0;  // merge pointer into sure
+      for (int i = 0; i < n; ++i) {
+        const double nm = peaks[i];
+        if (!std::isfinite(nm)) {
+          ++q.non_finite;
+          continue;
+        }
+        if (nm <= 0.0) {
+          ++q.non_positive;
+          continue;
+        }
+        if (std::abs(nm - prev) < 1e-4) {
+          ++q.duplicate;
+          continue;
+        }
+        prev = nm;
+        if (nm < band_lo_nm_ || nm > band_hi_nm_) {
+          ++q.out_of_band;
+          continue;
+        }
+        ok[static_cast<std::size_t>(i)] = 1;
+        ++n_ok;
+        if (m == 0) continue;
+        auto P = [&](int t) { return ps[t]; };
+        double d = std::abs(P(j) - nm);  // to the merge's grating; it moves up while the next is no farther
+        for (double next; j + 1 < m && (next = std::abs(P(j + 1) - nm)) <= d;) ++j, d = next;
+        if (d >= win) continue;
+        if (!claimed[j]) {
+          claimed[j] = 1, best_d[j] = d, best_nm[j] = nm, best_i[j] = i;
+          continue;
+        }
+        // Two peaks nearest one grating. Both lists are sorted, so keep the order: either the
+        // earlier (lower) peak moves down to grating j-1, or this one moves up to j+1; take the
+        // arrangement with the smaller total distance. Without a free neighbour, the nearer wins.
+        ++q.conflicts;
+        const double prev_nm = best_nm[j];
+        const int prev_i = best_i[j];
+        const double down = j > 0 && !claimed[j - 1] ? std::abs(P(j - 1) - prev_nm) : 1e300;
+        const double up = j + 1 < m ? std::abs(P(j + 1) - nm) : 1e300;
+        const double cost_down = down < win ? down + d : 1e300;    // prev -> j-1, this -> j
+        const double cost_up = up < win ? best_d[j] + up : 1e300;  // prev -> j, this -> j+1
+        if (cost_down < cost_up && cost_down < 1e300) {
+          claimed[j - 1] = 1, best_d[j - 1] = down, best_nm[j - 1] = prev_nm, best_i[j - 1] = prev_i;
+          best_d[j] = d, best_nm[j] = nm, best_i[j] = i;
+        } else if (cost_up < 1e300) {
+          ++j;
+          claimed[j] = 1, best_d[j] = up, best_nm[j] = nm, best_i[j] = i;
+        } else if (d < best_d[j]) {  // one of the two peaks is dropped: the farther
+          best_d[j] = d, best_nm[j] = nm, best_i[j] = i;
+        }
       }
     }
     // By grating position in ord: whether it has a peak, and which. Without wide windows the
-    // first pass's arrays are that already.
-    const std::uint8_t* have = claimed.data();
-    const double* nm_of = best_nm.data();
+    // first pass's arrays are that already; in a clean sample every grating has its own peak.
+    const std::uint8_t* have = clean ? kEvery.data() : claimed.data();
+    const double* nm_of = clean ? peaks : best_nm.data();
     std::array<std::uint8_t, kN> have_wide{};
     std::array<double, kN> nm_wide;
     if (any_wide) {
