@@ -5,6 +5,17 @@
 
 namespace pbn {
 
+namespace {
+
+// Needle frame -> fiber frame: R^T k for the fiber's mount rotation R, the same products and sums
+// as Eigen's, written out so that the result stays in registers (Eigen's product stores each
+// coefficient and the next use reloads both at once, a store-forwarding stall on every grating).
+Eigen::Vector2d to_fiber(const Eigen::Matrix2d& R, const ptf::Curvature& k) noexcept {
+  return {R(0, 0) * k.x() + R(1, 0) * k.y(), R(0, 1) * k.x() + R(1, 1) * k.y()};
+}
+
+}  // namespace
+
 void SensingPipeline::configure(const SensorConfig& cfg, const ReferenceWavelengths& reference, const Eigen::Matrix4d& entry_pose) {
   cfg.validate();
   assigner_.configure(cfg);
@@ -109,13 +120,13 @@ const ShapeEstimate& SensingPipeline::update(const InterrogatorSample& sample, c
         auto predicted = [&](double si, const ptf::Curvature& m, ptf::Curvature* unmeasured) -> ptf::Curvature {
           return measured ? ptf::Curvature(ptf::Curvature::Zero() + m) : predicted_curvature(si, unmeasured);
         };
-        const Eigen::Vector2d kf = R.transpose() * predicted(s, m_at, &k_unmeasured);  // needle frame -> fiber frame
-        const Eigen::Vector2d kf_unmeasured = R.transpose() * k_unmeasured;
+        const Eigen::Vector2d kf = to_fiber(R, predicted(s, m_at, &k_unmeasured));
+        const Eigen::Vector2d kf_unmeasured = to_fiber(R, k_unmeasured);
         // A curvature step within the registration tolerance of the grating: the step may really
         // lie on either side of it, so either side's wavelength is a prediction.
         Eigen::Vector2d kf_before = kf, kf_after = kf;
         if (w > 0.0)
-          kf_before = R.transpose() * predicted(s - w, m_before, nullptr), kf_after = R.transpose() * predicted(s + w, m_after, nullptr);
+          kf_before = to_fiber(R, predicted(s - w, m_before, nullptr)), kf_after = to_fiber(R, predicted(s + w, m_after, nullptr));
         const bool step_near = kf_before != kf || kf_after != kf;  // else either side predicts what kf does
         // A core's three predictions differ by at most nm0 G r |k_i - k_j| (its direction is a unit
         // vector). Where that is well inside the half window for the largest nm0 (spread_scale_),
