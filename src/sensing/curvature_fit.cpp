@@ -30,9 +30,9 @@ void CurvatureFitter::configure(const SensorConfig& cfg) {
   }
 }
 
-CurvatureFit CurvatureFitter::fit(const std::array<double, kMaxCores>& eps, const std::array<std::uint8_t, kMaxCores>& valid,
-                                  double sigma) const noexcept {
-  CurvatureFit r;
+void CurvatureFitter::fit(const std::array<double, kMaxCores>& eps, const std::array<std::uint8_t, kMaxCores>& valid, double sigma,
+                          CurvatureFit& r) const noexcept {
+  r = CurvatureFit{};
   unsigned mask = 0;
   Eigen::Vector3d Atb = Eigen::Vector3d::Zero();
   for (int m = 0; m < cores_; ++m) {
@@ -42,7 +42,7 @@ CurvatureFit CurvatureFitter::fit(const std::array<double, kMaxCores>& eps, cons
     Atb += Eigen::Vector3d(cos_[k], sin_[k], 1.0) * eps[k];
     ++r.cores_used;
   }
-  if (!usable_[mask]) return r;
+  if (!usable_[mask]) return;
   const Eigen::Matrix3d& inv = inv_[mask];
   const Eigen::Vector3d x = inv * Atb;  // (p, q, eps0), the least-squares solution of eq. (17)
   double ss = 0.0;
@@ -59,7 +59,7 @@ CurvatureFit CurvatureFitter::fit(const std::array<double, kMaxCores>& eps, cons
   // Cov(p, q) = s^2 (A^T A)^-1 (top-left block); s from the noise model, or from the residual
   // when redundant cores show more scatter than the model.
   double s2 = sigma * sigma;
-  if (dof > 0) s2 = std::max(s2, ss / dof);
+  if (dof > 0) s2 = std::max(s2, dof == 1 ? ss : ss / dof);  // (x / 1 is x: four cores skip a division)
   r.variance = s2 * 0.5 * (inv(0, 0) + inv(1, 1)) / (d_ * d_);
   // With redundant cores, a residual far above the noise means one core's peak belongs to another
   // grating (or fiber): refuse the set rather than let it corrupt the shape memory. The RMS
@@ -67,7 +67,6 @@ CurvatureFit CurvatureFitter::fit(const std::array<double, kMaxCores>& eps, cons
   const double gate = kResidualGateSigmas * sigma;
   r.inconsistent = dof > 0 && ss > gate * gate * r.cores_used;
   r.valid = !r.inconsistent && r.kappa_fiber.allFinite() && std::isfinite(r.variance);
-  return r;
 }
 
 }  // namespace pbn

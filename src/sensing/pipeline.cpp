@@ -182,7 +182,7 @@ const ShapeEstimate& SensingPipeline::update(const InterrogatorSample& sample, c
       }
       const int set = cfg_.set_of_grating(g);
       CurvatureFit& fit = fits_[fk][static_cast<std::size_t>(set)];
-      fit = fitter_.fit(eps, ok, strain_sigma_);  // eq. (17)
+      fitter_.fit(eps, ok, strain_sigma_, fit);  // eq. (17)
       if (!fit.valid) {
         ++counters_.invalid_sets;
         continue;

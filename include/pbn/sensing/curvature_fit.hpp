@@ -50,7 +50,15 @@ class CurvatureFitter {
   /// One set from the strains of its cores (valid[m] != 0 marks usable ones); strain_sigma is
   /// the standard deviation of one core's strain from the wavelength noise.
   CurvatureFit fit(const std::array<double, kMaxCores>& strain, const std::array<std::uint8_t, kMaxCores>& valid,
-                   double strain_sigma) const noexcept;
+                   double strain_sigma) const noexcept {
+    CurvatureFit r;
+    fit(strain, valid, strain_sigma, r);
+    return r;
+  }
+  /// The same, into r (the pipeline's per-set record: a returned fit copied into it would be read
+  /// back wider than it was written, a store-forwarding stall on every set).
+  void fit(const std::array<double, kMaxCores>& strain, const std::array<std::uint8_t, kMaxCores>& valid, double strain_sigma,
+           CurvatureFit& r) const noexcept;
 
  private:
   int cores_ = 0;
