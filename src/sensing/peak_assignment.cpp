@@ -175,7 +175,10 @@ SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& 
     // A prediction that jumps from the tracked wavelength by more than half the window (a set
     // entering new tissue: a step tracking cannot follow) and is uncertain (the model's) gets a
     // wider window, and its grating is matched in the second pass, to the peaks the others left.
-    std::array<double, kN> wide{};  // each grating's wide window (0: none), by position in ord
+    // (The scratch arrays are cleared only as far as they are read: a zero-initialised array
+    // costs a string store, whose start-up is a large part of a clean channel's time.)
+    std::array<double, kN> wide;  // each grating's wide window (0: none), by position in ord
+    std::fill_n(wide.begin(), n_gratings_, 0.0);
     bool any_wide = false;
     if (predicted != nullptr)
       for (int k = 0; k < n_gratings_; ++k) {
@@ -220,10 +223,12 @@ SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& 
     // nearest grating within the window, order kept where two peaks want one grating.
     std::array<double, kN> best_d, best_nm;
     std::array<int, kN> best_i;
-    std::array<std::uint8_t, kN> claimed{};              // by position in sure[] (first pass), then by k
-    std::array<std::uint8_t, kMaxPeaksPerChannel> ok{};  // finite, positive, distinct, in band
+    std::array<std::uint8_t, kN> claimed;              // by position in sure[] (first pass), then by k
+    std::array<std::uint8_t, kMaxPeaksPerChannel> ok;  // finite, positive, distinct, in band
     int n_ok = clean ? n : 0;
     if (!clean) {
+      std::fill_n(claimed.begin(), m, 0);
+      std::fill_n(ok.begin(), n, 0);
       double prev = -1.0;
       int j = 0;  // merge pointer into sure
       for (int i = 0; i < n; ++i) {
@@ -281,9 +286,10 @@ SampleQuality PeakAssigner::assign(const InterrogatorSample& s, AssignedSample& 
     // first pass's arrays are that already; in a clean sample every grating has its own peak.
     const std::uint8_t* have = clean ? kEvery.data() : claimed.data();
     const double* nm_of = clean ? peaks : best_nm.data();
-    std::array<std::uint8_t, kN> have_wide{};
+    std::array<std::uint8_t, kN> have_wide;
     std::array<double, kN> nm_wide;
     if (any_wide) {
+      std::fill_n(have_wide.begin(), n_gratings_, 0);
       // Back from positions in sure[] to grating indices.
       std::array<std::uint8_t, kMaxPeaksPerChannel> used{};
       for (int t = 0; t < m; ++t)
