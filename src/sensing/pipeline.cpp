@@ -120,21 +120,23 @@ const ShapeEstimate& SensingPipeline::update(const InterrogatorSample& sample, c
         auto predicted = [&](double si, const ptf::Curvature& m, ptf::Curvature* unmeasured) -> ptf::Curvature {
           return measured ? ptf::Curvature(ptf::Curvature::Zero() + m) : predicted_curvature(si, unmeasured);
         };
-        const Eigen::Vector2d kf = to_fiber(R, predicted(s, m_at, &k_unmeasured));
-        const Eigen::Vector2d kf_unmeasured = to_fiber(R, k_unmeasured);
+        const ptf::Curvature k = predicted(s, m_at, &k_unmeasured);
         // A curvature step within the registration tolerance of the grating: the step may really
         // lie on either side of it, so either side's wavelength is a prediction.
-        Eigen::Vector2d kf_before = kf, kf_after = kf;
-        if (w > 0.0)
-          kf_before = to_fiber(R, predicted(s - w, m_before, nullptr)), kf_after = to_fiber(R, predicted(s + w, m_after, nullptr));
-        const bool step_near = kf_before != kf || kf_after != kf;  // else either side predicts what kf does
+        ptf::Curvature k_before = k, k_after = k;
+        if (w > 0.0) k_before = predicted(s - w, m_before, nullptr), k_after = predicted(s + w, m_after, nullptr);
+        const bool step_near = k_before != k || k_after != k;  // else either side predicts what k does
         // A core's three predictions differ by at most nm0 G r |k_i - k_j| (its direction is a unit
-        // vector). Where that is well inside the half window for the largest nm0 (spread_scale_),
-        // no core widens and each predicts nm_of(kf): the other two are not needed (the common
-        // case: the memory's neighbouring cells differ by noise).
-        const bool spread_wide = step_near && !(spread_scale_ * std::max({(kf_before - kf).squaredNorm(), (kf_after - kf).squaredNorm(),
-                                                                          (kf_after - kf_before).squaredNorm()}) <
-                                                half_window2);
+        // vector; the fiber frame's rotation keeps the distances, and the bound's 1e-6 margin
+        // covers the rounding). Where that is well inside the half window for the largest nm0
+        // (spread_scale_), no core widens and each predicts nm_of(kf): the other two are not
+        // needed (the common case: the memory's neighbouring cells differ by noise).
+        const bool spread_wide =
+            step_near &&
+            !(spread_scale_ * std::max({(k_before - k).squaredNorm(), (k_after - k).squaredNorm(), (k_after - k_before).squaredNorm()}) <
+              half_window2);
+        const Eigen::Vector2d kf = to_fiber(R, k), kf_unmeasured = to_fiber(R, k_unmeasured);
+        const Eigen::Vector2d kf_before = spread_wide ? to_fiber(R, k_before) : kf, kf_after = spread_wide ? to_fiber(R, k_after) : kf;
         // The set's common-mode strain (temperature, axial load) from its last fit: eps0 of eq. (17).
         const CurvatureFit& last = fits_[static_cast<std::size_t>(f)][static_cast<std::size_t>(cfg_.set_of_grating(g))];
         const double eps0 = last.valid ? last.eps0 : 0.0;
