@@ -40,8 +40,11 @@ void advance(Frame& F, const Curvature& c, double ds_m) noexcept {
   const double t2 = k2sq * ds_m * ds_m;  // theta^2
   double A, B;
   if (t2 < 1e-2) {
-    A = ds_m * (1.0 - t2 / 6.0 * (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0 * (1.0 - t2 / 72.0))));
-    B = ds_m * ds_m * 0.5 * (1.0 - t2 / 12.0 * (1.0 - t2 / 30.0 * (1.0 - t2 / 56.0 * (1.0 - t2 / 90.0))));
+    // Multiplied by the reciprocals (constants), not divided: eight divisions a step made the
+    // steps divider-bound. Each term is below 2e-3, so a last-bit difference in one is far below
+    // the last bit of A and B.
+    A = ds_m * (1.0 - t2 * (1.0 / 6.0) * (1.0 - t2 * (1.0 / 20.0) * (1.0 - t2 * (1.0 / 42.0) * (1.0 - t2 * (1.0 / 72.0)))));
+    B = ds_m * ds_m * 0.5 * (1.0 - t2 * (1.0 / 12.0) * (1.0 - t2 * (1.0 / 30.0) * (1.0 - t2 * (1.0 / 56.0) * (1.0 - t2 * (1.0 / 90.0)))));
   } else {
     const double k = std::sqrt(k2sq), th = k * ds_m;
     A = std::sin(th) / k;
