@@ -28,22 +28,6 @@ void FbgForwardModel::configure(const SensorConfig& cfg, const ReferenceWaveleng
   sequence_ = 0;
 }
 
-FbgForwardModel::FiberBending FbgForwardModel::fiber_bending(int f, const ptf::Curvature& k) const noexcept {
-  const auto fk = static_cast<std::size_t>(f);
-  // Into the fiber frame: rotate the needle-frame curvature by -mount.
-  const double cm = mount_cos_[fk], sm = mount_sin_[fk];
-  // The axial strain of a fiber bonded off the bending axis, -(k . r_fiber), the same for all its cores.
-  return {Eigen::Vector2d(cm * k.x() + sm * k.y(), -sm * k.x() + cm * k.y()),
-          -cfg_.fiber[fk].radial_m * (k.x() * radial_cos_[fk] + k.y() * radial_sin_[fk])};
-}
-
-double FbgForwardModel::core_strain(const FiberBending& b, int c) const noexcept {
-  const auto ck = static_cast<std::size_t>(c);
-  // eq. (17): -kappa d cos(theta - psi) = -d (kf . u_theta); plus the fiber's axial strain.
-  const double bending = -cfg_.core_radius_m * (b.kf.x() * core_cos_[ck] + b.kf.y() * core_sin_[ck]);
-  return bending + b.axial;
-}
-
 double FbgForwardModel::core_strain(int f, int c, const ptf::Curvature& k) const noexcept { return core_strain(fiber_bending(f, k), c); }
 
 void FbgForwardModel::sample(const ShapeFunction& shape, const Offsets& depth, InterrogatorSample& out) {
