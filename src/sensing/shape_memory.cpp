@@ -164,9 +164,10 @@ Eigen::Matrix4d ShapeMemory::integrate(const Eigen::Matrix4d& entry, double tip_
       ptf::advance(F, tip_curvature(), tip_s - stored_end);  // the paper: the tip set's curvature
     } else {
       // Steps of at most one cell, each with the curvature steered there (or the tip set's).
+      const ptf::Curvature tip_c = tip_curvature();
       for (double a = stored_end; a < tip_s - 1e-12;) {
         const double b = std::min(tip_s, a + cell_m_);
-        ptf::Curvature cs = tip_curvature();
+        ptf::Curvature cs = tip_c;
         steered->at(0.5 * (a + b), cs);
         ptf::advance(F, cs, b - a);
         a = b;
