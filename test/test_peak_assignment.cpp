@@ -105,29 +105,30 @@ TEST(PeakAssignment, ACleanSampleIsAssignedAsTheFullMergeWouldAssignIt) {
           peaks.push_back(pred[f][c][g] + jitter(0.2));
           p_of.push_back(&pred[f][c][g]);
         }
-      const int n = static_cast<int>(peaks.size()), k = static_cast<int>(rng.uniform() * (n - 2)) + 1;
+      const int n = static_cast<int>(peaks.size());
+      const auto k = static_cast<std::size_t>(rng.uniform() * (n - 2)) + 1;  // a grating with both neighbours
       const int kind = static_cast<int>(rng.uniform() * 7);
       ++cases[kind];
-      double& pk = *p_of[static_cast<std::size_t>(k)];
+      double& pk = *p_of[k];
       if (kind == 1) {  // peak k halfway between its prediction and the next one's: the merge moves up
-        *p_of[static_cast<std::size_t>(k) + 1] = pk + 1.0;
-        peaks[static_cast<std::size_t>(k)] = pk + 0.5;
+        *p_of[k + 1] = pk + 1.0;
+        peaks[k] = pk + 0.5;
       } else if (kind == 2) {  // halfway down to the one below (the merge keeps it): still k's
-        *p_of[static_cast<std::size_t>(k) - 1] = pk - 1.0;
-        peaks[static_cast<std::size_t>(k) - 1] = pk - 1.25;
-        peaks[static_cast<std::size_t>(k)] = pk - 0.5;
-      } else if (kind == 6) {  // nearer to the one below, which has its own peak: a conflict
-        *p_of[static_cast<std::size_t>(k) - 1] = pk - 0.75;
-        peaks[static_cast<std::size_t>(k) - 1] = pk - 1.0;
-        peaks[static_cast<std::size_t>(k)] = pk - 0.5;
+        *p_of[k - 1] = pk - 1.0;
+        peaks[k - 1] = pk - 1.25;
+        peaks[k] = pk - 0.5;
       } else if (kind == 3) {  // exactly one window away: outside it
-        peaks[static_cast<std::size_t>(k)] = pk + (rng.uniform() < 0.5 ? 1.0 : -1.0);
+        peaks[k] = pk + (rng.uniform() < 0.5 ? 1.0 : -1.0);
       } else if (kind == 4) {  // two peaks 2^-16 nm apart either side of halfway: the second is a duplicate
-        *p_of[static_cast<std::size_t>(k) - 1] = pk - 1.0;
-        peaks[static_cast<std::size_t>(k) - 1] = pk - 0.5 - 0x1p-16;
-        peaks[static_cast<std::size_t>(k)] = pk - 0.5;
+        *p_of[k - 1] = pk - 1.0;
+        peaks[k - 1] = pk - 0.5 - 0x1p-16;
+        peaks[k] = pk - 0.5;
       } else if (kind == 5) {  // out of order
-        std::swap(peaks[static_cast<std::size_t>(k)], peaks[static_cast<std::size_t>(k) + 1]);
+        std::swap(peaks[k], peaks[k + 1]);
+      } else if (kind == 6) {  // nearer to the one below, which has its own peak: a conflict
+        *p_of[k - 1] = pk - 0.75;
+        peaks[k - 1] = pk - 1.0;
+        peaks[k] = pk - 0.5;
       }
       for (double nm : peaks) s.add_peak(c, nm), s_full.add_peak(c, nm);
       s_full.add_peak(c, 5000.0);  // beyond every band
