@@ -1,6 +1,6 @@
 #!/usr/bin/python3
 """The soak: pbn-virtual-bench and pbn-controller for more than 10^6 executive cycles (one
-860 mm insertion, scenarios/soak-long.toml, 5x time scale) with datagram loss, reordering and
+1010 mm insertion, scenarios/soak-long.toml, 5x time scale) with datagram loss, reordering and
 duplicates, and a drive fault near the end that must still be caught. Checks: no growth of the
 controller's resident memory after the start-up, the fault detected and the safe state reached,
 no telemetry dropped, and no drift in the loop statistics (wake-up latency quantiles and overrun
@@ -8,8 +8,8 @@ rate of the first and the last quarter, from PBN_LOOP_STATS in the LCM log).
 
   scripts/soak.py [--build DIR] [--out DIR] [--port P] [--rate-hz HZ] [--fault-depth-mm D]
 
-The README's soak is the default (1 kHz, the fault at 840 mm, about 200 s). CI's soak stage runs
-`--rate-hz 2000 --fault-depth-mm 440`: the same 10^6 cycles in half the wall time, over the first
+The README's soak is the default (1 kHz, the fault at 990 mm, about 230 s). CI's soak stage runs
+`--rate-hz 2000 --fault-depth-mm 480`: the same 10^6 cycles in half the wall time, over the first
 half of the insertion. A run that failed while either program's loop stalled is invalid and run
 again, as in test/e2e/bench_e2e.py."""
 import argparse
@@ -30,7 +30,7 @@ def main():
     ap.add_argument("--out", default=None)
     ap.add_argument("--port", type=int, default=29500)
     ap.add_argument("--rate-hz", type=float, default=None, help="the executive's rate (default: config/soak.toml's)")
-    ap.add_argument("--fault-depth-mm", type=float, default=840.0, help="where the drive fault that ends the run is injected")
+    ap.add_argument("--fault-depth-mm", type=float, default=990.0, help="where the drive fault that ends the run is injected")
     a = ap.parse_args()
     return 0 if bench_e2e.with_stall_retries("soak", lambda: soak(a)) else 1
 
